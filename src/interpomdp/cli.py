@@ -1,0 +1,55 @@
+"""The ``interpomdp`` command line. Command groups live in :mod:`interpomdp.commands`."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+
+from interpomdp import __version__
+from interpomdp.commands import COMMANDS
+from interpomdp.errors import InterPOMDPError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="interpomdp",
+        description="Multi-object search in unknown multi-room houses with Inter-POMDP.",
+    )
+    parser.add_argument("--version", action="version", version=f"interpomdp {__version__}")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f"interpomdp.commands.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"interpomdp.commands.{name}":
+                continue  # a command group not built yet
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.WARNING - 10 * min(args.verbose, 2),
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except InterPOMDPError as exc:
+        print(f"interpomdp: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("interpomdp: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
