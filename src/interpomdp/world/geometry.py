@@ -1,0 +1,34 @@
+"""Small vectorised planar geometry used by the loader and the rasteriser."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def points_in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """Even-odd test of (n, 2) points against a (k, 2) polygon (open, either winding)."""
+    x, y = points[:, 0:1], points[:, 1:2]
+    x0, y0 = polygon[:, 0], polygon[:, 1]
+    x1, y1 = np.roll(x0, -1), np.roll(y0, -1)
+    crosses = (y0 > y) != (y1 > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_at = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
+    return np.logical_and(crosses, x < x_at).sum(axis=1) % 2 == 1
+
+
+def distance_to_polygon(point: np.ndarray, polygon: np.ndarray) -> float:
+    """Distance from a point to the boundary of a polygon."""
+    a = polygon
+    b = np.roll(polygon, -1, axis=0)
+    ab = b - a
+    t = np.clip(np.einsum("ij,ij->i", point - a, ab) / np.maximum((ab**2).sum(1), 1e-12), 0, 1)
+    return float(np.min(np.linalg.norm(a + t[:, None] * ab - point, axis=1)))
+
+
+def same_segment(p0, p1, q0, q1, tol: float = 1e-3) -> bool:
+    """Whether two segments coincide, in either direction."""
+    p0, p1, q0, q1 = map(np.asarray, (p0, p1, q0, q1))
+    return bool(
+        (np.allclose(p0, q0, atol=tol) and np.allclose(p1, q1, atol=tol))
+        or (np.allclose(p0, q1, atol=tol) and np.allclose(p1, q0, atol=tol))
+    )

@@ -1,0 +1,209 @@
+"""Rasterise a :class:`House` onto an occupancy grid (0.25 m cells by default, AI2-THOR's grid).
+
+Cells are ``(row, col)``: rows run along +z, columns along +x, and cell ``(r, c)`` covers
+``[x0 + c*cell, x0 + (c+1)*cell) x [z0 + r*cell, z0 + (r+1)*cell)``. Every layer is a numpy array of the
+grid's shape; flat cell indices are ``r * cols + c``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+
+from interpomdp.errors import HouseError
+from interpomdp.world.geometry import points_in_polygon
+from interpomdp.world.house import House
+
+FREE, HARD = -1, -2  # visibility codes: furniture cells carry their furniture index (>= 0)
+
+# 8 headings, 45 degrees apart, counter-clockwise seen from above with +x right and +z up
+HEADINGS = np.array([(0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1)])  # (dr, dc)
+
+
+@dataclass(frozen=True)
+class GridGeometry:
+    origin: tuple[float, float]  # world (x, z) of the grid's corner
+    cell: float
+    shape: tuple[int, int]  # (rows, cols)
+
+    def to_cell(self, x: float, z: float) -> tuple[int, int]:
+        return int(np.floor((z - self.origin[1]) / self.cell)), int(
+            np.floor((x - self.origin[0]) / self.cell))
+
+    def cells_of(self, points: np.ndarray) -> np.ndarray:
+        """(n, 2) world (x, z) -> (n, 2) int (row, col)."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        col = np.floor((pts[:, 0] - self.origin[0]) / self.cell)
+        row = np.floor((pts[:, 1] - self.origin[1]) / self.cell)
+        return np.stack([row, col], axis=1).astype(np.int64)
+
+    def to_world(self, row: float, col: float) -> tuple[float, float]:
+        """World (x, z) of a cell's centre."""
+        return (self.origin[0] + (col + 0.5) * self.cell, self.origin[1] + (row + 0.5) * self.cell)
+
+    def inside(self, row, col):
+        return (row >= 0) & (row < self.shape[0]) & (col >= 0) & (col < self.shape[1])
+
+
+@dataclass(frozen=True, eq=False)
+class HouseGrid:
+    """A house rasterised: the static layers (known to the robot) and the ground-truth layers."""
+
+    house: House
+    geometry: GridGeometry
+    room: np.ndarray  # int16 room index, -1 outside every room
+    wall: np.ndarray  # bool
+    opening: np.ndarray  # bool: door and open-wall passage cells
+    furniture: np.ndarray  # int16 furniture index, -1 none
+    obstacle: np.ndarray  # int16 index into house.obstacles, -1 none (ground truth)
+    object_cells: np.ndarray  # (n_objects, 2) int (row, col) of each small object
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    @classmethod
+    def from_house(cls, house: House, cell: float = 0.25) -> HouseGrid:
+        if not 0.05 <= cell <= 1.0:
+            raise HouseError(f"{house.name}: grid cell size {cell} m out of range [0.05, 1.0]")
+        x0, z0, x1, z1 = house.bounds()
+        origin = (x0 - cell, z0 - cell)
+        shape = (int(np.ceil((z1 - z0) / cell)) + 2, int(np.ceil((x1 - x0) / cell)) + 2)
+        geo = GridGeometry(origin, cell, shape)
+        centres = _cell_centres(geo)
+
+        room = np.full(shape, -1, np.int16)
+        for i, r in enumerate(house.rooms):
+            room.reshape(-1)[points_in_polygon(centres, r.polygon) & (room.reshape(-1) < 0)] = i
+
+        wall = np.zeros(shape, bool)
+        for w in house.walls:
+            _mark_segment(wall, geo, w.start, w.end, trim=0.0)
+        opening = np.zeros(shape, bool)
+        for c in house.connections:
+            _mark_segment(opening, geo, c.start, c.end, trim=min(0.6 * cell, 0.25 * c.width))
+        opening &= room >= 0
+        wall &= ~opening
+
+        furniture = _paint_items(geo, centres, house.furniture, allowed=(room >= 0) & ~wall & ~opening)
+        obstacle = _paint_items(geo, centres, house.obstacles, allowed=(room >= 0) & ~wall)
+
+        objects = np.zeros((len(house.objects), 2), np.int64)
+        walkable_or_furniture = (room >= 0) & ~wall
+        index = {f.id: i for i, f in enumerate(house.furniture)}
+        for i, o in enumerate(house.objects):
+            on = furniture == index[o.parent] if o.parent in index else walkable_or_furniture
+            objects[i] = _snap(geo, geo.to_cell(*o.position), on, radius=max(shape))
+        return cls(house, geo, room, wall, opening, furniture, obstacle, objects)
+
+    # -- derived layers ---------------------------------------------------------------------------
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.geometry.shape
+
+    @property
+    def free(self) -> np.ndarray:
+        """Cells the robot may stand on as far as the known map says (obstacles not counted)."""
+        return (self.room >= 0) & ~self.wall & (self.furniture < 0)
+
+    def visibility_codes(self, obstacles: np.ndarray | None = None) -> np.ndarray:
+        """int32 codes for ray casting: FREE, HARD (wall, outside) or an item id (>= 0).
+
+        Items are low blocks a ray runs across and stops leaving: furniture ``i`` has id ``i``;
+        ``obstacles``, an int layer of obstacle indices (-1 none) such as :attr:`obstacle`, gives
+        obstacle ``k`` the id ``len(furniture) + k``.
+        """
+        codes = self.furniture.astype(np.int32)
+        codes[codes < 0] = FREE
+        if obstacles is not None:
+            codes = np.where(obstacles >= 0, len(self.house.furniture) + obstacles, codes)
+        codes[(self.room < 0) | self.wall] = HARD
+        return codes
+
+    def components(self, passable: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+        """4-connected components of passable cells (default: :attr:`free`)."""
+        return ndimage.label(self.free if passable is None else passable)
+
+    def check_connected(self, passable: np.ndarray | None = None) -> np.ndarray:
+        """Raise :class:`HouseError` unless one component of passable cells reaches every room.
+
+        Returns that component as a bool mask (the cells reachable from anywhere in the house).
+        """
+        passable = self.free if passable is None else passable
+        labels, n = self.components(passable)
+        if n == 0:
+            raise HouseError(f"{self.house.name}: no free floor cell at all")
+        sizes = np.bincount(labels.reshape(-1), minlength=n + 1)
+        sizes[0] = 0
+        main = labels == int(np.argmax(sizes))
+        missing = [r.id for i, r in enumerate(self.house.rooms)
+                   if not np.any(main & (self.room == i))]
+        if missing:
+            raise HouseError(
+                f"{self.house.name}: disconnected house: room(s) {', '.join(missing)} cannot be "
+                "reached from the rest through doors or open walls")
+        return main
+
+    def furniture_cells(self, index: int) -> np.ndarray:
+        """(n, 2) cells of one furniture item."""
+        key = ("furniture_cells", index)
+        if key not in self._cache:
+            self._cache[key] = np.argwhere(self.furniture == index)
+        return self._cache[key]
+
+    def flat(self, cells: np.ndarray) -> np.ndarray:
+        cells = np.asarray(cells).reshape(-1, 2)
+        return cells[:, 0] * self.shape[1] + cells[:, 1]
+
+
+def _cell_centres(geo: GridGeometry) -> np.ndarray:
+    rows, cols = np.mgrid[0:geo.shape[0], 0:geo.shape[1]]
+    x = geo.origin[0] + (cols.reshape(-1) + 0.5) * geo.cell
+    z = geo.origin[1] + (rows.reshape(-1) + 0.5) * geo.cell
+    return np.stack([x, z], axis=1)
+
+
+def _mark_segment(layer: np.ndarray, geo: GridGeometry, start, end, trim: float) -> None:
+    a, b = np.asarray(start, float), np.asarray(end, float)
+    length = float(np.linalg.norm(b - a))
+    if length <= 2 * trim:
+        return
+    u = (b - a) / length
+    t = np.linspace(trim, length - trim, max(2, int(np.ceil(length / (geo.cell / 4))) + 1))
+    cells = geo.cells_of(a + t[:, None] * u)
+    ok = geo.inside(cells[:, 0], cells[:, 1])
+    layer[cells[ok, 0], cells[ok, 1]] = True
+
+
+def _paint_items(geo: GridGeometry, centres: np.ndarray, items, allowed: np.ndarray) -> np.ndarray:
+    """Index layer of item footprints; larger items first so a small one on top keeps its cells."""
+    layer = np.full(geo.shape, -1, np.int16)
+    flat = layer.reshape(-1)
+    order = sorted(range(len(items)), key=lambda i: -items[i].size[0] * items[i].size[1])
+    for i in order:
+        corners = items[i].corners()
+        lo, hi = corners.min(0) - geo.cell, corners.max(0) + geo.cell
+        near = np.flatnonzero(np.all((centres >= lo) & (centres <= hi), axis=1))
+        inside = near[points_in_polygon(centres[near], corners)]
+        inside = inside[allowed.reshape(-1)[inside]]
+        if inside.size == 0:  # thinner than a cell: it still occupies the cell of its centre
+            r, c = _snap(geo, geo.to_cell(*items[i].center), allowed)
+            inside = np.array([r * geo.shape[1] + c])
+        flat[inside] = i
+    return layer
+
+
+def _snap(geo: GridGeometry, cell: tuple[int, int], allowed: np.ndarray, radius: int = 3):
+    """The allowed cell nearest to ``cell`` (itself if allowed)."""
+    r, c = cell
+    if geo.inside(r, c) and allowed[r, c]:
+        return r, c
+    rr, cc = np.mgrid[r - radius:r + radius + 1, c - radius:c + radius + 1]
+    ok = geo.inside(rr, cc)
+    rr, cc = rr[ok], cc[ok]
+    ok = allowed[rr, cc]
+    if not ok.any():
+        return min(max(r, 0), geo.shape[0] - 1), min(max(c, 0), geo.shape[1] - 1)
+    d = (rr[ok] - r) ** 2 + (cc[ok] - c) ** 2
+    k = int(np.argmin(d))
+    return int(rr[ok][k]), int(cc[ok][k])

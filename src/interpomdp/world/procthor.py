@@ -1,0 +1,290 @@
+"""Load ProcTHOR house JSON (real ProcTHOR-10k houses, third-party forks, or our generator's output).
+
+The schema is described in ``interpomdp/data/procthor/README.md``. Every problem with a file is raised as
+:class:`~interpomdp.errors.HouseError` naming the file, the field and the value.
+
+What becomes what:
+
+- ``rooms[]`` -> :class:`Room` (type and floor polygon).
+- ``walls[]`` that are not ``empty`` -> :class:`Wall`; a pair of coincident empty walls of two rooms and
+  every interior door -> :class:`Connection`. Exterior doors lead outside and connect nothing.
+- Top-level ``kinematic`` objects standing on the floor -> furniture (:class:`Item`): the search
+  locations and static occupancy the robot knows. Wall-mounted kinematic objects (paintings, ...) are
+  dropped: they neither block the floor nor hold objects. Kinematic objects standing on other furniture
+  (a television on its stand) are small objects on that furniture.
+- Top-level non-kinematic objects -> floor obstacles (unknown to the robot); those that can be picked up
+  are also small objects lying on the floor.
+- ``children`` (recursively) -> :class:`SmallObject` with the top-level receptacle as parent.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from interpomdp.errors import HouseError
+from interpomdp.world.assets import AssetDatabase, default_assets
+from interpomdp.world.geometry import distance_to_polygon, points_in_polygon, same_segment
+from interpomdp.world.house import Connection, House, Item, Room, SmallObject, Wall
+
+ROOM_TYPES = ("Kitchen", "LivingRoom", "Bedroom", "Bathroom")
+ELEVATED = 0.25  # metres: a kinematic object whose bottom is higher stands on other furniture
+
+
+def load_house(path: str | Path, assets: AssetDatabase | None = None) -> House:
+    """Read a ProcTHOR house JSON file into a :class:`House`."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise HouseError(f"{path}: cannot read house file ({exc.strerror or exc})") from None
+    except UnicodeDecodeError:
+        raise HouseError(f"{path}: not a text (UTF-8) file") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise HouseError(
+            f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg}); "
+            "truncated or corrupt file?"
+        ) from None
+    return house_from_json(data, name=path.stem, source=str(path), assets=assets)
+
+
+def house_from_json(
+    data: Any, name: str = "house", source: str | None = None, assets: AssetDatabase | None = None
+) -> House:
+    """Build a :class:`House` from a parsed ProcTHOR house dict."""
+    return _Parser(data, source or name, assets or default_assets()).house(name)
+
+
+class _Parser:
+    def __init__(self, data: Any, source: str, assets: AssetDatabase):
+        self.data = data
+        self.source = source
+        self.assets = assets
+
+    def fail(self, where: str, problem: str) -> HouseError:
+        return HouseError(f"{self.source}: {where}: {problem}")
+
+    def field(self, obj: Any, key: str, kind: type | tuple[type, ...], where: str) -> Any:
+        if not isinstance(obj, dict):
+            raise self.fail(where, f"expected an object, got {type(obj).__name__}")
+        if key not in obj:
+            raise self.fail(where, f"missing field {key!r}")
+        value = obj[key]
+        if not isinstance(value, kind) or isinstance(value, bool) and kind is not bool:
+            want = kind.__name__ if isinstance(kind, type) else "/".join(k.__name__ for k in kind)
+            raise self.fail(f"{where}.{key}", f"expected {want}, got {value!r:.60}")
+        return value
+
+    def number(self, obj: Any, key: str, where: str) -> float:
+        value = float(self.field(obj, key, (int, float), where))
+        if not np.isfinite(value):
+            raise self.fail(f"{where}.{key}", f"not a finite number: {value}")
+        return value
+
+    def point(self, obj: Any, where: str) -> tuple[float, float]:
+        return self.number(obj, "x", where), self.number(obj, "z", where)
+
+    # -- sections -----------------------------------------------------------------------------
+
+    def house(self, name: str) -> House:
+        if not isinstance(self.data, dict):
+            raise self.fail("top level", f"expected a house object, got {type(self.data).__name__}")
+        rooms = self.rooms()
+        walls_raw = self.field(self.data, "walls", list, "house")
+        walls, open_connections = self.walls(walls_raw, {r.id for r in rooms})
+        doors = self.doors(self.data.get("doors", []), walls_raw, {r.id for r in rooms})
+        furniture, objects, obstacles = self.objects(rooms)
+        return House(
+            name=name,
+            rooms=rooms,
+            walls=walls,
+            connections=tuple(doors + open_connections),
+            furniture=furniture,
+            objects=objects,
+            obstacles=obstacles,
+            agent_start=self.agent_start(),
+        )
+
+    def rooms(self) -> tuple[Room, ...]:
+        raw = self.field(self.data, "rooms", list, "house")
+        if not raw:
+            raise self.fail("rooms", "the house has no rooms")
+        rooms, seen = [], set()
+        for i, r in enumerate(raw):
+            where = f"rooms[{i}]"
+            rid = self.field(r, "id", str, where)
+            if rid in seen:
+                raise self.fail(where, f"duplicate room id {rid!r}")
+            seen.add(rid)
+            rtype = self.field(r, "roomType", str, where)
+            if rtype not in ROOM_TYPES:
+                raise self.fail(f"{where}.roomType", f"unknown room type {rtype!r}")
+            poly_raw = self.field(r, "floorPolygon", list, where)
+            poly = np.array([self.point(p, f"{where}.floorPolygon[{j}]")
+                             for j, p in enumerate(poly_raw)], dtype=float).reshape(-1, 2)
+            if len(poly) >= 2 and np.allclose(poly[0], poly[-1]):
+                poly = poly[:-1]
+            if len(poly) < 3:
+                raise self.fail(f"{where}.floorPolygon", "fewer than 3 vertices")
+            room = Room(rid, rtype, poly)
+            if room.area < 0.5:
+                raise self.fail(f"{where}.floorPolygon", f"degenerate room (area {room.area:.2f} m²)")
+            rooms.append(room)
+        return tuple(rooms)
+
+    def wall_segment(self, w: Any, where: str) -> tuple[tuple[float, float], tuple[float, float]]:
+        poly = self.field(w, "polygon", list, where)
+        pts = [self.point(p, f"{where}.polygon[{j}]") for j, p in enumerate(poly)]
+        # the quad's bottom edge, in the order given: door hole x runs from its first vertex
+        uniq: list[tuple[float, float]] = []
+        for p in pts:
+            if not any(np.allclose(p, q, atol=1e-4) for q in uniq):
+                uniq.append(p)
+        if len(uniq) != 2:
+            raise self.fail(f"{where}.polygon", "not a vertical wall quad")
+        return uniq[0], uniq[1]
+
+    def walls(self, raw: list, room_ids: set[str]) -> tuple[tuple[Wall, ...], list[Connection]]:
+        solid, empty = [], []
+        for i, w in enumerate(raw):
+            where = f"walls[{i}]"
+            wid = self.field(w, "id", str, where)
+            room = self.field(w, "roomId", str, where)
+            if room not in room_ids and room != "exterior":
+                raise self.fail(where, f"wall {wid!r} names unknown room {room!r}")
+            start, end = self.wall_segment(w, where)
+            (empty if w.get("empty") else solid).append(Wall(wid, room, start, end))
+        connections = []
+        for i, a in enumerate(empty):
+            for b in empty[i + 1:]:
+                if a.room != b.room and same_segment(a.start, a.end, b.start, b.end):
+                    connections.append(Connection((a.room, b.room), a.start, a.end, "open",
+                                                  f"open|{a.room}|{b.room}"))
+        return tuple(solid), connections
+
+    def doors(self, raw: Any, walls_raw: list, room_ids: set[str]) -> list[Connection]:
+        if not isinstance(raw, list):
+            raise self.fail("doors", f"expected a list, got {type(raw).__name__}")
+        walls_by_id = {w.get("id"): (j, w) for j, w in enumerate(walls_raw) if isinstance(w, dict)}
+        doors = []
+        for i, d in enumerate(raw):
+            where = f"doors[{i}]"
+            did = self.field(d, "id", str, where)
+            r0 = self.field(d, "room0", str, where)
+            r1 = self.field(d, "room1", str, where)
+            wall0 = self.field(d, "wall0", str, where)
+            wall1 = d.get("wall1", "")
+            if r0 == r1 or str(wall1).startswith("wall|exterior"):
+                continue  # the front door: leads outside
+            for r in (r0, r1):
+                if r not in room_ids:
+                    raise self.fail(where, f"door {did!r} names unknown room {r!r}")
+            if wall0 not in walls_by_id:
+                raise self.fail(where, f"door {did!r} names unknown wall {wall0!r}")
+            j, w = walls_by_id[wall0]
+            start, end = self.wall_segment(w, f"walls[{j}]")
+            hole = self.field(d, "holePolygon", list, where)
+            if len(hole) != 2:
+                raise self.fail(f"{where}.holePolygon", "expected [min, max] corners")
+            h0 = self.number(hole[0], "x", f"{where}.holePolygon[0]")
+            h1 = self.number(hole[1], "x", f"{where}.holePolygon[1]")
+            p0, p1 = np.asarray(start), np.asarray(end)
+            length = float(np.linalg.norm(p1 - p0))
+            lo, hi = sorted((h0, h1))
+            if lo < -0.05 or hi > length + 0.05 or hi - lo < 0.3:
+                raise self.fail(f"{where}.holePolygon",
+                                f"hole [{lo:.2f}, {hi:.2f}] m does not fit wall of {length:.2f} m")
+            u = (p1 - p0) / length
+            a, b = p0 + u * max(lo, 0.0), p0 + u * min(hi, length)
+            doors.append(Connection((r0, r1), (float(a[0]), float(a[1])),
+                                    (float(b[0]), float(b[1])), "door", did))
+        return doors
+
+    def objects(self, rooms: tuple[Room, ...]):
+        raw = self.field(self.data, "objects", list, "house")
+        furniture, objects, obstacles, elevated = [], [], [], []
+        for i, o in enumerate(raw):
+            where = f"objects[{i}]"
+            oid, asset, center, yaw = self.pose(o, where)
+            room = self.room_of(center, rooms)
+            bottom = self.height(o, where) - asset.size[1] / 2
+            if o.get("kinematic") and self.assets.flag("onWall", asset.type):
+                continue
+            if o.get("kinematic") and bottom > ELEVATED:
+                # a television on its stand, a microwave on a counter: an object, not floor furniture
+                elevated.append((oid, asset, center, self.height(o, where), room))
+            elif o.get("kinematic"):
+                item = Item(oid, asset.type, asset.asset_id, room, center,
+                            (asset.size[0], asset.size[2]), yaw, asset.size[1])
+                furniture.append(item)
+                objects.extend(self.children(o, item.id, where, rooms))
+            elif not o.get("kinematic"):
+                item = Item(oid, asset.type, asset.asset_id, room, center,
+                            (asset.size[0], asset.size[2]), yaw, asset.size[1])
+                obstacles.append(item)
+                if asset.pickupable:
+                    objects.append(SmallObject(oid, asset.type, asset.asset_id, room, center,
+                                               self.height(o, where), None))
+                objects.extend(self.children(o, None, where, rooms))
+        for oid, asset, center, height, room in elevated:
+            below = [f for f in furniture
+                     if points_in_polygon(np.asarray([center]), f.corners())[0]]
+            parent = min(below, key=lambda f: f.size[0] * f.size[1]).id if below else None
+            objects.append(SmallObject(oid, asset.type, asset.asset_id, room, center, height, parent))
+        ids = [x.id for x in (*furniture, *objects)]
+        if len(set(ids)) != len(ids):
+            dup = next(x for x in ids if ids.count(x) > 1)
+            raise self.fail("objects", f"duplicate object id {dup!r}")
+        return tuple(furniture), tuple(objects), tuple(obstacles)
+
+    def children(self, o: dict, parent: str | None, where: str, rooms) -> list[SmallObject]:
+        kids = o.get("children") or []
+        if not isinstance(kids, list):
+            raise self.fail(f"{where}.children", "expected a list")
+        out = []
+        for j, c in enumerate(kids):
+            cw = f"{where}.children[{j}]"
+            cid, asset, pos, _ = self.pose(c, cw)
+            out.append(SmallObject(cid, asset.type, asset.asset_id, self.room_of(pos, rooms), pos,
+                                   self.height(c, cw), parent))
+            out.extend(self.children(c, parent, cw, rooms))
+        return out
+
+    def pose(self, o: Any, where: str):
+        oid = self.field(o, "id", str, where)
+        asset_id = self.field(o, "assetId", str, where)
+        if asset_id not in self.assets:
+            raise self.fail(where, f"unknown assetId {asset_id!r} of object {oid!r} "
+                                   "(not in asset-database.json)")
+        center = self.point(self.field(o, "position", dict, where), f"{where}.position")
+        rotation = o.get("rotation") or {}
+        yaw = float(rotation.get("y", 0.0)) if isinstance(rotation, dict) else 0.0
+        return oid, self.assets[asset_id], center, yaw
+
+    def height(self, o: dict, where: str) -> float:
+        return float(o["position"].get("y", 0.0))
+
+    def room_of(self, point: tuple[float, float], rooms: tuple[Room, ...]) -> str | None:
+        p = np.asarray([point])
+        for r in rooms:
+            if points_in_polygon(p, r.polygon)[0]:
+                return r.id
+        # on a boundary or just outside (objects hanging over a wall): the nearest room within 0.5 m
+        dist = [distance_to_polygon(p[0], r.polygon) for r in rooms]
+        k = int(np.argmin(dist))
+        return rooms[k].id if dist[k] < 0.5 else None
+
+    def agent_start(self) -> tuple[float, float, float] | None:
+        agent = (self.data.get("metadata") or {}).get("agent")
+        if not isinstance(agent, dict) or not isinstance(agent.get("position"), dict):
+            return None
+        pos, rot = agent["position"], agent.get("rotation") or {}
+        try:
+            return float(pos["x"]), float(pos["z"]), float(rot.get("y", 0.0))
+        except (KeyError, TypeError, ValueError):
+            return None
