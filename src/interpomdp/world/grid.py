@@ -7,7 +7,7 @@ grid's shape; flat cell indices are ``r * cols + c``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage
@@ -48,18 +48,85 @@ class GridGeometry:
 
 
 @dataclass(frozen=True, eq=False)
-class HouseGrid:
-    """A house rasterised: the static layers (known to the robot) and the ground-truth layers."""
+class FloorPlan:
+    """The static layers of a house: what the robot knows before it starts."""
 
-    house: House
     geometry: GridGeometry
     room: np.ndarray  # int16 room index, -1 outside every room
     wall: np.ndarray  # bool
     opening: np.ndarray  # bool: door and open-wall passage cells
     furniture: np.ndarray  # int16 furniture index, -1 none
-    obstacle: np.ndarray  # int16 index into house.obstacles, -1 none (ground truth)
-    object_cells: np.ndarray  # (n_objects, 2) int (row, col) of each small object
-    _cache: dict = field(default_factory=dict, repr=False)
+    room_ids: tuple[str, ...]
+    name: str
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.geometry.shape
+
+    @property
+    def n_furniture(self) -> int:
+        return int(self.furniture.max()) + 1 if self.furniture.size else 0
+
+    @property
+    def free(self) -> np.ndarray:
+        """Cells the robot may stand on as far as the static map says (obstacles not counted)."""
+        return (self.room >= 0) & ~self.wall & (self.furniture < 0)
+
+    def visibility_codes(self, obstacles: np.ndarray | None = None, n_furniture: int | None = None
+                         ) -> np.ndarray:
+        """int32 codes for ray casting: FREE, HARD (wall, outside) or an item id (>= 0).
+
+        Items are low blocks a ray runs across and stops leaving: furniture ``i`` has id ``i``;
+        ``obstacles``, an int layer of obstacle indices (-1 none), gives obstacle ``k`` the id
+        ``n_furniture + k``.
+        """
+        codes = self.furniture.astype(np.int32)
+        codes[codes < 0] = FREE
+        if obstacles is not None:
+            base = self.n_furniture if n_furniture is None else n_furniture
+            codes = np.where(obstacles >= 0, base + obstacles, codes)
+        codes[(self.room < 0) | self.wall] = HARD
+        return codes
+
+    def components(self, passable: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+        """4-connected components of passable cells (default: :attr:`free`)."""
+        return ndimage.label(self.free if passable is None else passable)
+
+    def check_connected(self, passable: np.ndarray | None = None) -> np.ndarray:
+        """Raise :class:`HouseError` unless one component of passable cells reaches every room.
+
+        Returns that component as a bool mask (the cells reachable from anywhere in the house).
+        """
+        passable = self.free if passable is None else passable
+        labels, n = self.components(passable)
+        if n == 0:
+            raise HouseError(f"{self.name}: no free floor cell at all")
+        sizes = np.bincount(labels.reshape(-1), minlength=n + 1)
+        sizes[0] = 0
+        main = labels == int(np.argmax(sizes))
+        missing = [rid for i, rid in enumerate(self.room_ids) if not np.any(main & (self.room == i))]
+        if missing:
+            raise HouseError(
+                f"{self.name}: disconnected house: room(s) {', '.join(missing)} cannot be "
+                "reached from the rest through doors or open walls")
+        return main
+
+    def flat(self, cells: np.ndarray) -> np.ndarray:
+        cells = np.asarray(cells).reshape(-1, 2)
+        return cells[:, 0] * self.shape[1] + cells[:, 1]
+
+    def unflat(self, flat: np.ndarray) -> np.ndarray:
+        flat = np.asarray(flat)
+        return np.stack([flat // self.shape[1], flat % self.shape[1]], axis=-1)
+
+
+@dataclass(frozen=True, eq=False)
+class HouseGrid(FloorPlan):
+    """A house rasterised: the floor plan plus the ground truth (obstacles, objects)."""
+
+    house: House | None = None
+    obstacle: np.ndarray | None = None  # int16 index into house.obstacles, -1 none
+    object_cells: np.ndarray | None = None  # (n_objects, 2) int (row, col) of each small object
 
     @classmethod
     def from_house(cls, house: House, cell: float = 0.25) -> HouseGrid:
@@ -93,67 +160,13 @@ class HouseGrid:
         for i, o in enumerate(house.objects):
             on = furniture == index[o.parent] if o.parent in index else walkable_or_furniture
             objects[i] = _snap(geo, geo.to_cell(*o.position), on, radius=max(shape))
-        return cls(house, geo, room, wall, opening, furniture, obstacle, objects)
+        return cls(geo, room, wall, opening, furniture, tuple(r.id for r in house.rooms), house.name,
+                   house, obstacle, objects)
 
-    # -- derived layers ---------------------------------------------------------------------------
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        return self.geometry.shape
-
-    @property
-    def free(self) -> np.ndarray:
-        """Cells the robot may stand on as far as the known map says (obstacles not counted)."""
-        return (self.room >= 0) & ~self.wall & (self.furniture < 0)
-
-    def visibility_codes(self, obstacles: np.ndarray | None = None) -> np.ndarray:
-        """int32 codes for ray casting: FREE, HARD (wall, outside) or an item id (>= 0).
-
-        Items are low blocks a ray runs across and stops leaving: furniture ``i`` has id ``i``;
-        ``obstacles``, an int layer of obstacle indices (-1 none) such as :attr:`obstacle`, gives
-        obstacle ``k`` the id ``len(furniture) + k``.
-        """
-        codes = self.furniture.astype(np.int32)
-        codes[codes < 0] = FREE
-        if obstacles is not None:
-            codes = np.where(obstacles >= 0, len(self.house.furniture) + obstacles, codes)
-        codes[(self.room < 0) | self.wall] = HARD
-        return codes
-
-    def components(self, passable: np.ndarray | None = None) -> tuple[np.ndarray, int]:
-        """4-connected components of passable cells (default: :attr:`free`)."""
-        return ndimage.label(self.free if passable is None else passable)
-
-    def check_connected(self, passable: np.ndarray | None = None) -> np.ndarray:
-        """Raise :class:`HouseError` unless one component of passable cells reaches every room.
-
-        Returns that component as a bool mask (the cells reachable from anywhere in the house).
-        """
-        passable = self.free if passable is None else passable
-        labels, n = self.components(passable)
-        if n == 0:
-            raise HouseError(f"{self.house.name}: no free floor cell at all")
-        sizes = np.bincount(labels.reshape(-1), minlength=n + 1)
-        sizes[0] = 0
-        main = labels == int(np.argmax(sizes))
-        missing = [r.id for i, r in enumerate(self.house.rooms)
-                   if not np.any(main & (self.room == i))]
-        if missing:
-            raise HouseError(
-                f"{self.house.name}: disconnected house: room(s) {', '.join(missing)} cannot be "
-                "reached from the rest through doors or open walls")
-        return main
-
-    def furniture_cells(self, index: int) -> np.ndarray:
-        """(n, 2) cells of one furniture item."""
-        key = ("furniture_cells", index)
-        if key not in self._cache:
-            self._cache[key] = np.argwhere(self.furniture == index)
-        return self._cache[key]
-
-    def flat(self, cells: np.ndarray) -> np.ndarray:
-        cells = np.asarray(cells).reshape(-1, 2)
-        return cells[:, 0] * self.shape[1] + cells[:, 1]
+    def floor_plan(self) -> FloorPlan:
+        """The static layers alone (copies): no obstacles, no objects."""
+        return FloorPlan(self.geometry, self.room.copy(), self.wall.copy(), self.opening.copy(),
+                         self.furniture.copy(), self.room_ids, self.name)
 
 
 def _cell_centres(geo: GridGeometry) -> np.ndarray:

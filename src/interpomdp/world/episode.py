@@ -1,0 +1,165 @@
+"""One search mission's ground truth: a rasterised house, seeded clutter, the targets and a start pose.
+
+Everything here is drawn from one ``numpy.random.Generator``, so a (house, seed) pair fixes the episode
+for every method that is compared on it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from interpomdp.errors import ConfigError
+from interpomdp.world.grid import HEADINGS, HouseGrid
+from interpomdp.world.house import Item
+from interpomdp.world.visibility import sees
+
+CLUTTER_TYPES = ("Box", "GarbageCan", "HousePlant", "BasketBall", "Dumbbell", "LaundryHamper",
+                 "TeddyBear", "Boots")
+
+
+@dataclass(frozen=True)
+class EpisodeConfig:
+    num_targets: int = 3
+    target_types: tuple[str, ...] | None = None  # None: drawn from the house's observable objects
+    clutter: float = 0.02  # extra one-cell obstacles, as a share of the free floor cells
+    depth_m: float = 2.0  # camera depth, used to keep every target observable
+    start: str = "random"  # "random" reachable cell and heading, or "house" (metadata.agent)
+
+
+@dataclass(frozen=True, eq=False)
+class Episode:
+    """Ground truth of one mission. Only the simulator reads it; agents never see it."""
+
+    grid: HouseGrid
+    obstacles: tuple[Item, ...]  # the house's floor objects, then the seeded clutter
+    obstacle: np.ndarray  # int16 layer: index into ``obstacles``, -1 none
+    targets: tuple[str, ...]  # target object types, in the order given to the robot
+    target_objects: tuple[tuple[int, ...], ...]  # per target: indices of its instances (house.objects)
+    start: tuple[int, int, int]  # (row, col, heading)
+    seed: int | None = None
+
+    @property
+    def house(self):
+        return self.grid.house
+
+    @property
+    def passable(self) -> np.ndarray:
+        return self.grid.free & (self.obstacle < 0)
+
+    def visibility_codes(self) -> np.ndarray:
+        return self.grid.visibility_codes(self.obstacle, len(self.house.furniture))
+
+
+def observable_objects(grid: HouseGrid, obstacle: np.ndarray, reachable: np.ndarray,
+                       depth_cells: float) -> np.ndarray:
+    """Bool per small object: seen from some reachable cell with the given obstacles in place."""
+    codes = grid.visibility_codes(obstacle, len(grid.house.furniture))
+    viewers = np.argwhere(reachable)
+    out = np.zeros(len(grid.house.objects), bool)
+    for i, cell in enumerate(grid.object_cells):
+        r, c = cell
+        near = np.abs(viewers[:, 0] - r) + np.abs(viewers[:, 1] - c) <= 2 * depth_cells
+        out[i] = bool(sees(codes, viewers[near], (int(r), int(c)), depth_cells).any())
+    return out
+
+
+def make_episode(grid: HouseGrid, rng: np.random.Generator, config: EpisodeConfig = EpisodeConfig(),
+                 seed: int | None = None) -> Episode:
+    """Draw clutter, targets and a start pose for ``grid``'s house."""
+    house = grid.house
+    depth = config.depth_m / grid.geometry.cell
+    if config.num_targets < 1:
+        raise ConfigError(f"num_targets must be at least 1, got {config.num_targets}")
+    obstacle = grid.obstacle.copy()
+    obstacles = list(house.obstacles)
+    reachable = grid.check_connected(grid.free & (obstacle < 0))
+
+    # clutter, one cell each, never on a passage and never cutting a room off
+    spots = np.argwhere(reachable & ~_near(grid.opening, 1))
+    want = int(round(config.clutter * reachable.sum()))
+    for r, c in spots[rng.permutation(len(spots))]:
+        if want == 0:
+            break
+        trial = obstacle.copy()
+        trial[r, c] = len(obstacles)
+        passable = grid.free & (trial < 0)
+        if not _still_connected(grid, passable, reachable, (r, c)):
+            continue
+        x, z = grid.geometry.to_world(r, c)
+        obstacles.append(Item(f"Clutter|{len(obstacles)}", str(rng.choice(CLUTTER_TYPES)), "",
+                              grid.room_ids[grid.room[r, c]], (x, z),
+                              (grid.geometry.cell, grid.geometry.cell)))
+        obstacle = trial
+        reachable = reachable & passable
+        want -= 1
+    reachable = grid.check_connected(grid.free & (obstacle < 0))
+
+    observable = observable_objects(grid, obstacle, reachable, depth)
+    by_type: dict[str, list[int]] = {}
+    for i, o in enumerate(house.objects):
+        if observable[i]:
+            by_type.setdefault(o.type, []).append(i)
+    targets = _choose_targets(house, by_type, config, rng)
+    target_objects = tuple(tuple(by_type[t]) for t in targets)
+
+    start = _start_pose(grid, reachable, config, rng)
+    return Episode(grid, tuple(obstacles), obstacle, targets, target_objects, start, seed)
+
+
+def _choose_targets(house, by_type: dict[str, list[int]], config: EpisodeConfig,
+                    rng: np.random.Generator) -> tuple[str, ...]:
+    if config.target_types is not None:
+        present = {o.type for o in house.objects}
+        for t in config.target_types:
+            if t not in present:
+                known = ", ".join(sorted(present))
+                raise ConfigError(f"target type {t!r} is not in house {house.name} "
+                                  f"(its object types: {known})")
+            if t not in by_type:
+                raise ConfigError(f"target type {t!r} cannot be seen from anywhere the robot can "
+                                  f"reach in house {house.name}")
+        if len(set(config.target_types)) != len(config.target_types):
+            raise ConfigError(f"duplicate target types in {config.target_types}")
+        return tuple(config.target_types)
+    types = sorted(by_type)
+    if len(types) < config.num_targets:
+        raise ConfigError(f"house {house.name} has only {len(types)} observable object types, "
+                          f"fewer than the {config.num_targets} targets asked for")
+    picks = rng.choice(len(types), size=config.num_targets, replace=False)
+    return tuple(types[i] for i in picks)
+
+
+def _start_pose(grid: HouseGrid, reachable: np.ndarray, config: EpisodeConfig,
+                rng: np.random.Generator) -> tuple[int, int, int]:
+    if config.start == "house" and grid.house.agent_start is not None:
+        x, z, yaw = grid.house.agent_start
+        r, c = grid.geometry.to_cell(x, z)
+        if grid.geometry.inside(r, c) and reachable[r, c]:
+            # Unity yaw 0 faces +z, 90 faces +x; our heading 0 faces +x, counter-clockwise
+            heading = int(round((90.0 - yaw) / 45.0)) % 8
+            return int(r), int(c), heading
+    elif config.start not in ("random", "house"):
+        raise ConfigError(f"start must be 'random' or 'house', got {config.start!r}")
+    cells = np.argwhere(reachable & ~_near(grid.opening, 1))
+    r, c = cells[rng.integers(len(cells))]
+    return int(r), int(c), int(rng.integers(len(HEADINGS)))
+
+
+def _near(mask: np.ndarray, radius: int) -> np.ndarray:
+    return ndimage.binary_dilation(mask, iterations=radius) if radius else mask
+
+
+def _still_connected(grid: HouseGrid, passable: np.ndarray, reachable: np.ndarray,
+                     cell: tuple[int, int]) -> bool:
+    """Whether removing ``cell`` keeps the reachable region in one piece (checked locally first)."""
+    r, c = cell
+    ring = [(r + dr, c + dc) for dr, dc in ((0, 1), (1, 0), (0, -1), (-1, 0))]
+    ring = [(a, b) for a, b in ring if passable[a, b]]
+    if len(ring) <= 1:
+        return True
+    labels, _ = grid.components(passable & reachable)
+    return len({labels[a, b] for a, b in ring}) == 1
