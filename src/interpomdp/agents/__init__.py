@@ -1,1 +1,37 @@
-"""agents"""
+"""Search agents. Every method is reached by name through :func:`make_agent`.
+
+Each agent sees the world only through :class:`interpomdp.sim.robot.Robot`.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from interpomdp.errors import ConfigError
+
+# name -> "module:Class"; imported lazily so optional dependencies stay optional
+AGENTS: dict[str, str] = {
+    "inter-pomdp": "interpomdp.agents.inter_pomdp:InterPOMDPAgent",
+    "cos-pomdp": "interpomdp.agents.cos_pomdp:COSPOMDPAgent",
+    "csg-tl": "interpomdp.agents.csg_tl:CSGTLAgent",
+    "greedy": "interpomdp.agents.greedy:GreedyAgent",
+    "random": "interpomdp.agents.random_agent:RandomAgent",
+    "oracle": "interpomdp.agents.oracle:OracleAgent",
+}
+
+
+def agent_class(name: str):
+    if name not in AGENTS:
+        raise ConfigError(f"unknown method {name!r}; choose from {', '.join(AGENTS)}")
+    module, cls = AGENTS[name].split(":")
+    try:
+        return getattr(importlib.import_module(module), cls)
+    except ModuleNotFoundError as exc:
+        if exc.name == module:
+            raise ConfigError(f"method {name!r} is not available in this build") from None
+        raise
+
+
+def make_agent(name: str, **options):
+    """A fresh agent of method ``name``; ``options`` go to its constructor."""
+    return agent_class(name)(**options)
