@@ -1,0 +1,173 @@
+"""A finite POMDP stored as arrays: the compiled planner's input, and a Python generative model.
+
+Transitions are sparse with a fixed branching ``K``: from state ``s`` under action ``a`` the next
+state is ``next_states[s, a, k]`` with probability ``next_probs[s, a, k]`` and reward
+``rewards[s, a, k]``.
+Observations depend on the action and the next state: ``obs_probs[a, s', o]``. Reaching a state with
+``terminal[s']`` ends a simulation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from interpomdp.errors import ConfigError
+
+_PROB_TOL = 1e-6
+
+
+def _check_distribution(name: str, probs: np.ndarray) -> None:
+    if not np.all(np.isfinite(probs)) or probs.min(initial=0.0) < 0.0:
+        raise ConfigError(f"TabularPOMDP.{name}: probabilities must be finite and >= 0")
+    sums = probs.sum(axis=-1)
+    bad = np.argwhere(np.abs(sums - 1.0) > _PROB_TOL)
+    if len(bad):
+        idx = tuple(int(i) for i in bad[0])
+        raise ConfigError(
+            f"TabularPOMDP.{name}{list(idx)} sums to {sums[idx]:.6g}, expected 1 (last axis)"
+        )
+
+
+def _cumulative(probs: np.ndarray) -> np.ndarray:
+    cum = np.cumsum(probs, axis=-1)
+    cum[..., -1] = 1.0
+    return cum
+
+
+@dataclass(frozen=True)
+class TabularPOMDP:
+    """A finite POMDP with integer states ``0..S-1``, actions ``0..A-1``, observations ``0..O-1``.
+
+    Attributes:
+        next_states: (S, A, K) int64, the possible next states.
+        next_probs: (S, A, K) float64, their probabilities (each [s, a, :] sums to 1).
+        rewards: (S, A, K) float64, the reward of each transition.
+        obs_probs: (A, S, O) float64, P(o | a, s') (each [a, s', :] sums to 1).
+        terminal: (S,) bool, states that end a simulation when reached.
+        legal: (S, A) bool, the legal actions per state (at least one per state).
+    """
+
+    next_states: np.ndarray
+    next_probs: np.ndarray
+    rewards: np.ndarray
+    obs_probs: np.ndarray
+    terminal: np.ndarray
+    legal: np.ndarray
+    next_cum: np.ndarray = field(init=False, repr=False)
+    obs_cum: np.ndarray = field(init=False, repr=False)
+    legal_lists: np.ndarray = field(init=False, repr=False)
+    legal_counts: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        arrays = {
+            "next_states": np.ascontiguousarray(self.next_states, dtype=np.int64),
+            "next_probs": np.ascontiguousarray(self.next_probs, dtype=np.float64),
+            "rewards": np.ascontiguousarray(self.rewards, dtype=np.float64),
+            "obs_probs": np.ascontiguousarray(self.obs_probs, dtype=np.float64),
+            "terminal": np.ascontiguousarray(self.terminal, dtype=np.bool_),
+            "legal": np.ascontiguousarray(self.legal, dtype=np.bool_),
+        }
+        for name, value in arrays.items():
+            object.__setattr__(self, name, value)
+        ns = self.next_states
+        if ns.ndim != 3:
+            raise ConfigError(f"TabularPOMDP.next_states must be (S, A, K), got shape {ns.shape}")
+        n_states, n_actions, _ = ns.shape
+        for name in ("next_probs", "rewards"):
+            if arrays[name].shape != ns.shape:
+                raise ConfigError(
+                    f"TabularPOMDP.{name} has shape {arrays[name].shape}, expected {ns.shape}"
+                )
+        if self.obs_probs.ndim != 3 or self.obs_probs.shape[:2] != (n_actions, n_states):
+            raise ConfigError(
+                f"TabularPOMDP.obs_probs has shape {self.obs_probs.shape}, "
+                f"expected ({n_actions}, {n_states}, O)"
+            )
+        if self.terminal.shape != (n_states,):
+            raise ConfigError(
+                f"TabularPOMDP.terminal has shape {self.terminal.shape}, expected ({n_states},)"
+            )
+        if self.legal.shape != (n_states, n_actions):
+            raise ConfigError(
+                f"TabularPOMDP.legal has shape {self.legal.shape}, "
+                f"expected ({n_states}, {n_actions})"
+            )
+        if ns.min() < 0 or ns.max() >= n_states:
+            raise ConfigError(f"TabularPOMDP.next_states has ids outside 0..{n_states - 1}")
+        if not np.all(np.isfinite(self.rewards)):
+            raise ConfigError("TabularPOMDP.rewards must be finite")
+        no_action = np.flatnonzero(~self.legal.any(axis=1))
+        if len(no_action):
+            raise ConfigError(f"TabularPOMDP.legal: state {int(no_action[0])} has no legal action")
+        _check_distribution("next_probs", self.next_probs)
+        _check_distribution("obs_probs", self.obs_probs)
+        order = np.argsort(~self.legal, axis=1, kind="stable")
+        object.__setattr__(self, "next_cum", _cumulative(self.next_probs))
+        object.__setattr__(self, "obs_cum", _cumulative(self.obs_probs))
+        object.__setattr__(self, "legal_lists", np.ascontiguousarray(order, dtype=np.int64))
+        object.__setattr__(self, "legal_counts", self.legal.sum(axis=1).astype(np.int64))
+
+    @classmethod
+    def from_dense(
+        cls,
+        transition: np.ndarray,
+        observation: np.ndarray,
+        reward: np.ndarray,
+        terminal: np.ndarray | None = None,
+        legal: np.ndarray | None = None,
+    ) -> TabularPOMDP:
+        """Build from dense tables: T[s, a, s'], Z[a, s', o], R[s, a] or R[s, a, s']."""
+        transition = np.asarray(transition, dtype=np.float64)
+        if transition.ndim != 3 or transition.shape[0] != transition.shape[2]:
+            raise ConfigError(f"transition must be (S, A, S), got shape {transition.shape}")
+        n_states, n_actions, _ = transition.shape
+        reward = np.asarray(reward, dtype=np.float64)
+        if reward.shape == (n_states, n_actions):
+            reward = np.broadcast_to(reward[:, :, None], transition.shape)
+        elif reward.shape != transition.shape:
+            raise ConfigError(f"reward must be (S, A) or (S, A, S), got shape {reward.shape}")
+        branching = max(1, int((transition > 0).sum(axis=2).max()))
+        order = np.argsort(-transition, axis=2, kind="stable")[:, :, :branching]
+        return cls(
+            next_states=order,
+            next_probs=np.take_along_axis(transition, order, axis=2),
+            rewards=np.take_along_axis(reward, order, axis=2),
+            obs_probs=observation,
+            terminal=np.zeros(n_states, bool) if terminal is None else terminal,
+            legal=np.ones((n_states, n_actions), bool) if legal is None else legal,
+        )
+
+    @property
+    def n_states(self) -> int:
+        """Number of states S."""
+        return self.next_states.shape[0]
+
+    @property
+    def n_actions(self) -> int:
+        """Number of actions A."""
+        return self.next_states.shape[1]
+
+    @property
+    def n_observations(self) -> int:
+        """Number of observations O."""
+        return self.obs_probs.shape[2]
+
+    def legal_actions(self, state: int) -> np.ndarray:
+        """The legal actions of ``state``, ascending."""
+        return self.legal_lists[state, : self.legal_counts[state]]
+
+    def step(
+        self, state: int, action: int, rng: np.random.Generator
+    ) -> tuple[int, int, float, bool]:
+        """Sample ``(next_state, observation, reward, done)`` (the Python generative model)."""
+        k = int(np.searchsorted(self.next_cum[state, action], rng.random(), side="right"))
+        next_state = int(self.next_states[state, action, k])
+        obs = int(np.searchsorted(self.obs_cum[action, next_state], rng.random(), side="right"))
+        return (
+            next_state,
+            obs,
+            float(self.rewards[state, action, k]),
+            bool(self.terminal[next_state]),
+        )
