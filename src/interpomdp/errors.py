@@ -11,3 +11,7 @@ class HouseError(InterPOMDPError):
 
 class ConfigError(InterPOMDPError):
     """An option or argument has an invalid value (unknown object type, method, backend, ...)."""
+
+
+class BeliefError(InterPOMDPError):
+    """A belief cannot be built or updated: invalid probabilities, or no mass left after an update."""
