@@ -1,0 +1,231 @@
+"""A Gymnasium environment around the simulator: ``gymnasium.make("interpomdp/HouseSearch-v0")``.
+
+Importing this module registers the environment (the package's ``gymnasium.envs`` entry point calls
+:func:`register_envs` too). Gymnasium 1.x does not import entry points by itself, so import this
+module first, or name it in the id:
+``gymnasium.make("interpomdp.sim.gym_env:interpomdp/HouseSearch-v0")``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from interpomdp.errors import ConfigError
+from interpomdp.eval.runner import RunConfig, episode_for, load_grid, sensor_config
+from interpomdp.maps.occupancy import OccupancyMap
+from interpomdp.sim.robot import MoveResult, Observation
+from interpomdp.sim.simulator import Simulator, robot_for
+from interpomdp.world.assets import default_assets
+from interpomdp.world.episode import EpisodeConfig
+
+ENV_ID = "interpomdp/HouseSearch-v0"
+
+MOVE_AHEAD, TURN_LEFT, TURN_RIGHT, SENSE, DECLARE = range(5)
+ACTIONS = ("move_ahead", "turn_left", "turn_right", "sense", "declare")
+
+# codes of the observation's "map" layer
+UNKNOWN, FREE_SEEN, STATIC_OCCUPIED, OBSTACLE_SEEN = range(4)
+
+REWARD_DECLARE_SUCCESS = 100.0
+REWARD_DECLARE_FAILURE = -100.0
+REWARD_ACTION = -1.0
+REWARD_COLLISION = -10.0
+
+_COLOURS = np.array([
+    (40, 40, 40),  # outside
+    (150, 150, 150),  # unknown floor
+    (235, 235, 225),  # floor seen free
+    (139, 99, 63),  # furniture
+    (70, 70, 80),  # wall
+    (200, 40, 40),  # obstacle seen
+    (110, 60, 60),  # obstacle not yet seen
+], np.uint8)
+
+
+class HouseSearchEnv(gym.Env):
+    """Multi-object search in one house, the paper's problem as a Gymnasium environment.
+
+    Each :meth:`reset` starts a new mission (clutter, targets, start pose) in the same house,
+    drawn by :func:`interpomdp.eval.runner.episode_for` from the reset seed; the spaces are fixed
+    by the house and ``num_targets``.
+
+    **Actions** (``Discrete(5)``): 0 move_ahead, 1 turn_left, 2 turn_right (45 degrees), 3 sense,
+    4 declare.
+
+    **Observation** (``Dict``), only what the robot itself knows (no ground truth):
+
+    - ``"pose"``: ``MultiDiscrete([rows, cols, 8])``: the robot's cell and heading (0 = +x, counter-
+      clockwise in 45 degree steps).
+    - ``"map"``: ``Box(0, 3, (rows, cols), uint8)``: 0 unknown (free on the static map, never seen),
+      1 seen free, 2 static occupied (wall, furniture, outside the house: known from the start),
+      3 obstacle discovered (seen by a Sense or bumped into).
+    - ``"targets"``: ``MultiDiscrete([n_types] * num_targets)``: the target object types, as indices
+      into :attr:`object_types`.
+    - ``"found"``: ``MultiBinary(num_targets)``: which targets have been found.
+
+    **Reward** (the paper's model): -1 for every motion primitive and every Sense, a further -10
+    when a move collides with an obstacle, +100 for a Declare once every target is found, -100 for a
+    Declare before that.
+
+    **Episode end**: ``terminated`` on Declare; ``truncated`` when the simulator's step limit
+    (primitives plus Senses) runs out before a Declare.
+
+    **Info**: ``targets`` (type names), ``steps_left``; after a move ``collided``; after a Sense
+    ``newly_found``; at the end ``success`` and ``metrics`` (the paper's metrics, per target in the
+    order found).
+
+    Args:
+        house: a ProcTHOR house JSON path (neither this nor ``generate``: the default house).
+        generate: a house-generator seed instead of a file.
+        num_targets: targets per mission.
+        fov_deg: camera field of view, degrees.
+        depth_m: camera depth, metres (targets count as found within it).
+        step_limit: primitives plus Senses before the mission is truncated.
+        clutter: extra one-cell floor obstacles, as a share of the free floor cells.
+        cell: grid cell size, metres.
+        render_mode: ``None`` or ``"rgb_array"`` (a top-down picture).
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 4}
+
+    def __init__(self, house: str | Path | None = None, generate: int | None = None,
+                 num_targets: int = 3, fov_deg: float = 90.0, depth_m: float = 2.0,
+                 step_limit: int = 500, clutter: float = 0.02, cell: float = 0.25,
+                 render_mode: str | None = None):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ConfigError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if step_limit < 1:
+            raise ConfigError(f"step_limit must be at least 1, got {step_limit}")
+        self.render_mode = render_mode
+        self.grid = load_grid(house, generate, cell)
+        self.config = RunConfig(
+            episode=EpisodeConfig(num_targets=num_targets, clutter=clutter),
+            sim=replace(sensor_config(fov_deg, depth_m), step_limit=step_limit),
+            cell=cell,
+        )
+        self.object_types: tuple[str, ...] = tuple(sorted(default_assets().types))
+        self._type_index = {t: i for i, t in enumerate(self.object_types)}
+        rows, cols = self.grid.shape
+        self.action_space = spaces.Discrete(len(ACTIONS))
+        self.observation_space = spaces.Dict({
+            "pose": spaces.MultiDiscrete([rows, cols, 8]),
+            "map": spaces.Box(0, OBSTACLE_SEEN, (rows, cols), np.uint8),
+            "targets": spaces.MultiDiscrete([len(self.object_types)] * num_targets),
+            "found": spaces.MultiBinary(num_targets),
+        })
+        self._sim: Simulator | None = None
+
+    # -- Gymnasium API ---------------------------------------------------------------------------
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        episode_seed = int(self.np_random.integers(2**31 - 1)) if seed is None else int(seed)
+        episode = episode_for(self.grid, episode_seed, self.config)
+        self._sim = Simulator(episode, self.config.sim, np.random.default_rng([episode_seed, 2]))
+        self._robot = robot_for(self._sim)
+        self._map = OccupancyMap(self._robot.known)
+        self._mark_standing()
+        return self._observation(), self._info()
+
+    def step(self, action):
+        if self._sim is None:
+            raise gym.error.ResetNeeded("call reset() before step()")
+        action = int(action)
+        if not 0 <= action < len(ACTIONS):
+            raise ConfigError(f"action must be in 0..{len(ACTIONS) - 1}, got {action}")
+        robot = self._robot
+        info: dict[str, Any] = {}
+        reward = 0.0
+        terminated = False
+        if action == DECLARE:
+            success = robot.declare()
+            reward = REWARD_DECLARE_SUCCESS if success else REWARD_DECLARE_FAILURE
+            terminated = True
+        elif action == SENSE:
+            obs: Observation = robot.sense()
+            self._map.update_sense(obs)
+            reward = REWARD_ACTION
+            info["newly_found"] = obs.newly_found
+        else:
+            result: MoveResult = (robot.move_ahead, robot.turn_left, robot.turn_right)[action]()
+            self._map.update_move(result)
+            self._mark_standing()
+            reward = REWARD_ACTION + (REWARD_COLLISION if result.collided else 0.0)
+            info["collided"] = result.collided
+        truncated = robot.done and not terminated
+        info.update(self._info())
+        return self._observation(), reward, terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        """An (H, W, 3) uint8 top-down picture: the agent's map over the house, robot in blue."""
+        if self.render_mode is None or self._sim is None:
+            return None
+        return self._render_array()
+
+    # -- internals -------------------------------------------------------------------------------
+
+    def _mark_standing(self) -> None:
+        """The cell the robot stands on is known free."""
+        self._map.seen[self._robot.pose.cell] = True
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        pose = self._robot.pose
+        known = np.full(self.grid.shape, UNKNOWN, np.uint8)
+        known[self._map.seen] = FREE_SEEN
+        known[self._map.static_blocked] = STATIC_OCCUPIED
+        known[self._map.obstacle] = OBSTACLE_SEEN
+        targets = self._robot.known.target_types
+        found = self._robot.found
+        return {
+            "pose": np.array([pose.row, pose.col, pose.heading], np.int64),
+            "map": known,
+            "targets": np.array([self._type_index[t] for t in targets], np.int64),
+            "found": np.array([t in found for t in targets], np.int8),
+        }
+
+    def _info(self) -> dict[str, Any]:
+        info: dict[str, Any] = {"targets": self._robot.known.target_types,
+                                "steps_left": self._robot.steps_left}
+        if self._robot.done:
+            info["success"] = self._sim.metrics.success
+            info["metrics"] = self._sim.metrics.as_dict()
+        return info
+
+    def _render_array(self, scale: int = 8) -> np.ndarray:
+        grid, episode = self.grid, self._sim.episode
+        layer = np.where(grid.room >= 0, 1, 0)
+        layer[self._map.seen] = 2
+        layer[grid.furniture >= 0] = 3
+        layer[grid.wall] = 4
+        layer[(episode.obstacle >= 0) & ~self._map.obstacle] = 6
+        layer[self._map.obstacle] = 5
+        image = _COLOURS[layer]
+        for i in set().union(*episode.target_objects):
+            image[tuple(grid.object_cells[i])] = (230, 170, 0)
+        pose = self._robot.pose
+        image[pose.cell] = (30, 90, 220)
+        image = np.repeat(np.repeat(image, scale, axis=0), scale, axis=1)
+        # heading: a white tick from the robot's cell centre towards the cell ahead
+        ar, ac = pose.ahead()
+        cr, cc = (pose.row + 0.5) * scale, (pose.col + 0.5) * scale
+        for t in np.linspace(0, 0.5, scale):
+            r = int(cr + (ar - pose.row) * scale * t)
+            c = int(cc + (ac - pose.col) * scale * t)
+            if 0 <= r < image.shape[0] and 0 <= c < image.shape[1]:
+                image[r, c] = (255, 255, 255)
+        return np.ascontiguousarray(image[::-1])  # rows run along +z: put +z at the top
+
+
+def register_envs() -> None:
+    """Register ``interpomdp/HouseSearch-v0`` with Gymnasium (idempotent)."""
+    if ENV_ID not in gym.registry:
+        gym.register(id=ENV_ID, entry_point="interpomdp.sim.gym_env:HouseSearchEnv")
+
+
+register_envs()
