@@ -1,0 +1,444 @@
+"""Relations from a large language model behind any OpenAI-compatible ``/chat/completions``
+endpoint.
+
+The paper's structured prompt (the known furniture, the landmarks found, the targets, each object
+with its location / category / usage attributes) goes to GPT-4o, or to a local vLLM, Ollama or
+llama.cpp server. The JSON answer is validated (known names only, probabilities in [0, 1]) and
+cached on disk in SQLite, keyed by model and prompt, so reruns are free and reproducible. Timeouts
+and server errors are retried a bounded number of times with exponential backoff; when the endpoint
+still fails, the query is answered by the fallback model (commonsense) and a warning says why. The
+API key travels only in the ``Authorization`` header: it never enters logs, the cache or error
+messages.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import re
+import sqlite3
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import httpx
+import numpy as np
+
+from interpomdp.errors import ConfigError, InterPOMDPError
+from interpomdp.knowledge.commonsense import CommonsenseModel
+from interpomdp.knowledge.household import ROOM_TYPES, ObjectAttributes
+from interpomdp.knowledge.relations import RelationModel, Relations, dedupe
+
+log = logging.getLogger(__name__)
+
+DEFAULT_CACHE = Path.home() / ".cache" / "interpomdp" / "llm-relations.sqlite"
+SECTIONS = {"object_furniture": "furniture", "object_object": "landmarks", "object_room": "rooms"}
+_NAME_CHARS = re.compile(r"[^A-Za-z0-9 _-]+")
+_TEXT_CHARS = re.compile(r"[^A-Za-z0-9 ,.;:'()/_-]+")
+MAX_NAME = 64
+MAX_TEXT = 160
+
+
+class LLMError(InterPOMDPError):
+    """The endpoint could not give a valid answer (raised only when there is no fallback)."""
+
+
+@dataclass(frozen=True)
+class LLMConfig:
+    """Where and how to ask. ``api_key`` is kept out of ``repr``; ``cache_path=None`` disables the
+    cache.
+
+    ``base_url`` includes the API version prefix, as OpenAI clients expect (``.../v1``).
+    """
+
+    base_url: str = "https://api.openai.com/v1"
+    model: str = "gpt-4o"
+    api_key: str | None = field(default=None, repr=False)
+    timeout_s: float = 30.0
+    max_retries: int = 2
+    backoff_s: float = 1.0
+    temperature: float = 0.0
+    json_mode: bool = True  # ask for response_format json_object (OpenAI, vLLM, Ollama, llama.cpp)
+    cache_path: Path | None = DEFAULT_CACHE
+
+    def __post_init__(self) -> None:
+        if not re.match(r"^https?://[^\s/]+", self.base_url):
+            raise ConfigError(f"LLM base URL must start with http:// or https://, got "
+                              f"{_without_query(self.base_url)!r}")
+        if not self.model:
+            raise ConfigError("LLM model name is empty")
+        if not self.timeout_s > 0 or self.max_retries < 0 or self.backoff_s < 0:
+            raise ConfigError(f"LLM timeout must be > 0 and retries / backoff >= 0 (timeout_s="
+                              f"{self.timeout_s}, max_retries={self.max_retries}, "
+                              f"backoff_s={self.backoff_s})")
+
+    @classmethod
+    def from_env(cls, env: Mapping[str, str] | None = None, **overrides) -> LLMConfig:
+        """Read ``INTERPOMDP_LLM_BASE_URL``, ``INTERPOMDP_LLM_MODEL``, ``INTERPOMDP_LLM_API_KEY``
+        (or ``OPENAI_API_KEY``), ``INTERPOMDP_LLM_TIMEOUT``, ``INTERPOMDP_LLM_RETRIES`` and
+        ``INTERPOMDP_LLM_CACHE`` (a path; empty disables the cache); ``overrides`` win."""
+        env = os.environ if env is None else env
+        values: dict = {}
+        if env.get("INTERPOMDP_LLM_BASE_URL"):
+            values["base_url"] = env["INTERPOMDP_LLM_BASE_URL"].rstrip("/")
+        if env.get("INTERPOMDP_LLM_MODEL"):
+            values["model"] = env["INTERPOMDP_LLM_MODEL"]
+        key = env.get("INTERPOMDP_LLM_API_KEY") or env.get("OPENAI_API_KEY")
+        if key:
+            values["api_key"] = key
+        for name, attr, kind in (("INTERPOMDP_LLM_TIMEOUT", "timeout_s", float),
+                                 ("INTERPOMDP_LLM_RETRIES", "max_retries", int)):
+            if env.get(name):
+                try:
+                    values[attr] = kind(env[name])
+                except ValueError:
+                    raise ConfigError(f"{name}: expected a number, got {env[name]!r}") from None
+        if "INTERPOMDP_LLM_CACHE" in env:
+            cache = env["INTERPOMDP_LLM_CACHE"]
+            values["cache_path"] = Path(cache) if cache else None
+        values.update(overrides)
+        return cls(**values)
+
+
+@dataclass
+class LLMStats:
+    """Counters of one model's traffic (requests sent, cache hits, retries, fallbacks)."""
+
+    requests: int = 0
+    cache_hits: int = 0
+    retries: int = 0
+    fallbacks: int = 0
+    filled: int = 0  # pairs the answer left out, taken from the fallback model
+
+
+def sanitize_name(name: str) -> str:
+    """A type name safe for a prompt: letters, digits, space, ``_`` and ``-``; at most 64 chars."""
+    clean = " ".join(_NAME_CHARS.sub(" ", str(name)).split())[:MAX_NAME].strip()
+    if not clean:
+        raise ConfigError(f"object type name {name!r} has no usable characters for an LLM prompt")
+    return clean
+
+
+def _sanitize_text(text: str) -> str:
+    return " ".join(_TEXT_CHARS.sub(" ", text).split())[:MAX_TEXT]
+
+
+def _without_query(url: str) -> str:
+    return url.split("?", 1)[0]
+
+
+class RelationCache:
+    """SQLite store of validated answers, keyed by a hash of the model and the prompt."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            with self._connect() as db:
+                db.execute("CREATE TABLE IF NOT EXISTS answers (key TEXT PRIMARY KEY, model TEXT, "
+                           "answer TEXT NOT NULL, created REAL)")
+        except (OSError, sqlite3.Error) as exc:
+            raise ConfigError(f"{self.path}: cannot open LLM cache ({exc})") from None
+
+    def _connect(self) -> sqlite3.Connection:
+        return sqlite3.connect(self.path, timeout=10.0)
+
+    def get(self, key: str) -> str | None:
+        try:
+            with self._connect() as db:
+                row = db.execute("SELECT answer FROM answers WHERE key = ?", (key,)).fetchone()
+        except sqlite3.Error as exc:
+            log.warning("LLM cache %s unreadable (%s); asking the endpoint", self.path, exc)
+            return None
+        return row[0] if row else None
+
+    def put(self, key: str, model: str, answer: str) -> None:
+        try:
+            with self._connect() as db:
+                db.execute("INSERT OR REPLACE INTO answers VALUES (?, ?, ?, ?)",
+                           (key, model, answer, time.time()))
+        except sqlite3.Error as exc:
+            log.warning("LLM cache %s not written (%s)", self.path, exc)
+
+
+def build_messages(
+    targets: Sequence[tuple[str, ObjectAttributes]],
+    furniture: Sequence[str],
+    landmarks: Sequence[tuple[str, ObjectAttributes]],
+    rooms: Sequence[str],
+) -> list[dict[str, str]]:
+    """The paper's structured prompt; every name and attribute must already be sanitised."""
+
+    def describe(name: str, a: ObjectAttributes) -> str:
+        return (f"- {name}: category: {_sanitize_text(a.category)}; location: "
+                f"{_sanitize_text(a.location)}; usage: {_sanitize_text(a.usage)}")
+
+    explored = "\n".join(describe(n, a) for n, a in landmarks) or "- none yet"
+    user = "\n".join([
+        "A mobile robot searches a house for target objects. It knows the rooms and furniture, and "
+        "has found some objects (landmarks) so far.",
+        f"Room types: {', '.join(rooms) or 'none'}",
+        f"Known furniture types: {', '.join(furniture) or 'none'}",
+        "Objects found so far:",
+        explored,
+        "Target objects:",
+        "\n".join(describe(n, a) for n, a in targets),
+        "",
+        "For every target object, estimate:",
+        '- "object_furniture": for each known furniture type, the probability (0 to 1) that the '
+        "target rests on or in a piece of furniture of that type;",
+        '- "object_object": for each object found so far, the probability (0 to 1) that the target '
+        "is within about 1 metre of it;",
+        '- "object_room": for each room type, the probability (0 to 1) that the target is in a '
+        "room of that type.",
+        "Use exactly the names listed above. Answer with one JSON object and nothing else:",
+        '{"object_furniture": {"<target>": {"<furniture>": p}}, '
+        '"object_object": {"<target>": {"<object>": p}}, '
+        '"object_room": {"<target>": {"<room>": p}}}',
+    ])
+    system = ("You are a household commonsense reasoner helping a robot find objects. You know "
+              "where things are usually kept in homes. You answer only with valid JSON.")
+    return [{"role": "system", "content": system}, {"role": "user", "content": user}]
+
+
+class InvalidAnswer(ValueError):
+    """The endpoint answered, but not with a usable relation JSON."""
+
+
+def parse_answer(
+    content: str, targets: Sequence[str], columns: Mapping[str, Sequence[str]]
+) -> dict[str, dict[str, dict[str, float]]]:
+    """Validate a model's answer: one JSON object (a Markdown code fence is tolerated), sections of
+    ``SECTIONS``, known targets and column names only, probabilities finite and in [0, 1]."""
+    text = content.strip()
+    fence = re.match(r"^```(?:json)?\s*(.*?)\s*```$", text, re.DOTALL)
+    if fence:
+        text = fence.group(1)
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InvalidAnswer(f"answer is not JSON ({exc.msg} at char {exc.pos})") from None
+    if not isinstance(data, dict):
+        raise InvalidAnswer(f"answer is a JSON {type(data).__name__}, expected an object")
+    unknown_sections = set(data) - set(SECTIONS)
+    if unknown_sections:
+        raise InvalidAnswer(f"unknown answer fields {sorted(unknown_sections)}")
+    known_targets = set(targets)
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for section, column_kind in SECTIONS.items():
+        block = data.get(section, {})
+        if not isinstance(block, dict):
+            raise InvalidAnswer(f"{section} must be an object")
+        known_cols = set(columns[column_kind])
+        out[section] = {}
+        for target, row in block.items():
+            if target not in known_targets:
+                raise InvalidAnswer(f"{section}: unknown target {target[:MAX_NAME]!r}")
+            if not isinstance(row, dict):
+                raise InvalidAnswer(f"{section}.{target} must be an object")
+            parsed = {}
+            for name, p in row.items():
+                if name not in known_cols:
+                    raise InvalidAnswer(f"{section}.{target}: unknown {column_kind} type "
+                                        f"{name[:MAX_NAME]!r}")
+                if isinstance(p, bool) or not isinstance(p, (int, float)) or not 0.0 <= p <= 1.0:
+                    raise InvalidAnswer(f"{section}.{target}.{name}: probability {p!r:.20} "
+                                        "not in [0, 1]")
+                parsed[name] = float(p)
+            out[section][target] = parsed
+    return out
+
+
+class LLMRelationModel(RelationModel):
+    """C_of, C_oo and room affinities asked of an LLM, validated, cached, with a logged fallback.
+
+    Args:
+        config: endpoint settings (default: :meth:`LLMConfig.from_env`).
+        fallback: the model that answers when the endpoint fails and fills pairs the answer omits
+            (default: non-strict commonsense). ``None`` raises :class:`LLMError` on failure instead.
+        client: an ``httpx.Client`` to reuse (tests, connection pooling); made on demand otherwise.
+    """
+
+    name = "llm"
+
+    def __init__(
+        self,
+        config: LLMConfig | None = None,
+        fallback: RelationModel | str | None = "commonsense",
+        client: httpx.Client | None = None,
+    ):
+        self.config = config or LLMConfig.from_env()
+        self.fallback = CommonsenseModel(strict=False) if fallback == "commonsense" else fallback
+        self._attributes = CommonsenseModel(strict=False)
+        self.cache = RelationCache(self.config.cache_path) if self.config.cache_path else None
+        self._client = client
+        self.stats = LLMStats()
+
+    def attributes(self, object_type: str) -> ObjectAttributes:
+        return self._attributes.attributes(object_type)
+
+    def relations(
+        self,
+        targets: Sequence[str],
+        furniture: Sequence[str],
+        landmarks: Sequence[str] = (),
+        rooms: Sequence[str] = ROOM_TYPES,
+    ) -> Relations:
+        t, f = dedupe(targets, "targets"), dedupe(furniture, "furniture")
+        lm, r = dedupe(landmarks, "landmarks"), dedupe(rooms, "rooms")
+        names = {kind: _sanitized(values, kind) for kind, values in
+                 (("targets", t), ("furniture", f), ("landmarks", lm), ("rooms", r))}
+        messages = build_messages(
+            [(names["targets"][x], self.attributes(x)) for x in t],
+            [names["furniture"][x] for x in f],
+            [(names["landmarks"][x], self.attributes(x)) for x in lm],
+            [names["rooms"][x] for x in r],
+        )
+        columns = {kind: [names[kind][x] for x in orig]
+                   for kind, orig in (("furniture", f), ("landmarks", lm), ("rooms", r))}
+        target_names = [names["targets"][x] for x in t]
+        try:
+            answer = self._answer(messages, target_names, columns)
+        except LLMError as exc:
+            if self.fallback is None:
+                raise
+            self.stats.fallbacks += 1
+            log.warning("LLM relations unavailable (%s); falling back to %s", exc,
+                        self.fallback.name)
+            return self.fallback.relations(t, f, lm, r)
+        base = self.fallback.relations(t, f, lm, r) if self.fallback is not None else None
+        arrays = {}
+        blocks = (("object_furniture", "furniture", f), ("object_object", "landmarks", lm),
+                  ("object_room", "rooms", r))
+        for section, kind, orig in blocks:
+            array = np.full((len(t), len(orig)), np.nan)
+            for i, target in enumerate(t):
+                row = answer[section].get(names["targets"][target], {})
+                for j, col in enumerate(orig):
+                    p = row.get(names[kind][col])
+                    if p is not None:
+                        array[i, j] = p
+            missing = np.isnan(array)
+            if missing.any():
+                self.stats.filled += int(missing.sum())
+                if base is None:
+                    raise LLMError(f"{section}: the answer leaves out {int(missing.sum())} pairs")
+                array[missing] = {"object_furniture": base.c_of, "object_object": base.c_oo,
+                                  "object_room": base.c_room}[section][missing]
+            arrays[section] = array
+        return Relations(t, f, lm, r, arrays["object_furniture"], arrays["object_object"],
+                         arrays["object_room"], tuple(self.attributes(x) for x in t))
+
+    # -- the endpoint ---------------------------------------------------------------------------
+
+    def _payload(self, messages: list[dict[str, str]]) -> dict:
+        payload = {"model": self.config.model, "messages": messages,
+                   "temperature": self.config.temperature}
+        if self.config.json_mode:
+            payload["response_format"] = {"type": "json_object"}
+        return payload
+
+    def cache_key(self, messages: list[dict[str, str]]) -> str:
+        """A hash of the model, the prompt and the sampling settings (never the API key)."""
+        text = json.dumps(self._payload(messages), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+    def _answer(self, messages, targets, columns) -> dict:
+        key = self.cache_key(messages)
+        if self.cache is not None:
+            cached = self.cache.get(key)
+            if cached is not None:
+                try:
+                    answer = parse_answer(cached, targets, columns)
+                    self.stats.cache_hits += 1
+                    return answer
+                except InvalidAnswer as exc:
+                    log.warning("ignoring an invalid cached LLM answer (%s)", exc)
+        problem = "no attempt"
+        for attempt in range(self.config.max_retries + 1):
+            if attempt:
+                self.stats.retries += 1
+                time.sleep(self.config.backoff_s * 2 ** (attempt - 1))
+            try:
+                content = self._post(messages)
+                answer = parse_answer(content, targets, columns)
+            except _Retryable as exc:
+                problem = str(exc)
+                log.info("LLM attempt %d/%d failed: %s", attempt + 1, self.config.max_retries + 1,
+                         problem)
+                continue
+            except InvalidAnswer as exc:
+                problem = f"invalid answer: {exc}"
+                log.info("LLM attempt %d/%d: %s", attempt + 1, self.config.max_retries + 1, problem)
+                continue
+            if self.cache is not None:
+                self.cache.put(key, self.config.model, content)
+            return answer
+        raise LLMError(f"{self.config.model} at {self._endpoint_for_logs()}: {problem} "
+                       f"(after {self.config.max_retries + 1} attempts)")
+
+    def _post(self, messages: list[dict[str, str]]) -> str:
+        headers = {"Content-Type": "application/json"}
+        if self.config.api_key:
+            headers["Authorization"] = f"Bearer {self.config.api_key}"
+        url = f"{self.config.base_url.rstrip('/')}/chat/completions"
+        self.stats.requests += 1
+        try:
+            response = self._http().post(url, json=self._payload(messages), headers=headers,
+                                         timeout=self.config.timeout_s)
+        except httpx.TimeoutException:
+            raise _Retryable(f"no answer within {self.config.timeout_s:g} s") from None
+        except httpx.HTTPError as exc:
+            reason = f"connection failed ({type(exc).__name__}: {exc})"
+            raise _Retryable(self._redact(reason)) from None
+        if response.status_code in (408, 429) or response.status_code >= 500:
+            raise _Retryable(f"HTTP {response.status_code}")
+        if response.status_code >= 400:
+            raise LLMError(f"{self.config.model} at {self._endpoint_for_logs()}: HTTP "
+                           f"{response.status_code} (check the model name and API key)")
+        try:
+            body = response.json()
+            content = body["choices"][0]["message"]["content"]
+        except (ValueError, KeyError, IndexError, TypeError):
+            raise InvalidAnswer("response is not a chat completion") from None
+        if not isinstance(content, str):
+            raise InvalidAnswer("message content is not text")
+        return content
+
+    def _http(self) -> httpx.Client:
+        if self._client is None:
+            self._client = httpx.Client()
+        return self._client
+
+    def _endpoint_for_logs(self) -> str:
+        return self._redact(_without_query(self.config.base_url))
+
+    def _redact(self, text: str) -> str:
+        key = self.config.api_key
+        return text.replace(key, "***") if key else text
+
+    def close(self) -> None:
+        """Close the HTTP client this model made."""
+        if self._client is not None:
+            self._client.close()
+            self._client = None
+
+
+class _Retryable(Exception):
+    """A transient failure: timeout, connection error, HTTP 408 / 429 / 5xx."""
+
+
+def _sanitized(values: tuple[str, ...], kind: str) -> dict[str, str]:
+    out: dict[str, str] = {}
+    seen: dict[str, str] = {}
+    for v in values:
+        clean = sanitize_name(v)
+        if clean in seen:
+            raise ConfigError(f"{kind}: {seen[clean]!r} and {v!r} are the same name in a prompt "
+                              f"({clean!r})")
+        seen[clean] = v
+        out[v] = clean
+    return out
