@@ -225,11 +225,13 @@ class POUCT:
         path_q: list[int] = []
         path_v: list[int] = []
         rewards: list[float] = []
+        push_q, push_v, push_r = path_q.append, path_v.append, rewards.append
+        log, sqrt = math.log, math.sqrt
         depth = 0
         tail = 0.0
         while True:
             first, k = v_first[v], v_nact[v]
-            log_n = math.log(v_visits[v] + 1.0)
+            log_n = log(v_visits[v] + 1.0)
             q = first
             best = -math.inf
             for qi in range(first, first + k):
@@ -237,13 +239,13 @@ class POUCT:
                 if n == 0.0:
                     q = qi
                     break
-                score = q_value[qi] + c * math.sqrt(log_n / n)
+                score = q_value[qi] + c * sqrt(log_n / n)
                 if score > best:
                     best, q = score, qi
             state, obs, reward, done = step(state, q_action[q], rng)
-            path_q.append(q)
-            path_v.append(v)
-            rewards.append(reward)
+            push_q(q)
+            push_v(v)
+            push_r(reward)
             depth += 1
             if done:
                 break

@@ -9,11 +9,13 @@ Observations depend on the action and the next state: ``obs_probs[a, s', o]``. R
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from interpomdp.errors import ConfigError
+from interpomdp.belief.histogram import HistogramBelief
+from interpomdp.errors import BeliefError, ConfigError
 
 _PROB_TOL = 1e-6
 
@@ -158,16 +160,38 @@ class TabularPOMDP:
         """The legal actions of ``state``, ascending."""
         return self.legal_lists[state, : self.legal_counts[state]]
 
+    def belief_update(
+        self, belief: HistogramBelief, action: int, observation: int
+    ) -> HistogramBelief:
+        """Exact Bayes filter: ``b'(s') ~ P(o | a, s') * sum_s T(s' | s, a) b(s)`` as a new belief.
+
+        Raises ``BeliefError`` when the observation is impossible under ``belief``.
+        """
+        if belief.n != self.n_states:
+            raise BeliefError(f"belief has {belief.n} outcomes, model has {self.n_states} states")
+        mass = belief.probs[:, None] * self.next_probs[:, action, :]
+        predicted = np.bincount(
+            self.next_states[:, action, :].ravel(), weights=mass.ravel(), minlength=self.n_states
+        )
+        posterior = HistogramBelief(predicted)
+        posterior.update(self.obs_probs[action, :, observation])
+        return posterior
+
     def step(
         self, state: int, action: int, rng: np.random.Generator
     ) -> tuple[int, int, float, bool]:
         """Sample ``(next_state, observation, reward, done)`` (the Python generative model)."""
-        k = int(np.searchsorted(self.next_cum[state, action], rng.random(), side="right"))
-        next_state = int(self.next_states[state, action, k])
-        obs = int(np.searchsorted(self.obs_cum[action, next_state], rng.random(), side="right"))
-        return (
-            next_state,
-            obs,
-            float(self.rewards[state, action, k]),
-            bool(self.terminal[next_state]),
-        )
+        next_cum, next_states, rewards, obs_cum, terminal = self._python_tables()
+        k = bisect_right(next_cum[state][action], rng.random())
+        next_state = next_states[state][action][k]
+        obs = bisect_right(obs_cum[action][next_state], rng.random())
+        return next_state, obs, rewards[state][action][k], terminal[next_state]
+
+    def _python_tables(self) -> tuple[list, ...]:
+        # Nested lists: indexing them from Python is several times faster than numpy scalar access.
+        tables = self.__dict__.get("_lists")
+        if tables is None:
+            arrays = (self.next_cum, self.next_states, self.rewards, self.obs_cum, self.terminal)
+            tables = tuple(t.tolist() for t in arrays)
+            object.__setattr__(self, "_lists", tables)
+        return tables
