@@ -1,0 +1,68 @@
+"""``interpomdp bench``: the paper's Table I protocol over houses x trials x methods."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from interpomdp.errors import ConfigError
+from interpomdp.eval.bench import (
+    DEFAULT_METHODS,
+    BenchConfig,
+    house_refs,
+    parse_rooms,
+    run_bench,
+)
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "bench", help="benchmark methods on houses (Table I, Figure 3)", description=__doc__)
+    houses = parser.add_mutually_exclusive_group()
+    houses.add_argument("--houses", nargs="+", metavar="PATH",
+                        help="ProcTHOR house JSON files or folders of them")
+    houses.add_argument("--generate", type=int, metavar="N", help="N generated houses")
+    parser.add_argument("--rooms", metavar="MIN-MAX",
+                        help="room count range of generated houses (default 8-12)")
+    parser.add_argument("--trials", type=int, default=5, help="episodes per house (default 5)")
+    parser.add_argument("--num-targets", type=int, default=3,
+                        help="targets per episode (default 3)")
+    parser.add_argument("--methods", default=",".join(DEFAULT_METHODS), metavar="A,B,...",
+                        help=f"comma-separated methods (default {','.join(DEFAULT_METHODS)})")
+    parser.add_argument("--step-limit", type=int, default=2000,
+                        help="motion primitives plus Senses per episode (default 2000)")
+    parser.add_argument("--workers", type=int, default=1,
+                        help="local worker processes (a Dask LocalCluster when > 1; default 1)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="run on the Dask cluster of this scheduler (e.g. tcp://host:8786)")
+    parser.add_argument("--out", type=Path, default=Path("bench-out"), metavar="DIR",
+                        help="output folder (default ./bench-out)")
+    parser.add_argument("--resume", action="store_true",
+                        help="keep the episodes already in DIR/episodes.jsonl, run the rest")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.rooms and not args.generate:
+        raise ConfigError("--rooms applies to generated houses: give it with --generate N")
+    if args.workers < 1:
+        raise ConfigError(f"--workers must be at least 1, got {args.workers}")
+    if args.step_limit < 1:
+        raise ConfigError(f"--step-limit must be at least 1, got {args.step_limit}")
+    methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
+    config = BenchConfig(trials=args.trials, num_targets=args.num_targets,
+                         step_limit=args.step_limit, methods=methods)
+    rooms = parse_rooms(args.rooms) if args.rooms else None
+    refs = house_refs(args.houses or (), args.generate, rooms)
+    t0 = time.perf_counter()
+    result = run_bench(refs, config, args.out, workers=args.workers, scheduler=args.scheduler,
+                       resume=args.resume, progress=not args.no_progress)
+    elapsed = time.perf_counter() - t0
+    print(f"{result.ran} episodes run, {result.skipped} already done, {len(result.failed)} failed "
+          f"in {elapsed:.1f} s; outputs in {args.out}/ (table.md, summary.json, aggregate.png)")
+    for task, error in result.failed:
+        print(f"failed: {task.house} trial {task.trial} {task.method}: {error}", file=sys.stderr)
+    return 1 if result.failed else 0

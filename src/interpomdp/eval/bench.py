@@ -1,0 +1,290 @@
+"""The benchmark of the paper's Table I: every (house, trial, method) episode, resumable.
+
+An episode is fixed by its house and trial: the trial number is the episode seed, so every method
+meets the same start pose, targets and clutter. Each finished episode is appended to
+``DIR/episodes.jsonl`` at once (one JSON object per line, flushed), so an interrupted bench loses
+only the episodes that were running, and ``resume`` skips every (house, trial, method) already
+there. The outputs (``table.md``, ``summary.json``, ``aggregate.png``) are made from that file
+alone.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import logging
+import os
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from interpomdp.agents import AGENTS
+from interpomdp.errors import ConfigError
+from interpomdp.eval.executors import dask_client, run_dask, run_serial
+from interpomdp.eval.runner import RunConfig, load_grid, run_episode
+from interpomdp.sim.simulator import SimConfig
+from interpomdp.world.episode import EpisodeConfig
+from interpomdp.world.grid import HouseGrid
+
+log = logging.getLogger(__name__)
+
+EPISODES = "episodes.jsonl"
+CONFIG = "bench.json"
+GENERATED_PREFIX = "generated:"
+GENERATED_SEED_BASE = 10_000  # bench houses; the learned model trains on seeds from 0
+DEFAULT_METHODS = ("oracle", "csg-tl", "cos-pomdp", "inter-pomdp")
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """What every episode of one bench shares (recorded in ``DIR/bench.json``)."""
+
+    trials: int = 5
+    num_targets: int = 3
+    step_limit: int = 2000
+    cell: float = 0.25
+    methods: tuple[str, ...] = DEFAULT_METHODS
+    agent_options: dict = field(default_factory=dict)  # method -> constructor options
+
+    def __post_init__(self) -> None:
+        if self.trials < 1:
+            raise ConfigError(f"--trials must be at least 1, got {self.trials}")
+        if self.num_targets < 1:
+            raise ConfigError(f"--num-targets must be at least 1, got {self.num_targets}")
+        if not self.methods:
+            raise ConfigError("no method to benchmark")
+        for m in self.methods:
+            if m not in AGENTS:
+                raise ConfigError(f"unknown method {m!r} in --methods; choose from "
+                                  f"{', '.join(AGENTS)}")
+        if len(set(self.methods)) != len(self.methods):
+            raise ConfigError(f"a method is listed twice in --methods: {', '.join(self.methods)}")
+
+    def run_config(self, method: str) -> RunConfig:
+        return RunConfig(episode=EpisodeConfig(num_targets=self.num_targets),
+                         sim=SimConfig(step_limit=self.step_limit), cell=self.cell,
+                         agent_options=dict(self.agent_options.get(method, {})))
+
+    def episode_fields(self) -> dict:
+        """The settings that change an episode's outcome; a resumed bench must share them."""
+        return {"num_targets": self.num_targets, "step_limit": self.step_limit, "cell": self.cell,
+                "agent_options": self.agent_options}
+
+
+@dataclass(frozen=True)
+class Task:
+    house: str  # a house JSON path, or "generated:SEED[:MIN-MAX]"
+    trial: int
+    method: str
+
+    @property
+    def key(self) -> tuple[str, int, str]:
+        return self.house, self.trial, self.method
+
+
+# -- houses -------------------------------------------------------------------------------------
+
+
+def house_refs(paths: Sequence[str | Path] = (), generate: int | None = None,
+               rooms: tuple[int, int] | None = None) -> list[str]:
+    """The bench's houses: JSON files (folders are expanded to their ``*.json``) or ``generate``
+    generated houses (seeds from :data:`GENERATED_SEED_BASE`, ``rooms`` = (min, max) rooms)."""
+    if paths and generate:
+        raise ConfigError("give --houses or --generate, not both")
+    refs: list[str] = []
+    for p in paths:
+        path = Path(p)
+        if path.is_dir():
+            found = sorted(path.glob("*.json"))
+            if not found:
+                raise ConfigError(f"{path}: no house JSON files in this folder")
+            refs.extend(str(f) for f in found)
+        elif path.is_file():
+            refs.append(str(path))
+        else:
+            raise ConfigError(f"{path}: no such house file or folder")
+    if generate:
+        if generate < 1:
+            raise ConfigError(f"--generate must be at least 1, got {generate}")
+        suffix = "" if rooms is None else f":{rooms[0]}-{rooms[1]}"
+        refs.extend(f"{GENERATED_PREFIX}{GENERATED_SEED_BASE + i}{suffix}" for i in range(generate))
+    if not refs:
+        raise ConfigError("no houses: give --houses PATH... or --generate N")
+    return refs
+
+
+def parse_rooms(text: str) -> tuple[int, int]:
+    """``"8-12"`` -> (8, 12)."""
+    try:
+        lo, hi = (int(v) for v in text.split("-"))
+    except ValueError:
+        raise ConfigError(f"--rooms must look like MIN-MAX (e.g. 8-12), got {text!r}") from None
+    if not 1 <= lo <= hi:
+        raise ConfigError(f"--rooms needs 1 <= MIN <= MAX, got {text!r}")
+    return lo, hi
+
+
+@functools.lru_cache(maxsize=8)
+def house_grid(ref: str, cell: float = 0.25) -> HouseGrid:
+    """The rasterised house of a reference (cached per process: workers reuse it across trials)."""
+    if not ref.startswith(GENERATED_PREFIX):
+        return load_grid(ref, cell=cell)
+    parts = ref[len(GENERATED_PREFIX):].split(":")
+    try:
+        seed = int(parts[0])
+    except ValueError:
+        raise ConfigError(f"bad generated house reference {ref!r}") from None
+    if len(parts) == 1:
+        return load_grid(generate=seed, cell=cell)
+    from interpomdp.world.generator import GeneratorConfig, generated_house
+
+    lo, hi = parse_rooms(parts[1])
+    grid = HouseGrid.from_house(generated_house(seed, GeneratorConfig(min_rooms=lo, max_rooms=hi)),
+                                cell)
+    grid.check_connected()
+    return grid
+
+
+# -- episodes -----------------------------------------------------------------------------------
+
+
+def run_task(task: Task, config: BenchConfig) -> dict:
+    """Run one episode and return its JSON record (the worker function)."""
+    grid = house_grid(task.house, config.cell)
+    outcome = run_episode(grid, task.method, task.trial, config.run_config(task.method))
+    record = dict(outcome.result)
+    record.update(house_ref=task.house, trial=task.trial, num_targets=config.num_targets)
+    return record
+
+
+class EpisodeLog:
+    """``DIR/episodes.jsonl``: one finished episode per line, appended and flushed at once."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def read(self) -> list[dict]:
+        """Every complete record (a torn last line from a killed run is ignored)."""
+        if not self.path.exists():
+            return []
+        records = []
+        lines = self.path.read_text().splitlines()
+        for n, line in enumerate(lines, 1):
+            if not line.strip():
+                continue
+            try:
+                records.append(json.loads(line))
+            except json.JSONDecodeError:
+                if n == len(lines):
+                    log.warning("%s: ignoring a torn last line", self.path)
+                    continue
+                raise ConfigError(f"{self.path}:{n}: not a JSON episode record") from None
+        return records
+
+    def repair(self) -> None:
+        """Drop a torn last line so that appends start on a fresh line."""
+        if not self.path.exists():
+            return
+        text = self.path.read_text()
+        if text and not text.endswith("\n"):
+            keep = text[:text.rfind("\n") + 1]
+            self.path.write_text(keep)
+
+    def append(self, record: dict) -> None:
+        with self.path.open("a") as f:
+            f.write(json.dumps(record, sort_keys=True) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+
+
+def record_key(record: dict) -> tuple[str, int, str]:
+    return record["house_ref"], int(record["trial"]), record["method"]
+
+
+@dataclass
+class BenchResult:
+    records: list[dict]  # the bench's episodes, in (house, trial, method) order
+    ran: int  # episodes run by this call
+    skipped: int  # episodes already in the log (resume)
+    failed: list[tuple[Task, str]]  # episodes that raised, with the error
+
+
+def plan_tasks(houses: Sequence[str], config: BenchConfig) -> list[Task]:
+    return [Task(h, t, m) for h in houses for t in range(config.trials) for m in config.methods]
+
+
+def run_bench(houses: Sequence[str], config: BenchConfig, out: str | Path, workers: int = 1,
+              scheduler: str | None = None, resume: bool = False, progress: bool = False,
+              fn=run_task) -> BenchResult:
+    """Run every missing episode of the bench and write its outputs into ``out``.
+
+    Args:
+        houses: house references (:func:`house_refs`).
+        config: trials, targets, methods and the settings every episode shares.
+        out: the output folder (created).
+        workers: local worker processes; 1 runs in this process.
+        scheduler: a Dask scheduler address; the episodes then run on that cluster.
+        resume: keep the episodes already in ``out/episodes.jsonl`` and run only the rest.
+        progress: show a tqdm progress bar on stderr.
+        fn: the function run per episode (``fn(task, config) -> record``), for instrumentation.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    episodes = EpisodeLog(out / EPISODES)
+    _check_config(out / CONFIG, config, resume, episodes)
+    tasks = plan_tasks(houses, config)
+    done = {record_key(r) for r in episodes.read()} if resume else set()
+    todo = [t for t in tasks if t.key not in done]
+    episodes.repair()
+    failed: list[tuple[Task, str]] = []
+    calls = [(t, config) for t in todo]
+    bar = _progress(len(tasks), len(tasks) - len(todo), progress)
+    try:
+        for i, record, error in _execute(fn, calls, workers, scheduler):
+            if error is None:
+                episodes.append(record)
+            else:
+                failed.append((todo[i], f"{type(error).__name__}: {error}"))
+            bar.update(1)
+    finally:
+        bar.close()
+    wanted = {t.key: n for n, t in enumerate(tasks)}
+    records = sorted((r for r in episodes.read() if record_key(r) in wanted),
+                     key=lambda r: wanted[record_key(r)])
+    from interpomdp.eval.report import write_outputs
+
+    write_outputs(records, config, out)
+    return BenchResult(records, len(todo) - len(failed), len(tasks) - len(todo), failed)
+
+
+def _execute(fn, calls, workers: int, scheduler: str | None) -> Iterable:
+    if not calls:
+        return
+    if scheduler is None and workers <= 1:
+        yield from run_serial(fn, calls)
+        return
+    with dask_client(workers, scheduler) as client:
+        yield from run_dask(client, fn, calls)
+
+
+def _check_config(path: Path, config: BenchConfig, resume: bool, episodes: EpisodeLog) -> None:
+    wanted = config.episode_fields()
+    if resume and path.exists():
+        stored = json.loads(path.read_text())
+        differs = {k: (stored.get(k), v) for k, v in wanted.items() if stored.get(k) != v}
+        if differs:
+            detail = "; ".join(f"{k}: {a!r} there, {b!r} now" for k, (a, b) in differs.items())
+            raise ConfigError(f"{path}: cannot resume a bench with other settings ({detail})")
+    elif not resume and episodes.read():
+        raise ConfigError(f"{episodes.path} already holds episodes: pass --resume to continue "
+                          "that bench, or choose another --out")
+    path.write_text(json.dumps({**wanted, "trials": config.trials,
+                                "methods": list(config.methods)}, indent=2, sort_keys=True))
+
+
+def _progress(total: int, initial: int, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, disable=not enabled, unit="episode",
+                desc="bench", dynamic_ncols=True)
+

@@ -1,0 +1,84 @@
+"""Where benchmark episodes run: in this process, or on Dask workers (a local cluster of worker
+processes, or any scheduler by address).
+
+Every executor takes a picklable function and its argument lists and yields ``(index, result,
+error)`` as episodes finish, in completion order. On Dask a worker process that dies takes only the
+episode it was running with it: its nanny starts a fresh process and the scheduler runs the lost
+episode again (up to ``allowed-failures`` times, then it is reported as an error).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from typing import Any
+
+from interpomdp.errors import ConfigError
+
+log = logging.getLogger(__name__)
+
+Outcome = tuple[int, Any, BaseException | None]
+
+
+def run_serial(fn: Callable, calls: Sequence[tuple]) -> Iterator[Outcome]:
+    """Run each call in this process, one after the other."""
+    for i, args in enumerate(calls):
+        try:
+            yield i, fn(*args), None
+        except KeyboardInterrupt:
+            raise
+        except Exception as exc:  # an episode's failure is reported, the bench goes on
+            log.exception("episode %d failed", i)
+            yield i, None, exc
+
+
+@contextmanager
+def dask_client(workers: int | None = None, scheduler: str | None = None):
+    """A ``distributed.Client``: connected to ``scheduler``, or to a new ``LocalCluster`` of
+    ``workers`` single-threaded worker processes (closed on exit)."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError as exc:  # pragma: no cover - distributed is a core dependency
+        raise ConfigError(f"the Dask executor needs the 'distributed' package ({exc})") from None
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ConfigError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from None
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    if workers is None or workers < 1:
+        raise ConfigError(f"a local cluster needs at least one worker, got {workers}")
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+            Client(cluster) as client:
+        yield client
+
+
+def run_dask(client, fn: Callable, calls: Sequence[tuple]) -> Iterator[Outcome]:
+    """Submit every call to ``client`` and yield results as they complete.
+
+    Tasks are submitted with ``pure=False`` (each is an episode to run, not a value to share) and
+    ``retries=1``: an exception raised inside an episode is tried once more, then reported.
+    """
+    from distributed import as_completed
+
+    futures = {}
+    for i, args in enumerate(calls):
+        future = client.submit(fn, *args, pure=False, retries=1, key=f"episode-{i}-{id(calls)}")
+        futures[future] = i
+    try:
+        for future in as_completed(futures):
+            i = futures[future]
+            try:
+                yield i, future.result(), None
+            except Exception as exc:  # KilledWorker, or the episode's own exception
+                log.error("episode %d failed: %s", i, exc)
+                yield i, None, exc
+    finally:
+        for future in futures:
+            future.cancel()

@@ -1,0 +1,195 @@
+"""The bench's outputs from its episode records: ``summary.json``, ``table.md`` (the paper's Table I
+layout) and ``aggregate.png`` (its Figure 3).
+
+Means are over every episode of a method, failed ones included (a failed episode counts the steps
+it spent until it gave up or ran out). ``summary.json`` holds only quantities that a rerun
+reproduces exactly (no wall-clock times), so an interrupted and resumed bench writes the same file
+as an uninterrupted one; timings go to ``table.md``.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+METRICS = ("collisions", "nav_steps", "detections")
+METRIC_NAMES = {"collisions": "Collision Counts", "nav_steps": "Navigation Steps",
+                "detections": "Detection Counts"}
+METHOD_NAMES = {"csg-tl": "CSG-TL", "cos-pomdp": "COS-POMDP", "inter-pomdp": "Inter-POMDP",
+                "oracle": "Oracle", "greedy": "Greedy", "random": "Random"}
+HOUSES_PER_TABLE = 3  # Table I shows three scenes side by side
+
+
+def _stats(values: Sequence[float]) -> dict:
+    v = np.asarray(values, float)
+    if v.size == 0:
+        return {"mean": None, "std": None, "ci95": None, "n": 0}
+    std = float(v.std(ddof=1)) if v.size > 1 else 0.0
+    return {"mean": _r(v.mean()), "std": _r(std), "ci95": _r(1.96 * std / np.sqrt(v.size)),
+            "n": int(v.size)}
+
+
+def _r(x: float) -> float:
+    return round(float(x), 6)
+
+
+def _methods(records: Sequence[dict], order: Sequence[str]) -> list[str]:
+    present = {r["method"] for r in records}
+    return [m for m in order if m in present]
+
+
+def _houses(records: Sequence[dict]) -> list[str]:
+    seen: dict[str, str] = {}
+    for r in records:
+        seen.setdefault(r["house_ref"], r["house"])
+    return list(seen)
+
+
+def summarize(records: Sequence[dict], methods: Sequence[str], num_targets: int) -> dict:
+    """Per method: success rate, per-metric stats (total and per object index), the ratio of its
+    mean to the Oracle's, and its reduction versus every other method ((other - it) / other)."""
+    methods = _methods(records, methods)
+    by_method = {m: [r for r in records if r["method"] == m] for m in methods}
+    out: dict = {"num_targets": num_targets, "houses": _houses(records), "methods": {}}
+    means = {}
+    for m, rs in by_method.items():
+        metrics = {k: _stats([r["total"][k] for r in rs]) for k in METRICS}
+        per_object = {k: [_stats([r["targets"][i][k] for r in rs if i < len(r["targets"])])
+                          for i in range(num_targets)] for k in METRICS}
+        out["methods"][m] = {
+            "episodes": len(rs),
+            "success_rate": _r(np.mean([r["success"] for r in rs])) if rs else None,
+            "targets_found": _r(np.mean([sum(t["found"] for t in r["targets"]) for r in rs])),
+            "metrics": metrics,
+            "per_object": per_object,
+        }
+        means[m] = {k: metrics[k]["mean"] for k in METRICS}
+    for m in methods:
+        entry = out["methods"][m]
+        oracle = means.get("oracle")
+        entry["ratio_to_oracle"] = (
+            {k: _ratio(means[m][k], oracle[k]) for k in METRICS} if oracle else None)
+        entry["reduction_vs"] = {
+            other: {k: _reduction(means[m][k], means[other][k]) for k in METRICS}
+            for other in methods if other != m}
+    return out
+
+
+def _ratio(a: float | None, b: float | None) -> float | None:
+    if a is None or b is None or b == 0:
+        return None
+    return _r(a / b)
+
+
+def _reduction(mine: float | None, theirs: float | None) -> float | None:
+    if mine is None or theirs is None or theirs == 0:
+        return None
+    return _r((theirs - mine) / theirs)
+
+
+# -- table.md -----------------------------------------------------------------------------------
+
+
+def _cell(values: Sequence[float]) -> str:
+    if not values:
+        return "-"
+    v = np.asarray(values, float)
+    std = v.std(ddof=1) if v.size > 1 else 0.0
+    return f"{v.mean():.1f} ± {std:.1f}"
+
+
+def table_markdown(records: Sequence[dict], methods: Sequence[str], num_targets: int) -> str:
+    """Table I: per house x object index, mean ± std of each metric per method; then the
+    aggregate over all houses with success rate and planning time."""
+    methods = _methods(records, methods)
+    houses = _houses(records)
+    names = {r["house_ref"]: r["house"] for r in records}
+    lines: list[str] = []
+    for start in range(0, len(houses), HOUSES_PER_TABLE):
+        chunk = houses[start:start + HOUSES_PER_TABLE]
+        trials = sorted({r["trial"] for r in records if r["house_ref"] in chunk})
+        header = ["Metric", "Method"] + [f"{names[h]} object_{i + 1}" for h in chunk
+                                         for i in range(num_targets)]
+        lines += [f"Houses {start + 1}-{start + len(chunk)} of {len(houses)}, "
+                  f"{len(trials)} trials each.", "",
+                  "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        for metric in METRICS:
+            for m in methods:
+                row = [METRIC_NAMES[metric], METHOD_NAMES.get(m, m)]
+                for h in chunk:
+                    rs = [r for r in records if r["house_ref"] == h and r["method"] == m]
+                    row += [_cell([r["targets"][i][metric] for r in rs if i < len(r["targets"])])
+                            for i in range(num_targets)]
+                lines.append("| " + " | ".join(row) + " |")
+        lines.append("")
+    lines += ["All houses: per episode (all targets), mean ± std.", "",
+              "| Method | Episodes | Success | Collisions | Navigation steps | Detections | "
+              "Planning time / decision (ms) | Wall time / episode (s) |",
+              "|---|---|---|---|---|---|---|---|"]
+    for m in methods:
+        rs = [r for r in records if r["method"] == m]
+        decisions = sum(r["decisions"] for r in rs)
+        plan_ms = 1000 * sum(r["planning_time_s"] for r in rs) / decisions if decisions else 0.0
+        lines.append("| " + " | ".join([
+            METHOD_NAMES.get(m, m), str(len(rs)),
+            f"{np.mean([r['success'] for r in rs]):.0%}",
+            *[_cell([r["total"][k] for r in rs]) for k in METRICS],
+            f"{plan_ms:.1f}", f"{np.mean([r['wall_time_s'] for r in rs]):.2f}"]) + " |")
+    return "\n".join(lines) + "\n"
+
+
+# -- aggregate.png ------------------------------------------------------------------------------
+
+
+def aggregate_figure(records: Sequence[dict], methods: Sequence[str], num_targets: int,
+                     path: str | Path) -> Path:
+    """Figure 3: one panel per metric, bars per object index (and all targets) and method, with
+    one-std error bars, over every house and trial."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    methods = _methods(records, methods)
+    groups = [f"object_{i + 1}" for i in range(num_targets)] + ["all targets"]
+    fig, axes = plt.subplots(1, len(METRICS), figsize=(4.2 * len(METRICS), 3.6))
+    width = 0.8 / max(len(methods), 1)
+    x = np.arange(len(groups))
+    colors = plt.get_cmap("tab10")
+    for ax, metric in zip(axes, METRICS, strict=True):
+        for j, m in enumerate(methods):
+            rs = [r for r in records if r["method"] == m]
+            cols = [[r["targets"][i][metric] for r in rs if i < len(r["targets"])]
+                    for i in range(num_targets)] + [[r["total"][metric] for r in rs]]
+            mean = [np.mean(c) if c else 0.0 for c in cols]
+            std = [np.std(c, ddof=1) if len(c) > 1 else 0.0 for c in cols]
+            below = np.minimum(std, mean)  # counts are never negative
+            ax.bar(x + (j - (len(methods) - 1) / 2) * width, mean, width, yerr=[below, std],
+                   capsize=2,
+                   label=METHOD_NAMES.get(m, m), color=colors(j))
+        ax.set_title(METRIC_NAMES[metric])
+        ax.set_xticks(x, groups, fontsize=8)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0].legend(fontsize=8)
+    n_houses = len(_houses(records))
+    fig.suptitle(f"{n_houses} house(s), {len(records) // max(len(methods), 1)} episodes per method "
+                 "(mean ± std)", fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def write_outputs(records: Sequence[dict], config, out: str | Path) -> None:
+    """``summary.json``, ``table.md`` and ``aggregate.png`` of a bench's records into ``out``."""
+    out = Path(out)
+    methods, n = config.methods, config.num_targets
+    summary = summarize(records, methods, n)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    (out / "table.md").write_text(table_markdown(records, methods, n))
+    if records:
+        aggregate_figure(records, methods, n, out / "aggregate.png")
