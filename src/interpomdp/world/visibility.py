@@ -41,6 +41,7 @@ class FanSensor:
     fov_deg: float
     depth: float  # in cells
     offsets: np.ndarray
+    within: np.ndarray  # (8, rays, samples) bool: the sample's cell is within the depth
 
     @classmethod
     def make(cls, fov_deg: float = 90.0, depth_cells: float = 8.0) -> FanSensor:
@@ -56,14 +57,16 @@ class FanSensor:
             phi = np.arctan2(dr, dc) + np.linspace(-half, half, n_rays)
             out[h, :, :, 0] = np.floor(0.5 + np.sin(phi)[:, None] * t)
             out[h, :, :, 1] = np.floor(0.5 + np.cos(phi)[:, None] * t)
-        return cls(fov_deg, float(depth_cells), out)
+        # a sample whose cell centre lies beyond the depth ends its ray there
+        within = np.hypot(out[..., 0], out[..., 1]) <= depth_cells + 1e-9
+        return cls(fov_deg, float(depth_cells), out, within)
 
     def visible_cells(self, codes: np.ndarray, row: int, col: int, heading: int) -> np.ndarray:
         """Flat indices (sorted, unique) of the cells seen from a pose; the robot's own cell included."""
         rows, cols = codes.shape
         off = self.offsets[heading]
         r, c = off[..., 0] + row, off[..., 1] + col
-        inside = (r >= 0) & (r < rows) & (c >= 0) & (c < cols)
+        inside = (r >= 0) & (r < rows) & (c >= 0) & (c < cols) & self.within[heading]
         rc, cc = np.where(inside, r, 0), np.where(inside, c, 0)
         ray_codes = np.where(inside, codes[rc, cc], HARD)
         seen = visible_along(ray_codes) & inside

@@ -1,0 +1,344 @@
+"""Inter-POMDP (the paper's Algorithm 1): plan high, plan low, propagate costs up, execute, update both
+beliefs and all maps, repeat until every target is found, then Declare."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field, fields, replace
+
+import numpy as np
+
+from interpomdp.agents.base import Agent, step
+from interpomdp.agents.inter_pomdp.beliefs import ObstacleBelief, TargetBeliefs
+from interpomdp.agents.inter_pomdp.high_level import HighLevelCosts, HighLevelModel, RootBelief
+from interpomdp.agents.inter_pomdp.low_level import COLLISION, SENSE, GoalField, LowLevelModel
+from interpomdp.errors import ConfigError
+from interpomdp.knowledge.relations import make_relation_model
+from interpomdp.maps.navigation import NavGraph
+from interpomdp.maps.occupancy import OccupancyMap
+from interpomdp.maps.semantic import FLOOR, SemanticMap
+from interpomdp.maps.viewpoints import viewpoints
+from interpomdp.planning.model import SearchHooks
+from interpomdp.planning.options import PlannerOptions
+from interpomdp.planning.pouct import POMCP, POUCT
+from interpomdp.sim.robot import TURN_LEFT, Observation, Robot
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class InterPOMDPOptions:
+    """Inter-POMDP's settings; the three ``use_*`` switches are the paper's ablations."""
+
+    relations: str = "commonsense"  # relation backend: commonsense | llm | learned
+    high: PlannerOptions = PlannerOptions(num_sims=200, max_depth=8, discount=0.95,
+                                          exploration=30.0)
+    low: PlannerOptions = PlannerOptions(num_sims=24, max_depth=12, discount=0.95,
+                                         exploration=5.0)
+    candidates: int = 8  # Navigate branching: the most promising locations under b'
+    n_init: float = 5.0  # pseudo-count of Q_init
+    use_q_init: bool = True  # low-level costs initialise Q of new high-level action nodes
+    use_informed_rollout: bool = True  # high-level rollouts follow b' and the costs
+    use_particles: bool = True  # particle obstacle belief (False: the per-cell histogram)
+    low_level_pomcp: bool = True  # POMCP over primitives (False: follow the A* field)
+    n_particles: int = 32
+    clutter_density: float = 0.02
+    floor_weight: float = 0.05  # prior affinity of a room's floor against furniture
+    memory: str | None = None  # path of a memory map M_m biasing the prior in houses seen before
+
+
+@dataclass
+class _Mission:
+    robot: Robot
+    occ: OccupancyMap
+    sem: SemanticMap
+    beliefs: TargetBeliefs
+    obstacles: ObstacleBelief
+    rng: np.random.Generator
+    targets: tuple[str, ...]
+    landmark_types: list[str] = field(default_factory=list)
+    landmarks_used: int = 0  # landmarks of the semantic map already folded into b'
+    searched: set[int] = field(default_factory=set)  # flat cells a Search was made from
+    vp_cache: dict[int, np.ndarray] = field(default_factory=dict)
+    graph: NavGraph | None = None
+    graph_key: tuple = ()
+
+
+class InterPOMDPAgent(Agent):
+    """The interleaved two-level POMDP planner."""
+
+    name = "inter-pomdp"
+
+    def __init__(self, options: InterPOMDPOptions | None = None, **overrides):
+        super().__init__()
+        options = options or InterPOMDPOptions()
+        known = {f.name for f in fields(InterPOMDPOptions)}
+        bad = sorted(set(overrides) - known)
+        if bad:
+            raise ConfigError(f"unknown inter-pomdp option(s) {', '.join(bad)}; "
+                              f"known: {', '.join(sorted(known))}")
+        self.options = replace(options, **overrides)
+        self.relation_model = make_relation_model(self.options.relations)
+
+    # -- the mission ------------------------------------------------------------------------------
+
+    def run(self, robot: Robot, rng: np.random.Generator) -> None:
+        m = self._start(robot, rng)
+        self._observe(m, robot.sense())
+        while not robot.done:
+            remaining = [i for i, t in enumerate(m.targets) if t not in robot.found]
+            if not remaining:
+                robot.declare()
+                break
+            if robot.steps_left <= 2:
+                log.info("out of steps; declaring with %d target(s) left", len(remaining))
+                robot.declare()
+                break
+            with self.stats.timed("high"):
+                action, plan = self._plan_high(m, remaining)
+            self._execute(m, action, plan)
+
+    def _start(self, robot: Robot, rng: np.random.Generator) -> _Mission:
+        known = robot.known
+        occ = OccupancyMap(known)
+        sem = SemanticMap(known)
+        targets = known.target_types
+        furniture_types = sem.furniture_types
+        room_types = tuple(sorted({r.type for r in known.rooms}))
+        rel = self.relation_model.relations(targets, furniture_types, (), room_types)
+        col = {t: j for j, t in enumerate(furniture_types)}
+        room_col = {t: j for j, t in enumerate(room_types)}
+        prior = np.empty((len(targets), len(sem)))
+        for loc in sem.locations:
+            room_aff = (rel.c_room[:, room_col[known.rooms[loc.room].type]]
+                        if loc.room >= 0 else np.full(len(targets), 0.5))
+            of = rel.c_of[:, col[loc.type]] if loc.type != FLOOR else self.options.floor_weight
+            prior[:, loc.index] = of * room_aff
+        prior *= self._memory_weights(known, sem, targets)
+        beliefs = TargetBeliefs(prior, (), np.zeros((len(targets), 0)))
+        obstacles = ObstacleBelief(occ, rng, self.options.n_particles, self.options.clutter_density,
+                                   self.options.use_particles)
+        return _Mission(robot, occ, sem, beliefs, obstacles, rng, targets)
+
+    def _memory_weights(self, known, sem: SemanticMap, targets) -> np.ndarray:
+        if not self.options.memory:
+            return np.ones((len(targets), len(sem)))
+        from interpomdp.knowledge.memory import MemoryMap
+
+        memory = MemoryMap(self.options.memory)
+        names = [self._location_name(known, loc) for loc in sem.locations]
+        return np.stack([memory.prior_weights(known.plan.name, t, names) for t in targets])
+
+    @staticmethod
+    def _location_name(known, loc) -> str:
+        if loc.furniture >= 0:
+            return known.furniture[loc.furniture].id
+        return f"floor|{known.rooms[loc.room].id}"
+
+    # -- bi-level belief update ---------------------------------------------------------------------
+
+    def _observe(self, m: _Mission, obs: Observation) -> None:
+        m.occ.update_sense(obs)
+        share = m.sem.observe(obs.seen, obs.landmarks)
+        m.beliefs.sense_update(share)
+        new_types = sorted({d.type for d in obs.landmarks} - set(m.landmark_types)
+                           - set(m.targets))
+        if new_types:
+            self._add_landmark_types(m, new_types)
+        for landmark_type, loc in m.sem.landmarks[m.landmarks_used:]:
+            m.beliefs.add_landmark(landmark_type, loc)
+        m.landmarks_used = len(m.sem.landmarks)
+        if np.all(m.sem.unseen < 1):
+            m.beliefs.reset_seen(np.zeros(len(m.sem)))
+        m.obstacles.update()
+        if obs.newly_found and self.options.memory:
+            self._remember(m, obs)
+
+    def _add_landmark_types(self, m: _Mission, new_types: list[str]) -> None:
+        m.landmark_types.extend(new_types)
+        try:
+            rel = self.relation_model.relations(m.targets, m.sem.furniture_types,
+                                                tuple(m.landmark_types))
+            c_oo = np.asarray(rel.c_oo)
+        except ConfigError as exc:  # a landmark the relation model has never heard of
+            log.info("no object-object relations for %s: %s", new_types, exc)
+            c_oo = np.zeros((len(m.targets), len(m.landmark_types)))
+        m.beliefs.landmark_index = {t: j for j, t in enumerate(m.landmark_types)}
+        m.beliefs.c_oo = c_oo
+
+    def _remember(self, m: _Mission, obs: Observation) -> None:
+        from interpomdp.knowledge.memory import MemoryMap
+
+        memory = MemoryMap(self.options.memory)
+        for d in obs.targets:
+            if d.type in obs.newly_found:
+                loc = int(m.sem.cell_location[d.cell])
+                if loc >= 0:
+                    name = self._location_name(m.robot.known, m.sem.locations[loc])
+                    memory.record(m.robot.known.plan.name, d.type, name)
+        memory.save()
+
+    # -- low-level costs, propagated up -------------------------------------------------------------
+
+    def _nav_graph(self, m: _Mission) -> NavGraph:
+        key = (m.occ.version, m.obstacles.belief is not None and id(m.obstacles.belief))
+        if m.graph is None or key != m.graph_key:
+            extra = COLLISION * np.where(m.occ.unknown, m.obstacles.probability(), 0.0)
+            m.graph = NavGraph(m.occ.blocked, extra)
+            m.graph_key = key
+        return m.graph
+
+    def _viewpoint_mask(self, m: _Mission, loc: int, codes: np.ndarray) -> np.ndarray:
+        if loc not in m.vp_cache:
+            mask, _ = viewpoints(codes, m.sem.locations[loc].cells, ~m.occ.static_blocked,
+                                 m.robot.known.depth_cells)
+            m.vp_cache[loc] = mask
+        return m.vp_cache[loc] & ~m.occ.blocked
+
+    def _plan_high(self, m: _Mission, remaining: list[int]):
+        opts = self.options
+        robot, known = m.robot, m.robot.known
+        refined = m.beliefs.refined()
+        graph = self._nav_graph(m)
+        here = robot.pose.row * known.shape[1] + robot.pose.col
+        from_robot = graph.cell_distances(np.array([here]))[0]
+        codes = known.plan.visibility_codes(np.where(m.occ.obstacle, 0, -1),
+                                            len(known.furniture))
+        mass = refined[remaining].sum(0) * (m.sem.unseen > 0)
+        order = np.argsort(-mass, kind="stable")
+        candidates, reps = [], []
+        for loc in order:
+            if mass[loc] <= 1e-9 or len(candidates) == opts.candidates:
+                break
+            vp = np.flatnonzero(self._viewpoint_mask(m, int(loc), codes).reshape(-1))
+            if vp.size == 0 or not np.isfinite(from_robot[vp]).any():
+                continue
+            candidates.append(int(loc))
+            reps.append(int(vp[np.argmin(from_robot[vp])]))
+        if not candidates:
+            # everything reachable has been looked at in vain: look again, the second time closer
+            log.info("no unseen location left for %s; searching everything again",
+                     [m.targets[i] for i in remaining])
+            m.sem.unseen = m.sem.size.copy()
+            m.sem.seen[:] = False
+            m.beliefs.reset_seen(np.ones(len(m.sem)))
+            m.searched.clear()
+            return ("search", None), None
+        k = len(candidates)
+        nodes = np.array([*reps, here])
+        dist = graph.cell_distances(nodes[:k])
+        cost = np.zeros((k + 1, k + 1))
+        cost[:k, :k] = dist[:, nodes[:k]]
+        cost[k, :k] = from_robot[nodes[:k]]
+        cost[:k, k] = dist[:, here]
+        cost = np.where(np.isfinite(cost), cost + 2.0, 1e3)  # + a turn or two to face it
+        near = np.array([[self._viewpoint_mask(m, c, codes).reshape(-1)[n] for c in candidates]
+                         for n in nodes])
+        if here in m.searched:
+            near[k] = False  # a second Search from the same spot shows nothing new
+        found_bits = sum(1 << i for i, t in enumerate(m.targets) if t in robot.found)
+        costs = HighLevelCosts(np.array(candidates), cost, near,
+                               refined[:, candidates] if len(remaining) else refined[:, :0])
+        model = HighLevelModel(costs, len(m.targets), found_bits)
+        hooks = SearchHooks(
+            q_init=model.q_init if opts.use_q_init else None,
+            rollout_policy=model.rollout if opts.use_informed_rollout else model.uniform_rollout,
+        )
+        planner = POUCT(model, opts.high, hooks)
+        action = planner.plan(RootBelief(refined, remaining, np.array(candidates), found_bits),
+                              m.rng, context=opts)
+        self.stats.simulations.append(planner.last_stats.simulations)
+        if action == model.declare:  # never give up while steps remain: take the best other action
+            values = dict(planner.last_stats.action_values)
+            values.pop(model.declare, None)
+            action = max(values, key=values.__getitem__)
+        if action < k:
+            return ("navigate", candidates[action]), costs
+        return ("sense" if action == model.sense else "search", None), costs
+
+    # -- execution ----------------------------------------------------------------------------------
+
+    def _execute(self, m: _Mission, action, costs) -> None:
+        kind, loc = action
+        robot = m.robot
+        if kind == "sense":
+            self._observe(m, robot.sense())
+        elif kind == "search":
+            m.searched.add(robot.pose.row * robot.known.shape[1] + robot.pose.col)
+            for _ in range(3):
+                for _ in range(2):
+                    if robot.done:
+                        return
+                    step(robot, TURN_LEFT, m.occ)
+                if robot.done:
+                    return
+                self._observe(m, robot.sense())
+        else:
+            reached = self._navigate(m, loc)
+            if reached and not robot.done:
+                self._observe(m, robot.sense())
+            elif not reached:
+                # no way to see it from here and now: stop proposing it until the map changes
+                m.beliefs.b[:, loc] *= 0.2
+                m.vp_cache.pop(loc, None)
+
+    def _navigate(self, m: _Mission, loc: int) -> bool:
+        robot, occ, opts = m.robot, m.occ, self.options
+        codes = robot.known.plan.visibility_codes(np.where(occ.obstacle, 0, -1),
+                                                  len(robot.known.furniture))
+        goal = m.sem.goal(loc, codes, ~occ.blocked)
+        if not goal.any():
+            return False
+        field_key, field = None, None
+        budget = None
+        while not robot.done:
+            p = robot.pose
+            if goal[p.row, p.col, p.heading]:
+                return True
+            key = (occ.version, m.graph_key)
+            graph = self._nav_graph(m)
+            if field is None or key != field_key:
+                goal &= ~occ.blocked[:, :, None]
+                if not goal.any():
+                    return False
+                field, field_key = GoalField(graph, goal), key
+            s = field.state(p.row, p.col, p.heading)
+            if not field.reachable(s):
+                return False
+            if budget is None:
+                budget = int(3 * field.dist[s]) + 20
+            budget -= 1
+            if budget < 0:
+                return False
+            if opts.low_level_pomcp:
+                with self.stats.timed("low"):
+                    action = self._plan_low(m, field, s)
+            else:
+                action = int(field.policy[s])
+            if action == SENSE:
+                self._observe(m, robot.sense())
+            else:
+                result = step(robot, action, occ)
+                if result.collided:
+                    m.obstacles.update()
+        return False
+
+    def _plan_low(self, m: _Mission, field: GoalField, s: int) -> int:
+        layouts = m.obstacles.belief.states
+        depth = int(m.robot.known.depth_cells)
+        model = LowLevelModel(field, layouts, depth)
+        planner = POMCP(model, self.options.low,
+                        SearchHooks(rollout_policy=model.rollout, leaf_value=model.leaf_value))
+        root = _LowRoot(s, m.obstacles)
+        return planner.plan(root, m.rng)
+
+
+class _LowRoot:
+    """Root states of the low-level POMCP: the robot's pose and an obstacle layout from the particles."""
+
+    def __init__(self, s: int, obstacles: ObstacleBelief):
+        self.s = s
+        self.obstacles = obstacles
+
+    def sample(self, rng: np.random.Generator):
+        return (self.s, self.obstacles.sample(rng), 0, ())

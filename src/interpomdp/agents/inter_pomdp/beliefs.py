@@ -1,0 +1,107 @@
+"""Inter-POMDP's two beliefs: per-target histograms over search locations (primary b and refined b'),
+and the particle belief over unknown floor obstacles."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+from interpomdp.belief.particle import ParticleBelief
+from interpomdp.maps.occupancy import OccupancyMap
+
+
+class TargetBeliefs:
+    """Primary beliefs b (Bayes from Sense results) and the relation prior that refines them into b'.
+
+    ``prior[i, l]``: affinity of target ``i`` for location ``l`` (C_of times room affinity, times the
+    memory map's preference); ``c_oo[i, j]``: affinity of target ``i`` for landmark type ``j``.
+    """
+
+    def __init__(self, prior: np.ndarray, landmark_types: tuple[str, ...], c_oo: np.ndarray,
+                 landmark_gain: float = 4.0, p_detect: float = 0.95):
+        self.prior = np.maximum(prior, 1e-6)
+        self.b = np.ones_like(self.prior) / self.prior.shape[1]
+        self.landmark_index = {t: j for j, t in enumerate(landmark_types)}
+        self.c_oo = c_oo
+        self.gain = landmark_gain
+        self.p_detect = p_detect
+        self.boost = np.ones_like(self.prior)
+
+    def sense_update(self, seen_share: np.ndarray) -> None:
+        """Not detected where seen: each location keeps the mass of the part of it not yet seen."""
+        self.b *= 1.0 - self.p_detect * seen_share[None, :]
+        self.b /= np.maximum(self.b.sum(1, keepdims=True), 1e-300)
+
+    def add_landmark(self, landmark_type: str, location: int) -> None:
+        j = self.landmark_index.get(landmark_type)
+        if j is not None:
+            self.boost[:, location] += self.gain * self.c_oo[:, j]
+
+    def refined(self) -> np.ndarray:
+        """b' (targets x locations): b conditioned on the relations and the landmarks found."""
+        r = self.b * self.prior * self.boost
+        return r / np.maximum(r.sum(1, keepdims=True), 1e-300)
+
+    def reset_seen(self, unseen_share: np.ndarray) -> None:
+        """After a location has been fully seen in vain, a later look may still find what was missed."""
+        self.b = np.maximum(self.b, 0.02 / self.b.shape[1] * (1 + unseen_share[None, :]))
+        self.b /= self.b.sum(1, keepdims=True)
+
+
+class ObstacleBelief:
+    """Particles over the floor obstacles in cells not yet seen, from a clutter prior.
+
+    A particle is one obstacle layout (a bool map). Clutter comes in blobs (a chair, a box) so nearby
+    unknown cells are correlated; a particle contradicted by what was seen loses its weight, particles
+    are resampled when the effective sample size drops, and a share is reinvigorated from the prior.
+    With ``particles=False`` the belief is the per-cell histogram (the independent prior), the
+    ablation of the paper's particle representation.
+    """
+
+    def __init__(self, occupancy: OccupancyMap, rng: np.random.Generator, n: int = 48,
+                 density: float = 0.02, particles: bool = True):
+        self.occupancy = occupancy
+        self.n = n
+        self.density = density
+        self.use_particles = particles
+        self.rng = rng
+        self._seen_version = -1
+        self.belief = ParticleBelief(self._sample(n))
+
+    def _sample(self, m: int) -> np.ndarray:
+        occ = self.occupancy
+        unknown = occ.unknown
+        seeds = (self.rng.random((m, *unknown.shape)) < self.density / 2) & unknown
+        grow = self.rng.random((m, 1, 1)) < 0.5
+        blobs = np.where(grow, ndimage.binary_dilation(seeds, np.ones((1, 2, 2), bool)), seeds)
+        return (blobs & unknown) | occ.obstacle
+
+    def update(self) -> None:
+        """Condition on every cell seen or bumped so far."""
+        occ = self.occupancy
+        known = occ.seen | occ.obstacle
+        states = self.belief.states
+        if self.use_particles:
+            wrong = ((states != occ.obstacle) & known).sum(axis=(1, 2))
+            weights = self.belief.weights * np.exp(-2.0 * wrong)
+            fixed = (states & ~known) | occ.obstacle
+            self.belief = ParticleBelief(fixed, weights)
+            if self.belief.ess() < self.n / 2:
+                self.belief.resample(self.rng)
+            self.belief.reinvigorate(lambda rng, m: self._sample(m), self.rng, fraction=0.1)
+        else:
+            self.belief = ParticleBelief(self._sample(self.n))
+
+    def probability(self) -> np.ndarray:
+        """P(obstacle) per cell."""
+        if self.use_particles:
+            return np.tensordot(self.belief.weights, self.belief.states.astype(float), axes=1)
+        occ = self.occupancy
+        p = np.where(occ.unknown, self.density * 1.6, 0.0)
+        return np.where(occ.obstacle, 1.0, p)
+
+    def sample(self, rng: np.random.Generator) -> int:
+        return int(self.belief.sample_indices(rng, 1)[0])
+
+    def layout(self, k: int) -> np.ndarray:
+        return self.belief.states[k]

@@ -1,0 +1,143 @@
+"""The high-level POMDP: where the remaining targets are, over a shortlist of search locations.
+
+State ``(node, locs, found, sensed)``: the robot's node (a candidate index, or ``K`` for where it
+stands now), each remaining target's location (a candidate index, or -1 for "elsewhere"), a bit mask of
+the targets found, and whether the robot has sensed at its node since arriving. Actions: Navigate(k) for
+the ``K`` candidates, then Sense, Search, Declare. Rewards are the paper's (+100 / -100 Declare, -1 per
+Navigate, -10 per collision) with the low-level navigation cost carried by each Navigate, plus
+``find_reward`` per target detected in simulation so a finite horizon sees progress.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class HighLevelCosts:
+    """Low-level knowledge handed up: navigation costs between the nodes and what each node sees."""
+
+    candidates: np.ndarray  # (K,) location indices
+    cost: np.ndarray  # (K+1, K+1) expected primitive cost (steps + 10 x expected collisions)
+    near: np.ndarray  # (K+1, K) bool: Search from node m looks over candidate k
+    mass: np.ndarray  # (T, K) refined belief b' of each remaining target at each candidate
+    search_cost: float = 12.0
+
+
+class HighLevelModel:
+    """Generative model of the high level for :class:`interpomdp.planning.POUCT`."""
+
+    def __init__(self, costs: HighLevelCosts, n_targets: int, found: int, p_sense: float = 0.9,
+                 p_search: float = 0.6, find_reward: float = 100.0):
+        self.c = costs
+        self.k = len(costs.candidates)
+        self.sense, self.search, self.declare = self.k, self.k + 1, self.k + 2
+        self.n_targets = n_targets
+        self.all_found = (1 << n_targets) - 1
+        self.found0 = found
+        self.p_sense, self.p_search = p_sense, p_search
+        self.find_reward = find_reward
+        self.actions = list(range(self.k + 3))
+        self._legal: dict[tuple[int, int], list[int]] = {}
+
+    def legal_actions(self, state) -> list[int]:
+        """Navigate elsewhere; Sense only where not yet sensed; Search only where it shows something."""
+        node, _, _, sensed = state
+        key = (node, sensed)
+        if key not in self._legal:
+            acts = [a for a in range(self.k) if a != node]
+            if not sensed:
+                acts.append(self.sense)
+            if self.c.near[node].any():
+                acts.append(self.search)
+            acts.append(self.declare)
+            self._legal[key] = acts
+        return self._legal[key]
+
+    def step(self, state, action: int, rng: np.random.Generator):
+        node, locs, found, sensed = state
+        if action < self.k:
+            cost = float(self.c.cost[node, action]) if action != node else 0.0
+            return (action, locs, found, 0), 0, -1.0 - cost, False
+        if action == self.declare:
+            return state, 0, (100.0 if found == self.all_found else -100.0), True
+        if action == self.sense:
+            hit = [i for i, loc in locs if loc == node and rng.random() < self.p_sense]
+            reward = -1.0
+        else:
+            near = self.c.near[node]
+            hit = [i for i, loc in locs if loc >= 0 and near[loc] and rng.random() < self.p_search]
+            reward = -self.c.search_cost
+        new = 0
+        for i in hit:
+            new |= 1 << i
+        new &= ~found
+        if new:
+            locs = tuple((i, loc) for i, loc in locs if not (new >> i) & 1)
+            reward += self.find_reward * bin(new).count("1")
+        return (node, locs, found | new, 1), new, reward, False
+
+    # -- domain knowledge from the low level ------------------------------------------------------
+
+    def remaining_mass(self, found: int) -> np.ndarray:
+        rows = [i for i in range(self.n_targets) if not (found >> i) & 1]
+        return self.c.mass[rows].sum(0) if rows else np.zeros(self.k)
+
+    def q_init(self, state, depth, actions, context):
+        """Q_init(h, a) from the low-level costs and b' (the paper's domain-knowledge UCT)."""
+        node, _, found, sensed = state
+        mass = self.remaining_mass(found)
+        gain = self.find_reward
+        q = np.empty(self.k + 3)
+        q[: self.k] = gain * self.p_sense * mass - 1.0 - self.c.cost[node, : self.k]
+        if node < self.k:
+            q[node] = -50.0  # staying put is what Sense and Search are for
+        here = mass[node] if node < self.k and not sensed else 0.0
+        q[self.sense] = gain * self.p_sense * here - 1.0
+        q[self.search] = gain * self.p_search * float(mass[self.c.near[node]].sum()) \
+            - self.c.search_cost
+        q[self.declare] = 100.0 if found == self.all_found else -100.0
+        return q[actions], context.n_init if context is not None else 5.0
+
+    def rollout(self, state, depth, context, rng: np.random.Generator) -> int:
+        """Informed rollout: declare when done, sense on arrival, else go where b' per cost is high."""
+        node, _, found, sensed = state
+        if found == self.all_found:
+            return self.declare
+        if not sensed:
+            return self.sense
+        mass = self.remaining_mass(found)
+        score = mass / (1.0 + self.c.cost[node, : self.k] / 10.0)
+        if node < self.k:
+            score[node] = 0.0
+        total = score.sum()
+        if total <= 0:
+            return self.uniform_rollout(state, depth, context, rng)
+        return int(rng.choice(self.k, p=score / total))
+
+    def uniform_rollout(self, state, depth, context, rng: np.random.Generator) -> int:
+        acts = self.legal_actions(state)
+        return acts[int(rng.integers(len(acts)))]
+
+
+class RootBelief:
+    """Root states for the POUCT: target locations drawn from b', restricted to the candidates."""
+
+    def __init__(self, refined: np.ndarray, remaining: list[int], candidates: np.ndarray,
+                 found: int):
+        self.remaining = remaining
+        self.found = found
+        self.k = len(candidates)
+        self.slot = np.full(refined.shape[1], -1)
+        self.slot[candidates] = np.arange(self.k)
+        self.cum = np.cumsum(refined[remaining], axis=1)
+        self.cum[:, -1] = 1.0
+
+    def sample(self, rng: np.random.Generator):
+        u = rng.random(len(self.remaining))
+        locs = tuple(
+            (i, int(self.slot[np.searchsorted(self.cum[j], u[j], side="right")]))
+            for j, i in enumerate(self.remaining))
+        return (self.k, locs, self.found, 1)  # the robot has just sensed where it stands
