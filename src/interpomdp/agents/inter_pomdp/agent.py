@@ -79,11 +79,25 @@ class InterPOMDPAgent(Agent):
                               f"known: {', '.join(sorted(known))}")
         self.options = replace(options, **overrides)
         self.relation_model = make_relation_model(self.options.relations)
+        self._mission: _Mission | None = None
 
     # -- the mission ------------------------------------------------------------------------------
 
+    def belief_heatmap(self) -> np.ndarray | None:
+        """Per cell, the refined belief b' of the targets still missing (the last mission's)."""
+        m = self._mission
+        if m is None:
+            return None
+        missing = [i for i, t in enumerate(m.targets) if t not in m.robot.found] or \
+            list(range(len(m.targets)))
+        mass = m.beliefs.refined()[missing].sum(0) / m.sem.size
+        heat = np.zeros(m.robot.known.shape)
+        for loc in m.sem.locations:
+            heat[loc.cells[:, 0], loc.cells[:, 1]] = mass[loc.index]
+        return heat
+
     def run(self, robot: Robot, rng: np.random.Generator) -> None:
-        m = self._start(robot, rng)
+        m = self._mission = self._start(robot, rng)
         self._observe(m, robot.sense())
         while not robot.done:
             remaining = [i for i, t in enumerate(m.targets) if t not in robot.found]

@@ -1,0 +1,69 @@
+"""``interpomdp run``: one search mission, its per-target table, JSON and picture."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import replace
+
+from interpomdp.agents import AGENTS
+from interpomdp.errors import ConfigError
+from interpomdp.eval.runner import RunConfig, load_grid, run_episode
+from interpomdp.world.episode import EpisodeConfig
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("run", help="run one multi-object search mission",
+                       description="Run one search mission and print its per-target metrics. "
+                                   "Without arguments: the embedded default house, 3 targets, "
+                                   "inter-pomdp with commonsense relations.")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--house", metavar="PATH", help="a ProcTHOR house JSON file")
+    where.add_argument("--generate", metavar="SEED", type=int, help="a generated house")
+    what = p.add_mutually_exclusive_group()
+    what.add_argument("--targets", metavar="T1,T2,...", help="target object types")
+    what.add_argument("--num-targets", metavar="N", type=int, default=3,
+                      help="number of targets drawn from the house (default 3)")
+    p.add_argument("--method", default="inter-pomdp", choices=list(AGENTS))
+    p.add_argument("--relations", default="commonsense", metavar="BACKEND",
+                   help="relation backend for inter-pomdp: commonsense | llm | learned")
+    p.add_argument("--seed", type=int, default=0, help="episode seed (clutter, targets, start)")
+    p.add_argument("--render", metavar="FILE", help="write FILE.png, FILE.gif or FILE.mp4")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    targets = tuple(t.strip() for t in args.targets.split(",") if t.strip()) if args.targets \
+        else None
+    if args.targets is not None and not targets:
+        raise ConfigError("--targets is empty")
+    episode = EpisodeConfig(num_targets=len(targets) if targets else args.num_targets,
+                            target_types=targets)
+    options = {"relations": args.relations} if args.method == "inter-pomdp" else {}
+    config = replace(RunConfig(), episode=episode, agent_options=options)
+    grid = load_grid(args.house, args.generate)
+    outcome = run_episode(grid, args.method, args.seed, config)
+    if args.render:
+        from interpomdp.viz.episode import render_episode
+
+        render_episode(outcome, args.render)
+    r = outcome.result
+    if args.json:
+        json.dump(r, sys.stdout)
+        sys.stdout.write("\n")
+        return 0
+    print(f"{r['method']} on {r['house']} (seed {r['seed']}): "
+          f"{'SUCCESS' if r['success'] else 'FAILURE'} ({r['end_reason']})")
+    print(f"{'target':<16}{'found':>6}{'nav steps':>11}{'collisions':>12}{'detections':>12}")
+    for t in r["targets"]:
+        print(f"{t['type']:<16}{'yes' if t['found'] else 'no':>6}{t['nav_steps']:>11}"
+              f"{t['collisions']:>12}{t['detections']:>12}")
+    tot = r["total"]
+    print(f"{'total':<16}{'':>6}{tot['nav_steps']:>11}{tot['collisions']:>12}{tot['detections']:>12}")
+    print(f"wall {r['wall_time_s']:.1f} s, planning {r['planning_time_s']:.1f} s, "
+          f"{r['decisions']} decisions")
+    if args.render:
+        print(f"picture: {args.render}")
+    return 0
