@@ -1,0 +1,72 @@
+"""The Inter-POMDP agent end to end on a real ProcTHOR house, and its ablation switches."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from interpomdp.cli import main
+from interpomdp.eval.runner import RunConfig, load_grid, run_episode
+
+HOUSES = Path(__file__).resolve().parents[1].parent / "shared" / "procthor" / "houses"
+SMALL = HOUSES / "zgao_houses_20_house_12.json"
+
+pytestmark = pytest.mark.skipif(not SMALL.exists(), reason=f"{HOUSES} not found")
+
+
+@pytest.fixture(scope="module")
+def grid():
+    return load_grid(SMALL)
+
+
+def test_finds_all_targets_and_declares(grid):
+    outcome = run_episode(grid, "inter-pomdp", seed=1)
+    r = outcome.result
+    assert r["success"], r["end_reason"]
+    assert all(t["found"] for t in r["targets"])
+    assert r["total"]["nav_steps"] == sum(t["nav_steps"] for t in r["targets"])
+    assert r["decisions"] > 0 and r["planning_time_s"] > 0
+    assert set(r["median_latency_s"]) == {"high", "low"}
+
+
+def test_same_seed_same_episode(grid):
+    a = run_episode(grid, "inter-pomdp", seed=3).result
+    b = run_episode(grid, "inter-pomdp", seed=3).result
+    assert a["targets"] == b["targets"] and a["total"] == b["total"]
+
+
+def test_ablation_switches_change_behaviour(grid):
+    full = run_episode(grid, "inter-pomdp", seed=2).result
+    ablations = [{"use_q_init": False}, {"use_informed_rollout": False},
+                 {"use_particles": False}, {"low_level_pomcp": False}]
+    differs = 0
+    for options in ablations:
+        r = run_episode(grid, "inter-pomdp", seed=2, config=RunConfig(agent_options=options)).result
+        assert r["end_reason"]  # ended cleanly, success or a clean failed declare
+        differs += (r["total"], r["decisions"]) != (full["total"], full["decisions"])
+    assert differs >= 3
+
+
+def test_unknown_option_is_a_clear_error(grid):
+    from interpomdp.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="use_qinit"):
+        run_episode(grid, "inter-pomdp", seed=0, config=RunConfig(agent_options={"use_qinit": 1}))
+
+
+def test_run_cli_json_and_render(tmp_path, capsys):
+    out = tmp_path / "run.png"
+    assert main(["run", "--house", str(SMALL), "--seed", "1", "--json", "--render", str(out)]) == 0
+    record = json.loads(capsys.readouterr().out)
+    assert set(record) >= {"method", "house", "seed", "success", "targets", "total",
+                           "wall_time_s", "planning_time_s", "decisions"}
+    assert set(record["targets"][0]) >= {"type", "found", "nav_steps", "collisions", "detections"}
+    assert out.stat().st_size > 10_000
+
+
+def test_run_cli_unknown_target_is_one_line_error(capsys):
+    assert main(["run", "--house", str(SMALL), "--targets", "Unicorn"]) != 0
+    err = capsys.readouterr().err.strip()
+    assert "Unicorn" in err and "\n" not in err
