@@ -8,7 +8,7 @@ generic ``POUCT`` (any Python model) on the same ``TabularPOMDP``. Each figure i
 over total search time across ``--repeats`` decisions from a fresh tree (JIT compile warmed up
 first).
 
-  python benchmarks/engine.py [--sims 20000] [--repeats 3] [--problems tiger-d10 tiger-d90 ...]
+  python benchmarks/engine.py [--sims 10000] [--repeats 2] [--problems tiger-d10 tiger-d90 ...]
 """
 
 from __future__ import annotations
@@ -126,18 +126,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawTextHelpFormatter
     )
-    parser.add_argument("--sims", type=int, default=20000, help="simulations per decision (ours)")
     parser.add_argument(
-        "--pomdp-py-sims", type=int, default=2000, help="simulations per decision (pomdp-py)"
+        "--sims", type=int, default=10000, help="simulations per decision (every planner)"
     )
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--problems", nargs="+", choices=sorted(PROBLEMS), default=list(PROBLEMS))
     args = parser.parse_args()
     for name in args.problems:
         problem = PROBLEMS[name]
         compiled = ours(problem, args.sims, args.repeats, compiled=True)
-        python = ours(problem, args.pomdp_py_sims, args.repeats, compiled=False)
-        reference = theirs(problem, args.pomdp_py_sims, args.repeats)
+        python = ours(problem, args.sims, args.repeats, compiled=False)
+        reference = theirs(problem, args.sims, args.repeats)
         print(
             json.dumps(
                 {

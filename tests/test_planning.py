@@ -293,3 +293,10 @@ def test_bad_hooks_are_rejected_with_config_error() -> None:
         TabularPOUCT(tiger(NOISE), hooks=TabularHooks(q_init_value=np.zeros(5)))
     with pytest.raises(ConfigError, match="rollout_probs"):
         TabularPOUCT(tiger(NOISE), hooks=TabularHooks(rollout_probs=np.zeros(3)))
+
+
+def test_a_q_init_hook_of_the_wrong_length_is_reported_not_broadcast() -> None:
+    hooks = SearchHooks(q_init=lambda state, depth, actions, context: ([1.0, 2.0], 0.0))
+    planner = POUCT(tiger(NOISE), PlannerOptions(num_sims=3), hooks)
+    with pytest.raises(ConfigError, match="q_init values must be a number or 3 numbers"):
+        planner.plan(HistogramBelief([0.5, 0.5]), np.random.default_rng(0))

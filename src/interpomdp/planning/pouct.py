@@ -25,6 +25,16 @@ logger = logging.getLogger(__name__)
 _NO_NODE = -1
 
 
+def _per_action(name: str, value: Any, k: int) -> list[float]:
+    try:
+        array = np.broadcast_to(np.asarray(value, dtype=float), (k,))
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"q_init {name} must be a number or {k} numbers: {exc}") from None
+    if not np.all(np.isfinite(array)):
+        raise ConfigError(f"q_init {name} must be finite, got {array.tolist()}")
+    return array.tolist()
+
+
 class POUCT:
     """Partially observable UCT: Monte-Carlo tree search over histories, root states from a belief.
 
@@ -156,8 +166,7 @@ class POUCT:
             values, counts = [0.0] * k, [0.0] * k
         else:
             v, n = self.hooks.q_init(state, depth, actions, context)
-            values = np.broadcast_to(np.asarray(v, dtype=float), (k,)).tolist()
-            counts = np.broadcast_to(np.asarray(n, dtype=float), (k,)).tolist()
+            values, counts = _per_action("values", v, k), _per_action("n_init", n, k)
             if min(counts) < 0:
                 raise ConfigError(f"q_init returned a negative n_init {min(counts)}")
         v_id = len(self._v_visits)
