@@ -23,7 +23,7 @@ from interpomdp.knowledge.household import (
     ObjectAttributes,
     TypeKnowledge,
 )
-from interpomdp.knowledge.relations import RelationModel, Relations, dedupe
+from interpomdp.knowledge.relations import RelationModel, Relations, dedupe, profile_overlap
 
 log = logging.getLogger(__name__)
 
@@ -32,13 +32,6 @@ COMPANION = 0.9  # near-affinity floor for types used together
 UNINFORMED = 0.5  # every affinity of a type the table does not know (non-strict mode)
 UNKNOWN_ATTRIBUTES = ObjectAttributes("object", "unknown", "unknown")
 _CACHE_SIZE = 512
-
-
-def overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Pairwise overlap ``sum_k min(p_a[k], p_b[k])`` of the row-normalised rows of ``a``, ``b``."""
-    pa = a / np.maximum(a.sum(axis=1, keepdims=True), 1e-12)
-    pb = b / np.maximum(b.sum(axis=1, keepdims=True), 1e-12)
-    return np.minimum(pa[:, None, :], pb[None, :, :]).sum(axis=2)
 
 
 class CommonsenseModel(RelationModel):
@@ -76,7 +69,8 @@ class CommonsenseModel(RelationModel):
                 room[i, self._room_col[r]] = w
         listed_places = np.where(of > UNLIKELY, of, 0.0)
         listed_rooms = np.where(room > UNLIKELY, room, 0.0)
-        near = overlap(listed_places, listed_places) * np.sqrt(overlap(listed_rooms, listed_rooms))
+        near = profile_overlap(listed_places, listed_places) * np.sqrt(
+            profile_overlap(listed_rooms, listed_rooms))
         for group in COMPANIONS:
             idx = [self._row[t] for t in group if t in self._row]
             near[np.ix_(idx, idx)] = np.maximum(near[np.ix_(idx, idx)], COMPANION)

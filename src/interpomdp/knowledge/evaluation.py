@@ -48,8 +48,14 @@ def rank_credit(scores: np.ndarray, true_index: int, k: int) -> tuple[float, flo
     return float(np.clip((k - greater) / ties, 0.0, 1.0)), float(np.mean(1.0 / ranks))
 
 
-def evaluate_receptacles(model: RelationModel, houses: Iterable[House]) -> ReceptacleScore:
-    """Score ``model`` on every small object resting on a furniture item of ``houses``."""
+def evaluate_receptacles(
+    model: RelationModel, houses: Iterable[House], use_rooms: bool = True
+) -> ReceptacleScore:
+    """Score ``model`` on every small object resting on a furniture item of ``houses``.
+
+    Items are ranked by :meth:`RelationModel.furniture_scores` (``use_rooms``: times the room
+    affinity).
+    """
     top1, top3, rr, uni1, uni3, unirr = [], [], [], [], [], []
     skipped = n_houses = 0
     for house in houses:
@@ -61,7 +67,7 @@ def evaluate_receptacles(model: RelationModel, houses: Iterable[House]) -> Recep
             continue
         types = sorted({o.type for o in placed})
         row = {t: i for i, t in enumerate(types)}
-        scores = model.furniture_scores(house, types)
+        scores = model.furniture_scores(house, types, use_rooms=use_rooms)
         n_items = len(house.furniture)
         uniform = np.zeros(n_items)
         for o in placed:

@@ -101,6 +101,17 @@ class RelationModel(ABC):
             scores = scores * padded[:, idx]
         return scores
 
+def profile_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Pairwise overlap ``sum_k min(p_a[k], p_b[k])`` of the row-normalised rows of ``a`` and ``b``.
+
+    Two object types whose usual places overlap are usually found near each other: this turns
+    place profiles (C_of rows) into a near-relation C_oo.
+    """
+    pa = a / np.maximum(a.sum(axis=1, keepdims=True), 1e-12)
+    pb = b / np.maximum(b.sum(axis=1, keepdims=True), 1e-12)
+    return np.minimum(pa[:, None, :], pb[None, :, :]).sum(axis=2)
+
+
 def dedupe(names: Sequence[str], what: str) -> tuple[str, ...]:
     """The names as a tuple; duplicates and non-strings are rejected (they misalign columns)."""
     out = tuple(names)

@@ -1,0 +1,165 @@
+"""``interpomdp relations``: evaluate relation models on real houses, train the learned one."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+from interpomdp.errors import ConfigError
+from interpomdp.knowledge import BACKENDS, ROOM_TYPES, evaluate_receptacles, make_relation_model
+from interpomdp.world.house import House
+from interpomdp.world.procthor import load_house
+
+HOUSES_ENV = "INTERPOMDP_HOUSES"
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("relations", help="relation models: evaluate, train, query",
+                                   description=__doc__)
+    sub = parser.add_subparsers(dest="relations_command", metavar="ACTION", required=True)
+
+    ev = sub.add_parser("eval", help="rank each object's true receptacle among the furniture")
+    _backend_options(ev)
+    ev.add_argument("--houses", nargs="+", type=Path, metavar="PATH",
+                    help="house JSON files or folders (default: $INTERPOMDP_HOUSES, else "
+                         "shared/procthor/houses next to the checkout)")
+    ev.add_argument("--furniture-only", action="store_true",
+                    help="rank by C_of of the furniture type alone, without the room affinity")
+    ev.add_argument("--json", action="store_true", help="print JSON (keys top1, top3, mrr, n, ...)")
+    ev.set_defaults(func=run_eval)
+
+    tr = sub.add_parser("train", help="train the learned GATv2 relation model (needs torch, pyg)")
+    tr.add_argument("--out", type=Path, required=True, metavar="FILE", help="checkpoint to write")
+    tr.add_argument("--houses", nargs="+", type=Path, metavar="PATH",
+                    help="training house JSON files or folders (default: generated houses)")
+    tr.add_argument("--generated", type=int, default=90, metavar="N",
+                    help="number of generated training houses when --houses is not given")
+    tr.add_argument("--relations", type=int, default=1500, help="object-furniture relations")
+    tr.add_argument("--epochs", type=int, default=300)
+    tr.add_argument("--batch-size", type=int, default=16)
+    tr.add_argument("--lr", type=float, default=1e-4)
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--json", action="store_true", help="print the training summary as JSON")
+    tr.set_defaults(func=run_train)
+
+    q = sub.add_parser("query", help="print C_of / C_room of target types (most likely first)")
+    _backend_options(q)
+    q.add_argument("targets", nargs="+", metavar="TYPE")
+    q.add_argument("--furniture", nargs="+", metavar="TYPE",
+                   help="furniture types (default: every type the house set uses)")
+    q.add_argument("--top", type=int, default=5, help="how many places to print per target")
+    q.set_defaults(func=run_query)
+
+
+def _backend_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--backend", choices=BACKENDS, default="commonsense")
+    parser.add_argument("--model", type=Path, metavar="FILE",
+                        help="checkpoint of the learned backend (from `relations train`)")
+
+
+def _model(args: argparse.Namespace):
+    if args.backend == "learned":
+        if args.model is None:
+            raise ConfigError("--backend learned needs --model FILE (train one with "
+                              "`interpomdp relations train --out FILE`)")
+        return make_relation_model("learned", path=args.model)
+    if args.model is not None:
+        raise ConfigError(f"--model is only for --backend learned, not {args.backend!r}")
+    return make_relation_model(args.backend)
+
+
+def default_house_paths() -> list[Path]:
+    """``$INTERPOMDP_HOUSES`` (a folder or file), else ``shared/procthor/houses`` beside or above
+    the working directory (the layout of this project's checkout)."""
+    if os.environ.get(HOUSES_ENV):
+        return [Path(os.environ[HOUSES_ENV])]
+    here = Path.cwd().resolve()
+    for base in (here, *here.parents):
+        for candidate in (base / "shared" / "procthor" / "houses",
+                          base.parent / "shared" / "procthor" / "houses"):
+            if candidate.is_dir():
+                return [candidate]
+    raise ConfigError("no houses given and none found: pass --houses PATH... or set "
+                      f"${HOUSES_ENV} to a folder of ProcTHOR house JSON files")
+
+
+def load_houses(paths: list[Path]) -> list[House]:
+    """Every house JSON named by ``paths`` (files, or folders of ``*.json``), in sorted order."""
+    files: list[Path] = []
+    for path in paths:
+        if path.is_dir():
+            found = sorted(path.glob("*.json"))
+            if not found:
+                raise ConfigError(f"{path}: folder holds no *.json house files")
+            files.extend(found)
+        elif path.is_file():
+            files.append(path)
+        else:
+            raise ConfigError(f"{path}: no such house file or folder")
+    return [load_house(f) for f in files]
+
+
+def run_eval(args: argparse.Namespace) -> int:
+    model = _model(args)
+    houses = load_houses(args.houses or default_house_paths())
+    start = time.perf_counter()
+    score = evaluate_receptacles(model, houses, use_rooms=not args.furniture_only)
+    seconds = time.perf_counter() - start
+    stats = getattr(model, "stats", None)
+    if args.json:
+        out = {"backend": args.backend, **score.as_dict(), "seconds": round(seconds, 4)}
+        if stats is not None:
+            out["llm"] = vars(stats)
+        print(json.dumps(out, indent=1))
+        return 0
+    print(f"backend  {args.backend}{' (furniture type only)' if args.furniture_only else ''}")
+    print(f"houses   {score.houses}: {score.n} objects on furniture, {score.skipped} elsewhere")
+    print(f"{'':8} {'model':>7} {'uniform':>8}")
+    for label, value, base in (("top-1", score.top1, score.uniform_top1),
+                               ("top-3", score.top3, score.uniform_top3),
+                               ("MRR", score.mrr, score.uniform_mrr)):
+        print(f"{label:8} {value:7.3f} {base:8.3f}")
+    print(f"time     {seconds:.3f} s")
+    if stats is not None:
+        print(f"llm      {stats.requests} requests, {stats.cache_hits} cache hits, "
+              f"{stats.fallbacks} fallbacks to commonsense")
+    return 0
+
+
+def run_train(args: argparse.Namespace) -> int:
+    from interpomdp.knowledge.learned import TrainConfig, generated_houses, train_relation_model
+
+    if args.houses:
+        houses = load_houses(args.houses)
+    else:
+        houses = generated_houses(args.generated, seed=args.seed)
+    config = TrainConfig(relations=args.relations, epochs=args.epochs, batch_size=args.batch_size,
+                         lr=args.lr, seed=args.seed)
+    model, summary = train_relation_model(houses, config)
+    model.save(args.out)
+    if args.json:
+        print(json.dumps({**summary, "out": str(args.out)}, indent=1))
+    else:
+        print(f"trained on {summary['relations']} relations from {summary['houses']} houses, "
+              f"{summary['epochs']} epochs in {summary['seconds']:.1f} s "
+              f"(final loss {summary['final_loss']:.4f}); wrote {args.out}")
+    return 0
+
+
+def run_query(args: argparse.Namespace) -> int:
+    model = _model(args)
+    furniture = args.furniture
+    if furniture is None:
+        houses = load_houses(default_house_paths())
+        furniture = sorted({f.type for h in houses for f in h.furniture})
+    rel = model.relations(args.targets, furniture, rooms=ROOM_TYPES)
+    for i, target in enumerate(rel.targets):
+        places = sorted(zip(rel.c_of[i], rel.furniture, strict=True), reverse=True)[:args.top]
+        rooms = sorted(zip(rel.c_room[i], rel.rooms, strict=True), reverse=True)
+        print(f"{target}  ({rel.attributes[i].category}: {rel.attributes[i].usage})")
+        print("  on:   " + ", ".join(f"{name} {p:.2f}" for p, name in places))
+        print("  room: " + ", ".join(f"{name} {p:.2f}" for p, name in rooms))
+    return 0

@@ -1,0 +1,159 @@
+"""The GATv2 link-prediction network behind the learned relation model (needs torch and pyg).
+
+A query (a target type) is scored against graph nodes (furniture items, rooms): the graph is encoded
+by GATv2Conv layers over type and kind embeddings, with the relation of each edge (one-hot) as its
+attribute; the query is an embedding of the target type; an MLP of both gives the link logit.
+Only :mod:`interpomdp.knowledge.learned` imports this module.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import nn
+from torch_geometric.nn import GATv2Conv
+
+from interpomdp.knowledge.scene_graph import NUM_RELATIONS, SceneGraph
+
+
+class RelationNet(nn.Module):
+    """GATv2 encoder of a scene graph and an MLP link scorer for (target type, node) pairs."""
+
+    def __init__(self, num_types: int, dim: int = 64, heads: int = 4, layers: int = 2):
+        super().__init__()
+        self.num_types, self.dim, self.heads, self.layers = num_types, dim, heads, layers
+        self.type_embedding = nn.Embedding(num_types, dim)
+        self.kind_embedding = nn.Embedding(3, dim)
+        self.register_buffer("relation_one_hot", torch.eye(NUM_RELATIONS), persistent=False)
+        self.convs = nn.ModuleList(
+            GATv2Conv(dim, dim // heads, heads=heads, edge_dim=NUM_RELATIONS, add_self_loops=True,
+                      fill_value="mean")
+            for _ in range(layers))
+        self.norms = nn.ModuleList(nn.LayerNorm(dim) for _ in range(layers))
+        self.query = nn.Sequential(nn.Linear(dim, dim), nn.ReLU(), nn.Linear(dim, dim))
+        self.scorer = nn.Sequential(nn.Linear(3 * dim, dim), nn.ReLU(), nn.Linear(dim, 1))
+
+    def hyperparameters(self) -> dict:
+        return {"num_types": self.num_types, "dim": self.dim, "heads": self.heads,
+                "layers": self.layers}
+
+    def encode(self, graph: TorchGraph) -> torch.Tensor:
+        h = self.type_embedding(graph.node_type) + self.kind_embedding(graph.node_kind)
+        edge_attr = self.relation_one_hot[graph.edge_type]
+        for conv, norm in zip(self.convs, self.norms, strict=True):
+            h = norm(h + torch.nn.functional.elu(conv(h, graph.edge_index, edge_attr)))
+        return h
+
+    def link_logits(self, target_type: torch.Tensor, node_h: torch.Tensor) -> torch.Tensor:
+        q = self.query(self.type_embedding(target_type))
+        return self.scorer(torch.cat([q, node_h, q * node_h], dim=1)).squeeze(1)
+
+
+@dataclass(frozen=True)
+class TorchGraph:
+    node_type: torch.Tensor
+    node_kind: torch.Tensor
+    edge_index: torch.Tensor
+    edge_type: torch.Tensor
+
+    @property
+    def num_nodes(self) -> int:
+        return int(self.node_type.shape[0])
+
+
+def to_torch(graph: SceneGraph) -> TorchGraph:
+    return TorchGraph(torch.from_numpy(graph.node_type), torch.from_numpy(graph.node_kind),
+                      torch.from_numpy(graph.edge_index), torch.from_numpy(graph.edge_type))
+
+
+def collate(graphs: Sequence[TorchGraph]) -> tuple[TorchGraph, np.ndarray]:
+    """One disjoint-union graph of ``graphs`` and each graph's node offset in it."""
+    sizes = np.array([g.num_nodes for g in graphs])
+    offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    merged = TorchGraph(
+        torch.cat([g.node_type for g in graphs]),
+        torch.cat([g.node_kind for g in graphs]),
+        torch.cat([g.edge_index + int(o) for g, o in zip(graphs, offsets, strict=True)], dim=1),
+        torch.cat([g.edge_type for g in graphs]),
+    )
+    return merged, offsets
+
+
+@dataclass(frozen=True)
+class LinkSample:
+    """One training relation: a graph, the target type token, candidate nodes and their labels."""
+
+    graph: TorchGraph
+    target: int
+    candidates: np.ndarray  # node indices in ``graph``
+    labels: np.ndarray  # 1.0 true relation, 0.0 unrelated
+
+
+def train(
+    net: RelationNet,
+    samples: Sequence[LinkSample],
+    epochs: int,
+    batch_size: int,
+    lr: float,
+    rng: np.random.Generator,
+) -> list[float]:
+    """Adam on binary cross-entropy over the samples' links; returns the mean loss of each epoch."""
+    try:
+        optimiser = torch.optim.Adam(net.parameters(), lr=lr, fused=True)
+    except (RuntimeError, TypeError):  # torch builds without a fused CPU Adam
+        optimiser = torch.optim.Adam(net.parameters(), lr=lr, foreach=True)
+    loss_fn = nn.BCEWithLogitsLoss()
+    net.train()
+    history = []
+    for _ in range(epochs):
+        order = rng.permutation(len(samples))
+        total, count = 0.0, 0
+        for start in range(0, len(order), batch_size):
+            chunk = [samples[i] for i in order[start:start + batch_size]]
+            graph, offsets = collate([s.graph for s in chunk])
+            nodes = torch.from_numpy(np.concatenate(
+                [s.candidates + o for s, o in zip(chunk, offsets, strict=True)]))
+            targets = torch.from_numpy(np.concatenate(
+                [np.full(len(s.candidates), s.target) for s in chunk]))
+            labels = torch.from_numpy(np.concatenate([s.labels for s in chunk]).astype(np.float32))
+            h = net.encode(graph)
+            loss = loss_fn(net.link_logits(targets, h[nodes]), labels)
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            total += float(loss.detach()) * len(chunk)
+            count += len(chunk)
+        history.append(total / max(count, 1))
+    net.eval()
+    return history
+
+
+@torch.no_grad()
+def link_probabilities(
+    net: RelationNet, graph: SceneGraph, targets: np.ndarray, nodes: np.ndarray
+) -> np.ndarray:
+    """``(len(targets), len(nodes))`` link probabilities of each target type with each node."""
+    net.eval()
+    h = net.encode(to_torch(graph))[torch.from_numpy(nodes)]
+    t, n = len(targets), len(nodes)
+    if t == 0 or n == 0:
+        return np.zeros((t, n))
+    q = torch.from_numpy(np.repeat(np.asarray(targets, dtype=np.int64), n))
+    logits = net.link_logits(q, h.repeat(t, 1))
+    return torch.sigmoid(logits).reshape(t, n).double().numpy()
+
+
+def save(path, net: RelationNet, extra: dict) -> None:
+    torch.save({"hyperparameters": net.hyperparameters(), "state_dict": net.state_dict(), **extra},
+               path)
+
+
+def load(path) -> tuple[RelationNet, dict]:
+    payload = torch.load(path, map_location="cpu", weights_only=True)
+    net = RelationNet(**payload.pop("hyperparameters"))
+    net.load_state_dict(payload.pop("state_dict"))
+    net.eval()
+    return net, payload

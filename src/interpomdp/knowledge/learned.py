@@ -1,0 +1,325 @@
+"""The learned relation model: GATv2 link prediction on house scene graphs (the CSG-TL baseline's).
+
+Training (the paper's settings): object-furniture relations drawn from generated houses; each
+relation is a query "where is this object type?" on its house's scene graph with the object, every
+other object of its type and a random share of the remaining objects removed. Its furniture and its
+room are positive links, 8-12 other furniture / room nodes negative ones; binary cross-entropy,
+Adam.
+
+Inference: :meth:`LearnedRelationModel.furniture_scores` scores the items of a house's known map
+(rooms and furniture) for each target type. Type-level C_of / C_room (:meth:`relations`) are those
+scores averaged over the training houses per furniture / room type, stored in the checkpoint; C_oo
+is the overlap of the targets' C_of profiles.
+
+torch and torch-geometric are an optional extra (``pip install 'interpomdp[learned]'``); without
+them this module imports, and training or loading raises a :class:`ConfigError` saying so.
+"""
+
+from __future__ import annotations
+
+import importlib
+import logging
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from interpomdp.errors import ConfigError
+from interpomdp.knowledge.commonsense import UNLIKELY, CommonsenseModel
+from interpomdp.knowledge.household import FLOOR, ROOM_TYPES, ObjectAttributes
+from interpomdp.knowledge.relations import RelationModel, Relations, dedupe, profile_overlap
+from interpomdp.knowledge.scene_graph import (
+    FURNITURE,
+    default_vocabulary,
+    scene_graph,
+    token_ids,
+)
+from interpomdp.world.house import House
+
+log = logging.getLogger(__name__)
+
+CHECKPOINT_FORMAT = "interpomdp-relations-gatv2/1"
+
+
+def _gatv2():
+    try:
+        gatv2 = importlib.import_module("interpomdp.knowledge.gatv2")
+    except ImportError as exc:
+        raise ConfigError(f"the learned relation backend needs torch and torch-geometric ({exc}); "
+                          "install them with: pip install 'interpomdp[learned]'") from None
+    return gatv2
+
+
+def learned_available() -> bool:
+    """Whether torch and torch-geometric can be imported."""
+    try:
+        _gatv2()
+    except ConfigError:
+        return False
+    return True
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Training settings; the defaults are the paper's (1500 relations, 300 epochs, batch 16,
+    lr 1e-4, Adam, BCE)."""
+
+    relations: int = 1500
+    epochs: int = 300
+    batch_size: int = 16
+    lr: float = 1e-4
+    negatives: tuple[int, int] = (8, 12)  # per relation, drawn uniformly in this range
+    dim: int = 32
+    heads: int = 4
+    layers: int = 2
+    threads: int = 1  # torch CPU threads while training (more only pays on big, idle machines)
+    seed: int = 0
+
+    def validate(self) -> None:
+        for name in ("relations", "epochs", "batch_size", "dim", "heads", "layers", "threads"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"training {name} must be >= 1, got {getattr(self, name)}")
+        if not self.lr > 0:
+            raise ConfigError(f"training lr must be > 0, got {self.lr}")
+        lo, hi = self.negatives
+        if not 0 <= lo <= hi:
+            raise ConfigError(f"training negatives must be a range 0 <= lo <= hi, got {lo}, {hi}")
+        if self.dim % self.heads:
+            raise ConfigError(f"dim ({self.dim}) must be a multiple of heads ({self.heads})")
+
+
+def generated_houses(count: int, seed: int = 0) -> list[House]:
+    """``count`` houses from the procedural generator, seeds ``seed * 100003 + i`` (the training
+    set; the ProcTHOR houses stay unseen for evaluation)."""
+    from interpomdp.world.generator import generated_house
+
+    if count < 1:
+        raise ConfigError(f"need at least one training house, got {count}")
+    return [generated_house(seed * 100003 + i) for i in range(count)]
+
+
+class LearnedRelationModel(RelationModel):
+    """A trained GATv2 relation network with its vocabulary and type-level tables."""
+
+    name = "learned"
+
+    def __init__(self, net, vocabulary: Sequence[str], c_of_table: np.ndarray,
+                 c_room_table: np.ndarray, summary: dict | None = None, strict: bool = True):
+        self.net = net
+        self.vocabulary = tuple(vocabulary)
+        self.strict = strict
+        self.summary = dict(summary or {})
+        self.object_types = tuple(t for t in self.vocabulary[1 + len(ROOM_TYPES):])
+        self._row = {t: i for i, t in enumerate(self.object_types)}
+        self._place_col = {t: j for j, t in enumerate(self.object_types)}
+        self._room_col = {r: j for j, r in enumerate(ROOM_TYPES)}
+        self.c_of_table = np.asarray(c_of_table, dtype=float)
+        self.c_room_table = np.asarray(c_room_table, dtype=float)
+        self._attributes = CommonsenseModel(strict=False)
+
+    # -- persistence ----------------------------------------------------------------------------
+
+    @classmethod
+    def load(cls, path: str | Path, strict: bool = True) -> LearnedRelationModel:
+        """Read a checkpoint written by :meth:`save` (``interpomdp relations train --out``)."""
+        path = Path(path)
+        if not path.is_file():
+            raise ConfigError(f"{path}: no such relation-model checkpoint")
+        gatv2 = _gatv2()
+        try:
+            net, extra = gatv2.load(path)
+        except Exception as exc:  # torch raises many kinds for a corrupt or foreign file
+            raise ConfigError(f"{path}: not a learned relation-model checkpoint ({exc})") from None
+        if extra.get("format") != CHECKPOINT_FORMAT:
+            raise ConfigError(f"{path}: checkpoint format {extra.get('format')!r}, expected "
+                              f"{CHECKPOINT_FORMAT!r}")
+        return cls(net, extra["vocabulary"], extra["c_of_table"].numpy(),
+                   extra["c_room_table"].numpy(), extra.get("summary"), strict)
+
+    def save(self, path: str | Path) -> Path:
+        import torch
+
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        _gatv2().save(path, self.net, {
+            "format": CHECKPOINT_FORMAT, "vocabulary": list(self.vocabulary),
+            "c_of_table": torch.from_numpy(self.c_of_table),
+            "c_room_table": torch.from_numpy(self.c_room_table),
+            "summary": self.summary,
+        })
+        return path
+
+    # -- queries --------------------------------------------------------------------------------
+
+    def attributes(self, object_type: str) -> ObjectAttributes:
+        return self._attributes.attributes(object_type)
+
+    def furniture_scores(
+        self, house: House, targets: Sequence[str], use_rooms: bool = True
+    ) -> np.ndarray:
+        """Link probability of each target with each furniture item of ``house``'s known map,
+        times (``use_rooms``) its link probability with the item's room."""
+        tokens = self._target_tokens(dedupe(targets, "targets"))
+        graph = scene_graph(house, self.vocabulary)
+        gatv2 = _gatv2()
+        scores = gatv2.link_probabilities(self.net, graph, tokens, graph.furniture)
+        if use_rooms and len(house.furniture):
+            room_p = gatv2.link_probabilities(self.net, graph, tokens, graph.rooms)
+            room_p = np.hstack([room_p, np.ones((len(tokens), 1))])
+            index = {r.id: i for i, r in enumerate(house.rooms)}
+            scores = scores * room_p[:, [index.get(f.room, len(index)) for f in house.furniture]]
+        return scores
+
+    def room_scores(self, house: House, targets: Sequence[str]) -> np.ndarray:
+        """Link probability of each target with each room of ``house`` (``(T, n_rooms)``)."""
+        tokens = self._target_tokens(dedupe(targets, "targets"))
+        graph = scene_graph(house, self.vocabulary)
+        return _gatv2().link_probabilities(self.net, graph, tokens, graph.rooms)
+
+    def relations(
+        self,
+        targets: Sequence[str],
+        furniture: Sequence[str],
+        landmarks: Sequence[str] = (),
+        rooms: Sequence[str] = ROOM_TYPES,
+    ) -> Relations:
+        t, f = dedupe(targets, "targets"), dedupe(furniture, "furniture")
+        lm, r = dedupe(landmarks, "landmarks"), dedupe(rooms, "rooms")
+        rows = self._index(t, self._row, "target")
+        lm_rows = self._index(lm, self._row, "landmark")
+        profiles = self.c_of_table
+        near = profile_overlap(profiles[np.maximum(rows, 0)], profiles[np.maximum(lm_rows, 0)])
+        near *= np.sqrt(profile_overlap(self.c_room_table[np.maximum(rows, 0)],
+                                        self.c_room_table[np.maximum(lm_rows, 0)]))
+        near[:, lm_rows < 0] = UNLIKELY
+        return Relations(
+            t, f, lm, r,
+            c_of=self._gather(self.c_of_table, rows, self._index(f, self._place_col, "furniture")),
+            c_oo=np.clip(near, UNLIKELY, 1.0),
+            c_room=self._gather(self.c_room_table, rows, self._index(r, self._room_col, "room")),
+            attributes=tuple(self.attributes(x) for x in t),
+        )
+
+    def _target_tokens(self, targets: tuple[str, ...]) -> np.ndarray:
+        self._index(targets, self._row, "target")
+        return token_ids(targets, self.vocabulary)
+
+    def _index(self, names: tuple[str, ...], index: dict[str, int], what: str) -> np.ndarray:
+        out = np.array([index.get(n, -1) for n in names], dtype=np.intp)
+        unknown = [n for n, i in zip(names, out, strict=True) if i < 0 and n != FLOOR]
+        if unknown and self.strict:
+            raise ConfigError(f"unknown {what} type {unknown[0]!r} for the learned relation model")
+        return out
+
+    @staticmethod
+    def _gather(table: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        out = table[np.ix_(np.maximum(rows, 0), np.maximum(cols, 0))].copy()
+        out[:, cols < 0] = UNLIKELY
+        out[rows < 0, :] = 0.5
+        return out
+
+
+def _samples(houses: Sequence[House], vocabulary: Sequence[str], config: TrainConfig,
+             rng: np.random.Generator) -> list:
+    gatv2 = _gatv2()
+    pool = [(h, o) for h in houses for o in h.objects
+            if o.parent in {f.id for f in h.furniture}]
+    if not pool:
+        raise ConfigError("the training houses hold no objects on furniture")
+    if len(pool) < config.relations:
+        log.warning("only %d object-furniture relations in the training houses (asked for %d)",
+                    len(pool), config.relations)
+    chosen = rng.choice(len(pool), size=min(config.relations, len(pool)), replace=False)
+    samples = []
+    for k in chosen:
+        house, obj = pool[int(k)]
+        keep_share = rng.random()
+        others = [o for o in house.objects if o.type != obj.type and rng.random() < keep_share]
+        graph = scene_graph(house, vocabulary, others)
+        furniture_node = {f.id: int(n)
+                          for f, n in zip(house.furniture, graph.furniture, strict=True)}
+        room_node = {r.id: int(n) for r, n in zip(house.rooms, graph.rooms, strict=True)}
+        positives = [furniture_node[obj.parent]]
+        if obj.room in room_node:
+            positives.append(room_node[obj.room])
+        pool_nodes = [n for n in (*graph.furniture, *graph.rooms) if int(n) not in positives]
+        lo, hi = config.negatives
+        n_neg = min(int(rng.integers(lo, hi + 1)), len(pool_nodes))
+        negatives = rng.choice(pool_nodes, size=n_neg, replace=False) if n_neg else []
+        candidates = np.array([*positives, *negatives], dtype=np.int64)
+        labels = np.array([1.0] * len(positives) + [0.0] * n_neg)
+        samples.append(gatv2.LinkSample(gatv2.to_torch(graph),
+                                        int(token_ids([obj.type], vocabulary)[0]),
+                                        candidates, labels))
+    return samples
+
+
+def _type_tables(net, houses: Sequence[House], vocabulary: Sequence[str]):
+    """Mean link probability of every object type with each furniture type and room type over the
+    houses' known maps; furniture types the houses lack are scored as lone nodes."""
+    gatv2 = _gatv2()
+    object_types = vocabulary[1 + len(ROOM_TYPES):]
+    tokens = token_ids(object_types, vocabulary)
+    place_col = {t: j for j, t in enumerate(object_types)}
+    room_col = {r: j for j, r in enumerate(ROOM_TYPES)}
+    of_sum = np.zeros((len(object_types), len(object_types)))
+    of_n = np.zeros(len(object_types))
+    room_sum = np.zeros((len(object_types), len(ROOM_TYPES)))
+    room_n = np.zeros(len(ROOM_TYPES))
+    for house in houses:
+        graph = scene_graph(house, vocabulary)
+        p_f = gatv2.link_probabilities(net, graph, tokens, graph.furniture)
+        p_r = gatv2.link_probabilities(net, graph, tokens, graph.rooms)
+        for j, f in enumerate(house.furniture):
+            of_sum[:, place_col[f.type]] += p_f[:, j]
+            of_n[place_col[f.type]] += 1
+        for j, r in enumerate(house.rooms):
+            room_sum[:, room_col[r.type]] += p_r[:, j]
+            room_n[room_col[r.type]] += 1
+    unseen = np.flatnonzero(of_n == 0)
+    if len(unseen):
+        from interpomdp.knowledge.scene_graph import SceneGraph
+
+        lone = SceneGraph(node_type=tokens[unseen], node_kind=np.full(len(unseen), FURNITURE),
+                          edge_index=np.zeros((2, 0), dtype=np.int64),
+                          edge_type=np.zeros(0, dtype=np.int64), rooms=np.zeros(0, dtype=np.int64),
+                          furniture=np.arange(len(unseen)), objects=np.zeros(0, dtype=np.int64))
+        of_sum[:, unseen] = gatv2.link_probabilities(net, lone, tokens, lone.furniture)
+        of_n[unseen] = 1
+    room_sum[:, room_n == 0] = 0.5
+    return of_sum / of_n, room_sum / np.maximum(room_n, 1)
+
+
+def train_relation_model(
+    houses: Sequence[House], config: TrainConfig | None = None
+) -> tuple[LearnedRelationModel, dict]:
+    """Train on ``houses``' object-furniture relations; returns the model and a summary
+    (relations, houses, epochs, seconds, final_loss, loss history)."""
+    config = config or TrainConfig()
+    config.validate()
+    gatv2 = _gatv2()
+    import torch
+
+    torch.manual_seed(config.seed)
+    rng = np.random.default_rng(config.seed)
+    vocabulary = default_vocabulary()
+    threads = torch.get_num_threads()
+    torch.set_num_threads(config.threads)
+    try:
+        start, cpu_start = time.perf_counter(), time.process_time()
+        samples = _samples(houses, vocabulary, config, rng)
+        net = gatv2.RelationNet(len(vocabulary), config.dim, config.heads, config.layers)
+        history = gatv2.train(net, samples, config.epochs, config.batch_size, config.lr, rng)
+        c_of, c_room = _type_tables(net, houses, vocabulary)
+        seconds, cpu_seconds = time.perf_counter() - start, time.process_time() - cpu_start
+    finally:
+        torch.set_num_threads(threads)
+    summary = {"relations": len(samples), "houses": len(houses), "epochs": config.epochs,
+               "seconds": round(seconds, 2), "cpu_seconds": round(cpu_seconds, 2),
+               "final_loss": history[-1],
+               "loss_history": [round(x, 5) for x in history], "config": asdict(config)}
+    log.info("trained the learned relation model: %d relations, %d epochs, %.1f s, loss %.4f",
+             len(samples), config.epochs, seconds, history[-1])
+    return LearnedRelationModel(net, vocabulary, c_of, c_room, summary), summary

@@ -1,0 +1,106 @@
+"""Scene graphs of houses for the learned relation model (numpy only; torch is not needed here).
+
+Nodes are rooms, then furniture items, then small objects, each with a type token and a node kind.
+Edges carry a relation id and come in both directions: room *contains* furniture / object (and the
+reverse *in*), object *on* furniture (reverse *under*), objects *near* each other (closer than
+``NEAR_M``), rooms *adjacent* through a door or opening.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from functools import cache
+
+import numpy as np
+
+from interpomdp.knowledge.household import ROOM_TYPES
+from interpomdp.world.assets import default_assets
+from interpomdp.world.house import House, SmallObject
+
+ROOM, FURNITURE, OBJECT = 0, 1, 2  # node kinds
+CONTAINS, IN, ON, UNDER, NEAR, ADJACENT = range(6)  # relation ids
+NUM_RELATIONS = 6
+NEAR_M = 1.0
+UNKNOWN = "<unknown>"
+
+
+@cache
+def default_vocabulary() -> tuple[str, ...]:
+    """Type tokens: the unknown token, the room types, then every ProcTHOR object type (sorted)."""
+    return (UNKNOWN, *ROOM_TYPES, *sorted(default_assets().types))
+
+
+@dataclass(frozen=True)
+class SceneGraph:
+    """A house as arrays: ``node_type`` (token ids), ``node_kind``, ``edge_index`` (2, E) and
+    ``edge_type`` (E,). ``rooms`` / ``furniture`` / ``objects`` give the node index of each item, in
+    the order of the house's tuples (objects: the ones passed in)."""
+
+    node_type: np.ndarray
+    node_kind: np.ndarray
+    edge_index: np.ndarray
+    edge_type: np.ndarray
+    rooms: np.ndarray
+    furniture: np.ndarray
+    objects: np.ndarray
+
+    @property
+    def num_nodes(self) -> int:
+        return len(self.node_type)
+
+
+def token_ids(names: Iterable[str], vocabulary: Sequence[str]) -> np.ndarray:
+    """Token id of each name; names outside the vocabulary get the unknown token (0)."""
+    index = {t: i for i, t in enumerate(vocabulary)}
+    return np.array([index.get(n, 0) for n in names], dtype=np.int64)
+
+
+def scene_graph(
+    house: House, vocabulary: Sequence[str], objects: Sequence[SmallObject] = ()
+) -> SceneGraph:
+    """The graph of ``house``'s rooms and furniture (its known map), plus the given ``objects``.
+
+    Pass no objects for the map a robot knows at the start; pass the discovered ones (or, in
+    training, a subset of the house's objects) to add them with their on / in / near edges.
+    """
+    rooms, furniture = house.rooms, house.furniture
+    n_r, n_f = len(rooms), len(furniture)
+    room_node = {r.id: i for i, r in enumerate(rooms)}
+    furniture_node = {f.id: n_r + j for j, f in enumerate(furniture)}
+    names = [r.type for r in rooms] + [f.type for f in furniture] + [o.type for o in objects]
+    kinds = [ROOM] * n_r + [FURNITURE] * n_f + [OBJECT] * len(objects)
+    edges: list[tuple[int, int, int]] = []
+
+    def link(a: int, b: int, forward: int, backward: int) -> None:
+        edges.append((a, b, forward))
+        edges.append((b, a, backward))
+
+    for f in furniture:
+        if f.room in room_node:
+            link(room_node[f.room], furniture_node[f.id], CONTAINS, IN)
+    for k, o in enumerate(objects):
+        node = n_r + n_f + k
+        if o.room in room_node:
+            link(room_node[o.room], node, CONTAINS, IN)
+        if o.parent in furniture_node:
+            link(node, furniture_node[o.parent], ON, UNDER)
+    if len(objects) > 1:
+        pos = np.array([o.position for o in objects], dtype=float)
+        dist = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=2)
+        for a, b in zip(*np.nonzero(np.triu(dist < NEAR_M, k=1)), strict=True):
+            link(n_r + n_f + int(a), n_r + n_f + int(b), NEAR, NEAR)
+    for c in house.connections:
+        a, b = c.rooms
+        if a in room_node and b in room_node and a != b:
+            link(room_node[a], room_node[b], ADJACENT, ADJACENT)
+    edge = np.array(edges, dtype=np.int64).reshape(-1, 3)
+    return SceneGraph(
+        node_type=token_ids(names, vocabulary),
+        node_kind=np.array(kinds, dtype=np.int64),
+        edge_index=np.ascontiguousarray(edge[:, :2].T),
+        edge_type=edge[:, 2].copy(),
+        rooms=np.arange(n_r, dtype=np.int64),
+        furniture=np.arange(n_r, n_r + n_f, dtype=np.int64),
+        objects=np.arange(n_r + n_f, n_r + n_f + len(objects), dtype=np.int64),
+    )

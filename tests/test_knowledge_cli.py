@@ -1,0 +1,72 @@
+"""``interpomdp relations eval | query | train`` end to end through the CLI entry point."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from interpomdp.cli import main
+from interpomdp.knowledge.learned import learned_available
+from interpomdp.world.generator import generate_house
+
+
+@pytest.fixture(scope="module")
+def house_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("houses") / "generated-7.json"
+    path.write_text(json.dumps(generate_house(7)))
+    return path
+
+
+def test_eval_json_reports_accuracy_and_the_uniform_baseline(house_file, capsys):
+    assert main(["relations", "eval", "--houses", str(house_file), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["backend"] == "commonsense" and out["houses"] == 1 and out["n"] > 0
+    for key in ("top1", "top3", "mrr"):
+        assert 0.0 <= out[key] <= 1.0
+        assert out[f"uniform_{key}"] > 0.0
+    assert out["top3"] >= out["top1"]
+
+
+def test_eval_text_and_folder_of_houses(house_file, capsys):
+    assert main(["relations", "eval", "--houses", str(house_file.parent)]) == 0
+    text = capsys.readouterr().out
+    assert "top-3" in text and "uniform" in text and "houses   1:" in text
+
+
+def test_eval_default_houses_from_environment(house_file, monkeypatch, capsys):
+    monkeypatch.setenv("INTERPOMDP_HOUSES", str(house_file.parent))
+    assert main(["relations", "eval", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["houses"] == 1
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["relations", "eval", "--houses", "/no/such/house.json"], "no such house file or folder"),
+    (["relations", "eval", "--backend", "learned"], "needs --model FILE"),
+    (["relations", "eval", "--model", "x.pt"], "only for --backend learned"),
+    (["relations", "query", "Mugg", "--furniture", "Sofa"], "unknown target type 'Mugg'"),
+])
+def test_bad_arguments_are_one_line_errors(argv, message, capsys):
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_query_prints_the_most_likely_places(capsys):
+    assert main(["relations", "query", "Mug", "--furniture", "Sofa", "CounterTop", "Bed"]) == 0
+    out = capsys.readouterr().out
+    assert out.index("CounterTop") < out.index("Sofa")
+    assert "room: Kitchen" in out
+
+
+@pytest.mark.skipif(not learned_available(), reason="torch / torch-geometric missing")
+def test_train_then_eval_the_learned_backend(house_file, tmp_path, capsys):
+    out = tmp_path / "relations.pt"
+    argv = ["relations", "train", "--out", str(out), "--houses", str(house_file),
+            "--relations", "20", "--epochs", "2", "--batch-size", "8", "--json"]
+    assert main(argv) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["relations"] == 20 and out.is_file()
+    assert main(["relations", "eval", "--backend", "learned", "--model", str(out),
+                 "--houses", str(house_file), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["n"] > 0
