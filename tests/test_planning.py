@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from interpomdp.belief import HistogramBelief
+from interpomdp.belief import HistogramBelief, ParticleBelief
 from interpomdp.errors import ConfigError
 from interpomdp.planning import (
     POMCP,
@@ -300,3 +300,43 @@ def test_a_q_init_hook_of_the_wrong_length_is_reported_not_broadcast() -> None:
     planner = POUCT(tiger(NOISE), PlannerOptions(num_sims=3), hooks)
     with pytest.raises(ConfigError, match="q_init values must be a number or 3 numbers"):
         planner.plan(HistogramBelief([0.5, 0.5]), np.random.default_rng(0))
+
+
+def test_array_hooks_and_callable_hooks_compute_the_same_values() -> None:
+    model = tiger(NOISE)
+    leaf = np.array([5.0, -5.0])  # an arbitrary value per tiger state
+    options = PlannerOptions(num_sims=60_000, max_depth=3, discount=GAMMA, exploration=100)
+    python = POUCT(
+        model,
+        options,
+        SearchHooks(
+            q_init=lambda state, depth, actions, context: (-1.0, 2.0),
+            rollout_policy=lambda state, depth, context, rng: LISTEN,
+            leaf_value=lambda state, depth, context: leaf[state],
+        ),
+    )
+    compiled = TabularPOUCT(
+        model,
+        options,
+        TabularHooks(
+            q_init_value=np.full(3, -1.0),
+            q_init_count=np.full(3, 2.0),
+            rollout_probs=np.eye(3)[LISTEN],
+            leaf_value=leaf,
+        ),
+    )
+    belief = HistogramBelief([0.5, 0.5])
+    assert python.plan(belief, np.random.default_rng(0)) == LISTEN
+    assert compiled.plan(belief, np.random.default_rng(0)) == LISTEN
+    assert python.root_action_values()[LISTEN] == pytest.approx(
+        compiled.root_action_values()[LISTEN], abs=0.3
+    )
+
+
+def test_compiled_planner_samples_root_states_from_a_particle_belief() -> None:
+    model = tiger(NOISE)
+    planner = TabularPOUCT(model, PlannerOptions(num_sims=20_000, max_depth=3, exploration=100))
+    certain_left = ParticleBelief(np.array([TIGER_LEFT] * 10))
+    assert planner.plan(certain_left, np.random.default_rng(0)) == OPEN_RIGHT
+    with pytest.raises(ConfigError, match="state ids"):
+        planner.plan(ParticleBelief(np.array([0, 2])), np.random.default_rng(0))
