@@ -1,0 +1,259 @@
+"""The procedural house generator: ProcTHOR schema, determinism, connectivity, observability."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+import pytest
+
+from interpomdp.errors import ConfigError
+from interpomdp.world.assets import default_assets
+from interpomdp.world.episode import observable_objects
+from interpomdp.world.generator import (
+    DEFAULT_SEED,
+    GeneratorConfig,
+    generate_house,
+    generated_house,
+)
+from interpomdp.world.grid import HouseGrid
+from interpomdp.world.procthor import house_from_json, load_house
+
+CAMERA_DEPTH_CELLS = 2.0 / 0.25
+WALL_ID = re.compile(r"^wall\|(\w+)\|(-?\d+\.\d\d)\|(-?\d+\.\d\d)\|(-?\d+\.\d\d)\|(-?\d+\.\d\d)$")
+
+
+@pytest.fixture(scope="module")
+def houses() -> dict[int, dict]:
+    return {seed: generate_house(seed) for seed in range(20)}
+
+
+def test_same_seed_gives_the_same_house_byte_for_byte():
+    a = json.dumps(generate_house(123), sort_keys=True)
+    b = json.dumps(generate_house(123), sort_keys=True)
+    assert a == b
+    assert a != json.dumps(generate_house(124), sort_keys=True)
+
+
+def test_all_200_seeds_load_connected_with_every_object_observable():
+    """Through the ProcTHOR loader and the occupancy grid, as any real house."""
+    for seed in range(200):
+        house = house_from_json(generate_house(seed), name=f"generated-{seed}")
+        grid = HouseGrid.from_house(house)
+        reachable = grid.check_connected(grid.free & (grid.obstacle < 0))
+        seen = observable_objects(grid, grid.obstacle, reachable, CAMERA_DEPTH_CELLS)
+        hidden = [o.id for o, ok in zip(house.objects, seen, strict=True) if not ok]
+        assert not hidden, f"seed {seed}: objects seen from nowhere: {hidden}"
+        assert house.objects and house.furniture, f"seed {seed}: an empty house"
+
+
+def test_default_config_gives_8_to_12_rooms_of_the_four_types(houses):
+    counts = [len(h["rooms"]) for h in houses.values()]
+    assert min(counts) >= 8 and max(counts) <= 12
+    assert len(set(counts)) >= 3  # the count varies
+    for h in houses.values():
+        types = [r["roomType"] for r in h["rooms"]]
+        assert set(types) <= {"Kitchen", "LivingRoom", "Bedroom", "Bathroom"}
+        assert types.count("Kitchen") == 1
+        assert types.count("Bedroom") >= 2 and types.count("Bathroom") >= 1
+
+
+def test_room_count_is_configurable():
+    for n in (1, 3, 5, 15):
+        h = generate_house(5, GeneratorConfig(min_rooms=n, max_rooms=n))
+        assert len(h["rooms"]) == n
+        load = house_from_json(h)
+        HouseGrid.from_house(load).check_connected()
+
+
+def test_bad_config_and_seed_are_refused_with_a_clear_error():
+    with pytest.raises(ConfigError, match="min_rooms"):
+        generate_house(0, GeneratorConfig(min_rooms=9, max_rooms=8))
+    with pytest.raises(ConfigError, match="misplaced_share"):
+        generate_house(0, GeneratorConfig(misplaced_share=1.5))
+    with pytest.raises(ConfigError, match="seed"):
+        generate_house(-1)
+
+
+def test_saved_json_reopens_with_the_loader(tmp_path):
+    data = generate_house(DEFAULT_SEED)
+    path = tmp_path / "house.json"
+    path.write_text(json.dumps(data), encoding="utf-8")
+    reopened = load_house(path)
+    direct = generated_house(DEFAULT_SEED)
+    assert [r.id for r in reopened.rooms] == [r.id for r in direct.rooms]
+    assert [o.id for o in reopened.objects] == [o.id for o in direct.objects]
+    assert reopened.agent_start == direct.agent_start
+    assert 8 <= len(direct.rooms) <= 12
+    assert direct.name == f"generated-{DEFAULT_SEED}"
+
+
+def test_walls_follow_procthor_ids_and_coincide_in_pairs(houses):
+    for h in houses.values():
+        room_ids = {r["id"] for r in h["rooms"]}
+        by_id = {w["id"]: w for w in h["walls"]}
+        assert len(by_id) == len(h["walls"]), "duplicate wall ids"
+        for w in h["walls"]:
+            m = WALL_ID.match(w["id"])
+            assert m, w["id"]
+            owner = m.group(1)
+            assert w["roomId"] == ("exterior" if owner == "exterior" else f"room|{owner}")
+            assert w["roomId"] in room_ids | {"exterior"}
+            x0, z0, x1, z1 = map(float, m.groups()[1:])
+            bottom = sorted((p["x"], p["z"]) for p in w["polygon"] if p["y"] == 0)
+            assert np.allclose(bottom, [(x0, z0), (x1, z1)], atol=0.006)
+        empty = [w for w in h["walls"] if w.get("empty")]
+        for w in empty:  # an open wall is a pair of coincident empty walls of two rooms
+            twins = [v for v in empty if v["id"].split("|", 2)[2] == w["id"].split("|", 2)[2]
+                     and v["roomId"] != w["roomId"]]
+            assert len(twins) == 1
+
+
+def test_doors_use_doorway_assets_about_a_metre_wide_on_coincident_walls(houses):
+    assets = default_assets()
+    widths = []
+    for h in houses.values():
+        walls = {w["id"]: w for w in h["walls"]}
+        for d in h["doors"]:
+            assert assets[d["assetId"]].type == "Doorway"
+            assert d["wall0"] in walls and d["wall1"] in walls
+            assert d["wall0"].split("|", 2)[2] == d["wall1"].split("|", 2)[2]
+            lo, hi = d["holePolygon"][0]["x"], d["holePolygon"][1]["x"]
+            length = np.hypot(*np.subtract(*[(p["x"], p["z"]) for p in
+                                            walls[d["wall0"]]["polygon"][:2]]))
+            assert 0.0 < lo < hi < length
+            widths.append(hi - lo)
+    assert 0.9 <= min(widths) and max(widths) <= 1.2
+
+
+def test_rooms_join_by_doors_and_by_open_walls(houses):
+    kinds = {"door": 0, "open": 0}
+    for seed in houses:
+        for c in generated_house(seed).connections:
+            kinds[c.kind] += 1
+    assert kinds["door"] > 0 and kinds["open"] > 0
+
+
+def test_some_houses_have_corridors_and_narrow_passages(houses):
+    corridors = 0
+    for h in houses.values():
+        for r in h["rooms"]:
+            xs = [p["x"] for p in r["floorPolygon"]]
+            zs = [p["z"] for p in r["floorPolygon"]]
+            if min(max(xs) - min(xs), max(zs) - min(zs)) <= 1.75:
+                corridors += 1
+    assert corridors >= 3
+    narrow = 0
+    for seed in list(houses)[:8]:
+        grid = HouseGrid.from_house(generated_house(seed))
+        passable = grid.free & (grid.obstacle < 0)
+        # a passable cell with walls, furniture or obstacles 2-3 cells away on both sides
+        for axis in (0, 1):
+            run = _free_run_lengths(passable, axis)
+            narrow += int(np.sum((run >= 2) & (run <= 3)))
+    assert narrow > 0
+
+
+def _free_run_lengths(passable: np.ndarray, axis: int) -> np.ndarray:
+    """For each passable cell, the length of the passable run through it along ``axis``."""
+    grid = passable if axis == 1 else passable.T
+    out = np.zeros(grid.shape, int)
+    for i, row in enumerate(grid):
+        j = 0
+        while j < len(row):
+            if row[j]:
+                k = j
+                while k < len(row) and row[k]:
+                    k += 1
+                out[i, j:k] = k - j
+                j = k
+            else:
+                j += 1
+    return out if axis == 1 else out.T
+
+
+def test_assets_are_real_and_furniture_is_kinematic_with_children_on_top(houses):
+    assets = default_assets()
+    for h in houses.values():
+        for o in h["objects"]:
+            asset = assets[o["assetId"]]  # raises on an unknown assetId
+            if o["kinematic"]:
+                assert assets.flag("onFloor", asset.type)
+            for child in o.get("children", []):
+                assert assets[child["assetId"]].pickupable
+                assert child["position"]["y"] > 0.05
+
+
+def test_children_sit_on_their_receptacles_footprint():
+    house = generated_house(3)
+    furniture = house.furniture_by_id()
+    from interpomdp.world.geometry import points_in_polygon
+
+    for o in house.objects:
+        if o.parent is None:
+            continue
+        corners = furniture[o.parent].corners()
+        assert points_in_polygon(np.array([o.position]), corners)[0], o.id
+
+
+def test_small_objects_follow_receptacle_frequencies_except_the_misplaced(houses):
+    table = default_assets().receptacles()
+    total = misplaced = 0
+    for seed, h in houses.items():
+        house = generated_house(seed)
+        parent_type = {f.id: f.type for f in house.furniture}
+        odd = set(h["metadata"]["generator"]["misplaced"])
+        for o in house.objects:
+            if o.parent is None:
+                continue
+            total += 1
+            usual = o.type in table.get(parent_type[o.parent], {})
+            if o.id in odd:
+                misplaced += 1
+                assert not usual, f"{o.id} is listed as misplaced but is usual there"
+            else:
+                assert usual, f"{o.id} on {parent_type[o.parent]} is not in receptacles.json"
+    assert 0.05 <= misplaced / total <= 0.15
+
+
+def test_misplaced_share_is_configurable():
+    h = generate_house(4, GeneratorConfig(misplaced_share=0.0))
+    assert h["metadata"]["generator"]["misplaced"] == []
+    h = generate_house(4, GeneratorConfig(misplaced_share=0.5))
+    n_objects = sum(len(o.get("children", [])) for o in h["objects"])
+    assert len(h["metadata"]["generator"]["misplaced"]) >= 0.3 * n_objects
+
+
+def test_floor_clutter_becomes_obstacles_and_doors_stay_clear(houses):
+    obstacles = 0
+    for seed in list(houses)[:10]:
+        house = generated_house(seed)
+        grid = HouseGrid.from_house(house)
+        obstacles += len(house.obstacles)
+        assert not np.any(grid.opening & ((grid.furniture >= 0) | (grid.obstacle >= 0)))
+    assert obstacles >= 10
+
+
+def test_every_room_type_gets_its_core_furniture(houses):
+    core = {"Kitchen": {"CounterTop", "Fridge"}, "Bedroom": {"Bed"},
+            "Bathroom": {"Toilet"}, "LivingRoom": set()}
+    missing = present = 0
+    for seed in houses:
+        house = generated_house(seed)
+        for room in house.rooms:
+            have = {f.type for f in house.furniture if f.room == room.id}
+            missing += len(core[room.type] - have)
+            present += len(core[room.type] & have)
+    assert missing <= 0.05 * (missing + present)
+
+
+def test_agent_starts_on_a_reachable_cell():
+    for seed in range(5):
+        house = generated_house(seed)
+        grid = HouseGrid.from_house(house)
+        reachable = grid.check_connected(grid.free & (grid.obstacle < 0))
+        x, z, yaw = house.agent_start
+        r, c = grid.geometry.to_cell(x, z)
+        assert reachable[r, c]
+        assert yaw % 90 == 0
