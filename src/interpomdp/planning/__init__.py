@@ -1,7 +1,7 @@
 """The generic POUCT / POMCP engine: models, options, planners (Python and numba-compiled)."""
 
 from interpomdp.planning.compiled import TabularHooks, TabularPOUCT
-from interpomdp.planning.model import GenerativeModel, RootSampler, SearchHooks
+from interpomdp.planning.model import GenerativeModel, Planner, RootSampler, SearchHooks
 from interpomdp.planning.options import PlannerOptions, PlanStats
 from interpomdp.planning.pouct import POMCP, POUCT
 from interpomdp.planning.tabular import TabularPOMDP
@@ -11,6 +11,7 @@ __all__ = [
     "POUCT",
     "GenerativeModel",
     "PlanStats",
+    "Planner",
     "PlannerOptions",
     "RootSampler",
     "SearchHooks",

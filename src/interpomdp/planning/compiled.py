@@ -288,6 +288,24 @@ def _compact(
     return tail, n_q
 
 
+@numba.njit(cache=True)
+def _subtree_size(root, v_first, v_nact, q_child, n_nodes):
+    """Number of history nodes in the subtree under ``root``."""
+    queue = np.empty(n_nodes, np.int64)
+    queue[0] = root
+    head = 0
+    tail = 1
+    while head < tail:
+        v = queue[head]
+        for q in range(v_first[v], v_first[v] + v_nact[v]):
+            for o in range(q_child.shape[1]):
+                if q_child[q, o] >= 0:
+                    queue[tail] = q_child[q, o]
+                    tail += 1
+        head += 1
+    return tail
+
+
 # -- planner ----
 
 
@@ -327,7 +345,7 @@ class TabularPOUCT:
         self.options = options if options is not None else PlannerOptions()
         self.hooks = hooks if hooks is not None else TabularHooks()
         self.last_stats = PlanStats()
-        self._capacity = max(16, initial_capacity)
+        self._initial_capacity = self._capacity = max(16, initial_capacity)
         self._tree = self._empty_tree(self._capacity)
         self._sizes = np.zeros(2, np.int64)
 
@@ -375,10 +393,10 @@ class TabularPOUCT:
             np.zeros(capacity),
             np.zeros(capacity, np.int64),
             np.zeros(capacity, np.int64),
-            np.zeros(n_q, np.int64),
+            np.zeros(n_q, np.int32),
             np.zeros(n_q),
             np.zeros(n_q),
-            np.full((n_q, self.model.n_observations), -1, np.int64),
+            np.full((n_q, self.model.n_observations), -1, np.int32),
         )
 
     def _grow(self) -> None:
@@ -515,11 +533,18 @@ class TabularPOUCT:
             logger.debug("update: branch (%r, %r) never simulated; fresh tree", action, observation)
             self.reset()
             return False
+        kept = _subtree_size(
+            child, self._tree[1], self._tree[2], self._tree[6], int(self._sizes[0])
+        )
+        self._capacity = max(self._initial_capacity, 1 << int(2 * kept - 1).bit_length())
         fresh = self._empty_tree(self._capacity)
         self._sizes[:] = _compact(child, *self._tree, self._sizes, *fresh)
         self._tree = fresh
         return True
 
     def reset(self) -> None:
-        """Drop the whole tree."""
+        """Drop the whole tree (and memory beyond the initial capacity)."""
         self._sizes[:] = 0
+        if self._capacity > self._initial_capacity:
+            self._capacity = self._initial_capacity
+            self._tree = self._empty_tree(self._capacity)

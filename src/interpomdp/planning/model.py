@@ -6,11 +6,13 @@ ints, observations are ints (any hashable works in the Python engine; ints are f
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
+
+from interpomdp.planning.options import PlanStats
 
 
 class GenerativeModel(Protocol):
@@ -24,6 +26,28 @@ class GenerativeModel(Protocol):
         self, state: Any, action: int, rng: np.random.Generator
     ) -> tuple[Any, int, float, bool]:
         """Sample ``(next_state, observation, reward, done)``; ``done`` ends the simulation."""
+        ...
+
+
+class Planner(Protocol):
+    """The interface of ``POUCT``, ``POMCP`` and ``TabularPOUCT``; agents type against it."""
+
+    last_stats: PlanStats
+
+    def plan(self, belief: Any, rng: np.random.Generator, context: Any = None) -> int:
+        """Search from the current root; return the chosen action."""
+        ...
+
+    def update(self, action: int, observation: Hashable) -> bool:
+        """Re-root at the real (action, observation); False (fresh tree) if never simulated."""
+        ...
+
+    def reset(self) -> None:
+        """Drop the tree."""
+        ...
+
+    def root_action_values(self) -> dict[int, float]:
+        """Q(h, a) per legal root action."""
         ...
 
 
