@@ -19,10 +19,17 @@ from interpomdp.planning import (
     TabularPOUCT,
 )
 from interpomdp.planning.problems import (
+    CHECK_FIRST,
     HEAR_LEFT,
     LISTEN,
+    MOVE_EAST,
+    MOVE_NORTH,
+    MOVE_WEST,
+    OBS_BAD,
+    OBS_NONE,
     OPEN_LEFT,
     OPEN_RIGHT,
+    SAMPLE,
     TIGER_LEFT,
     rocksample,
     tiger,
@@ -340,3 +347,42 @@ def test_compiled_planner_samples_root_states_from_a_particle_belief() -> None:
     assert planner.plan(certain_left, np.random.default_rng(0)) == OPEN_RIGHT
     with pytest.raises(ConfigError, match="state ids"):
         planner.plan(ParticleBelief(np.array([0, 2])), np.random.default_rng(0))
+
+
+def test_rocksample_model_follows_its_definition() -> None:
+    instance = rocksample()  # RockSample(7, 8), rover at (0, 3)
+    model = instance.model
+    rng = np.random.default_rng(0)
+    good_rock_0 = 0b00000001
+    # Rock 0 is at (2, 0): north three times, east twice, then sample it.
+    state = instance.state_id(0, 3, good_rock_0)
+    assert MOVE_WEST not in model.legal_actions(state)
+    for action in (MOVE_NORTH, MOVE_NORTH, MOVE_NORTH, MOVE_EAST, MOVE_EAST):
+        state, obs, reward, done = model.step(state, action, rng)
+        assert (obs, reward, done) == (OBS_NONE, 0.0, False)
+    assert state == instance.state_id(2, 0, good_rock_0)
+    state, _, reward, _ = model.step(state, SAMPLE, rng)
+    assert (state, reward) == (instance.state_id(2, 0, 0), 10.0)
+    assert model.step(state, SAMPLE, rng)[2] == -10.0
+    # A check next to the rock is nearly exact: eta = (1 + 2**(-0/20)) / 2 = 1.
+    assert model.step(state, CHECK_FIRST + 0, rng)[1] == OBS_BAD
+    # Leaving the grid eastwards ends the episode with +10.
+    edge = instance.state_id(6, 0, 0)
+    assert model.step(edge, MOVE_EAST, rng)[2:] == (10.0, True)
+
+
+def test_deterministic_tabular_model_is_built_from_functions_of_state_and_action() -> None:
+    # A 3-cell line: action 0 moves right, reaching cell 2 ends it; observe "at the end".
+    next_state = np.array([[1], [2], [2]])
+    model = TabularPOMDP.deterministic(
+        next_state,
+        reward=-np.ones((3, 1)),
+        observation=np.array([[0, 0, 1]]),
+        n_observations=2,
+        terminal=np.array([False, False, True]),
+    )
+    rng = np.random.default_rng(0)
+    assert model.step(0, 0, rng) == (1, 0, -1.0, False)
+    assert model.step(1, 0, rng) == (2, 1, -1.0, True)
+    with pytest.raises(ConfigError, match="observation has ids outside"):
+        TabularPOMDP.deterministic(next_state, -np.ones((3, 1)), np.array([[0, 0, 2]]), 2)

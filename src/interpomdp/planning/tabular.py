@@ -141,6 +141,41 @@ class TabularPOMDP:
             legal=np.ones((n_states, n_actions), bool) if legal is None else legal,
         )
 
+    @classmethod
+    def deterministic(
+        cls,
+        next_state: np.ndarray,
+        reward: np.ndarray,
+        observation: np.ndarray,
+        n_observations: int,
+        terminal: np.ndarray | None = None,
+        legal: np.ndarray | None = None,
+    ) -> TabularPOMDP:
+        """Build a model whose transitions and observations are functions of (s, a) and (a, s'):
+        ``next_state[s, a]``, ``reward[s, a]``, ``observation[a, s']`` (below ``n_observations``).
+        """
+        next_state = np.asarray(next_state, dtype=np.int64)
+        if next_state.ndim != 2:
+            raise ConfigError(f"next_state must be (S, A), got shape {next_state.shape}")
+        n_states, n_actions = next_state.shape
+        observation = np.asarray(observation, dtype=np.int64)
+        if observation.shape != (n_actions, n_states):
+            raise ConfigError(
+                f"observation has shape {observation.shape}, expected ({n_actions}, {n_states})"
+            )
+        if observation.min() < 0 or observation.max() >= n_observations:
+            raise ConfigError(f"observation has ids outside 0..{n_observations - 1}")
+        obs_probs = np.zeros((n_actions, n_states, n_observations))
+        np.put_along_axis(obs_probs, observation[:, :, None], 1.0, axis=2)
+        return cls(
+            next_states=next_state[:, :, None],
+            next_probs=np.ones((n_states, n_actions, 1)),
+            rewards=np.asarray(reward, dtype=np.float64).reshape(n_states, n_actions, 1),
+            obs_probs=obs_probs,
+            terminal=np.zeros(n_states, bool) if terminal is None else terminal,
+            legal=np.ones((n_states, n_actions), bool) if legal is None else legal,
+        )
+
     @property
     def n_states(self) -> int:
         """Number of states S."""
