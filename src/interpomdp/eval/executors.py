@@ -53,8 +53,9 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
         return
     if workers is None or workers < 1:
         raise ConfigError(f"a local cluster needs at least one worker, got {workers}")
+    logging.getLogger("distributed").setLevel(logging.WARNING)
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+                      dashboard_address=":0", silence_logs=logging.ERROR) as cluster, \
             Client(cluster) as client:
         yield client
 

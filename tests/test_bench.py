@@ -1,0 +1,117 @@
+"""``interpomdp bench``: outputs, resume after an interruption, and Dask workers that die."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+from interpomdp.cli import main
+from interpomdp.errors import ConfigError
+from interpomdp.eval.bench import BenchConfig, house_refs, parse_rooms, run_bench
+
+HOUSES = Path(__file__).resolve().parents[1].parent / "shared" / "procthor" / "houses"
+SMALL = HOUSES / "zgao_houses_20_house_1.json"
+
+pytestmark = pytest.mark.skipif(not SMALL.exists(), reason=f"{HOUSES} not found")
+
+ARGS = ["--houses", str(SMALL), "--trials", "2", "--methods", "oracle,random,greedy",
+        "--step-limit", "300", "--no-progress"]
+
+
+@pytest.fixture(scope="module")
+def full_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench") / "full"
+    assert main(["bench", *ARGS, "--out", str(out)]) == 0
+    return out
+
+
+def test_outputs_hold_every_episode_and_the_table_layout(full_run):
+    lines = (full_run / "episodes.jsonl").read_text().splitlines()
+    assert len(lines) == 2 * 3
+    keys = {(json.loads(x)["trial"], json.loads(x)["method"]) for x in lines}
+    assert keys == {(t, m) for t in range(2) for m in ("oracle", "random", "greedy")}
+    table = (full_run / "table.md").read_text()
+    assert "object_1" in table and "object_3" in table
+    for row in ("Collision Counts | Oracle", "Navigation Steps | Random",
+                "Detection Counts | Greedy"):
+        assert row in table
+    assert (full_run / "aggregate.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_summary_ratios_and_reductions_are_consistent(full_run):
+    summary = json.loads((full_run / "summary.json").read_text())
+    methods = summary["methods"]
+    assert set(methods) == {"oracle", "random", "greedy"}
+    oracle = methods["oracle"]
+    assert oracle["success_rate"] == 1.0 and oracle["metrics"]["collisions"]["mean"] == 0
+    assert oracle["ratio_to_oracle"]["nav_steps"] == 1.0
+    rnd = methods["random"]
+    steps = rnd["metrics"]["nav_steps"]["mean"]
+    assert rnd["ratio_to_oracle"]["nav_steps"] == pytest.approx(
+        steps / oracle["metrics"]["nav_steps"]["mean"], rel=1e-5)
+    assert rnd["ratio_to_oracle"]["nav_steps"] >= 1.0  # the oracle is the lower bound
+    assert oracle["reduction_vs"]["random"]["nav_steps"] == pytest.approx(
+        1 - oracle["metrics"]["nav_steps"]["mean"] / steps, rel=1e-5)
+    assert oracle["ratio_to_oracle"]["collisions"] is None  # 0 / 0 has no ratio
+
+
+def test_interrupted_then_resumed_bench_gives_the_same_summary(full_run, tmp_path):
+    out = tmp_path / "resumed"
+    out.mkdir()
+    lines = (full_run / "episodes.jsonl").read_text().splitlines(keepends=True)
+    # killed after two episodes, in the middle of writing the third
+    (out / "episodes.jsonl").write_text("".join(lines[:2]) + lines[2][:25])
+    shutil.copy(full_run / "bench.json", out / "bench.json")
+    assert main(["bench", *ARGS, "--out", str(out), "--resume"]) == 0
+    assert (out / "summary.json").read_text() == (full_run / "summary.json").read_text()
+    assert len((out / "episodes.jsonl").read_text().splitlines()) == 6
+
+
+def test_rerun_without_resume_refuses_to_mix_benches(full_run, tmp_path, capsys):
+    out = tmp_path / "again"
+    shutil.copytree(full_run, out)
+    assert main(["bench", *ARGS, "--out", str(out)]) == 1
+    assert "--resume" in capsys.readouterr().err
+
+
+def test_resume_with_other_settings_is_refused(full_run, tmp_path, capsys):
+    out = tmp_path / "other"
+    shutil.copytree(full_run, out)
+    args = [a if a != "300" else "400" for a in ARGS]
+    assert main(["bench", *args, "--out", str(out), "--resume"]) == 1
+    assert "step_limit" in capsys.readouterr().err
+
+
+def test_bad_options_name_the_problem():
+    with pytest.raises(ConfigError, match="MIN-MAX"):
+        parse_rooms("8to12")
+    with pytest.raises(ConfigError, match="no such house"):
+        house_refs(["/nonexistent/house.json"])
+    with pytest.raises(ConfigError, match="unknown method 'nope'"):
+        BenchConfig(methods=("oracle", "nope"))
+    assert house_refs(generate=2, rooms=(8, 9)) == ["generated:10000:8-9", "generated:10001:8-9"]
+
+
+def test_dask_worker_that_dies_loses_only_its_running_episode(full_run, tmp_path, monkeypatch):
+    pytest.importorskip("distributed")
+    faults = tmp_path / "faults"
+    faults.mkdir()
+    tests_dir = str(Path(__file__).resolve().parent)
+    monkeypatch.setenv("PYTHONPATH", tests_dir)
+    monkeypatch.setenv("BENCH_FAULTS_DIR", str(faults))
+    monkeypatch.syspath_prepend(tests_dir)
+    import bench_faults
+
+    config = BenchConfig(trials=2, methods=("oracle", "random", "greedy"), step_limit=300)
+    out = tmp_path / "dask"
+    result = run_bench([str(SMALL)], config, out, workers=2, fn=bench_faults.die_once)
+    assert (faults / "died").exists()
+    assert not result.failed and result.ran == 6
+    calls = Counter((faults / "calls.log").read_text().splitlines())
+    assert calls[f"{SMALL}|0|random"] == 2  # the episode that was running is run again ...
+    assert all(n == 1 for key, n in calls.items() if key != f"{SMALL}|0|random")  # ... no other
+    assert (out / "summary.json").read_text() == (full_run / "summary.json").read_text()
