@@ -191,9 +191,9 @@ class TabularPOMDP:
         """Number of observations O."""
         return self.obs_probs.shape[2]
 
-    def legal_actions(self, state: int) -> np.ndarray:
+    def legal_actions(self, state: int) -> tuple[int, ...]:
         """The legal actions of ``state``, ascending."""
-        return self.legal_lists[state, : self.legal_counts[state]]
+        return self._python_tables()[5][state]
 
     def belief_update(
         self, belief: HistogramBelief, action: int, observation: int
@@ -216,7 +216,7 @@ class TabularPOMDP:
         self, state: int, action: int, rng: np.random.Generator
     ) -> tuple[int, int, float, bool]:
         """Sample ``(next_state, observation, reward, done)`` (the Python generative model)."""
-        next_cum, next_states, rewards, obs_cum, terminal = self._python_tables()
+        next_cum, next_states, rewards, obs_cum, terminal, _ = self._python_tables()
         k = bisect_right(next_cum[state][action], rng.random())
         next_state = next_states[state][action][k]
         obs = bisect_right(obs_cum[action][next_state], rng.random())
@@ -227,6 +227,12 @@ class TabularPOMDP:
         tables = self.__dict__.get("_lists")
         if tables is None:
             arrays = (self.next_cum, self.next_states, self.rewards, self.obs_cum, self.terminal)
-            tables = tuple(t.tolist() for t in arrays)
+            legal = [
+                tuple(row[:n])
+                for row, n in zip(
+                    self.legal_lists.tolist(), self.legal_counts.tolist(), strict=True
+                )
+            ]
+            tables = (*(t.tolist() for t in arrays), legal)
             object.__setattr__(self, "_lists", tables)
         return tables
