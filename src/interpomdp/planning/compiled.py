@@ -50,7 +50,7 @@ class TabularHooks:
 # -- kernels ----
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _expand(
     state,
     v_visits,
@@ -86,7 +86,7 @@ def _expand(
     return v
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _sample_row(cum, u):
     i = 0
     while cum[i] <= u:
@@ -94,7 +94,7 @@ def _sample_row(cum, u):
     return i
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _search(
     v_visits,
     v_first,
@@ -241,7 +241,7 @@ def _search(
     return sims, deepest
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _compact(
     new_root,
     v_visits,
@@ -288,7 +288,7 @@ def _compact(
     return tail, n_q
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _subtree_size(root, v_first, v_nact, q_child, n_nodes):
     """Number of history nodes in the subtree under ``root``."""
     queue = np.empty(n_nodes, np.int64)
