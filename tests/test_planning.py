@@ -386,3 +386,12 @@ def test_deterministic_tabular_model_is_built_from_functions_of_state_and_action
     assert model.step(1, 0, rng) == (2, 1, -1.0, True)
     with pytest.raises(ConfigError, match="observation has ids outside"):
         TabularPOMDP.deterministic(next_state, -np.ones((3, 1)), np.array([[0, 0, 2]]), 2)
+
+
+@pytest.mark.parametrize("planner_type", [POUCT, TabularPOUCT])
+def test_an_action_no_simulation_tried_is_not_chosen(planner_type) -> None:
+    # Two simulations try both doors (-100 or +10 each); listen, untried, keeps its default Q of 0.
+    planner = planner_type(tiger(NOISE), PlannerOptions(num_sims=2, max_depth=1))
+    action = planner.plan(HistogramBelief([0.5, 0.5]), np.random.default_rng(0))
+    assert planner.last_stats.action_visits[LISTEN] == 0
+    assert action in (OPEN_LEFT, OPEN_RIGHT)

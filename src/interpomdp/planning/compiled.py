@@ -501,7 +501,7 @@ class TabularPOUCT:
             action_visits=self._root_field(4),
         )
         logger.debug("plan: %d sims in %.4f s, depth %d", sims, elapsed, deepest)
-        return max(values, key=values.__getitem__)
+        return self.last_stats.best_action()
 
     def _root_field(self, index: int) -> dict[int, float]:
         if self._sizes[0] == 0:

@@ -76,6 +76,12 @@ class PlanStats:
     action_values: dict[int, float] = field(default_factory=dict)
     action_visits: dict[int, float] = field(default_factory=dict)
 
+    def best_action(self) -> int:
+        """The root action with the highest Q among those visited (pseudo-counts count as visits);
+        among all actions when none was visited."""
+        visited = [a for a, n in self.action_visits.items() if n > 0] or list(self.action_values)
+        return max(visited, key=self.action_values.__getitem__)
+
     @property
     def sims_per_s(self) -> float:
         """Simulations per second of wall-clock search time."""

@@ -96,7 +96,7 @@ class POUCT:
             action_visits=visits,
         )
         logger.debug("plan: %d sims in %.4f s, depth %d", sims, elapsed, deepest)
-        return max(values, key=values.__getitem__)
+        return self.last_stats.best_action()
 
     def update(self, action: int, observation: Hashable) -> bool:
         """Move the root to the child reached by the real (action, observation).
