@@ -11,7 +11,13 @@ import numpy as np
 from interpomdp.agents.base import Agent, step
 from interpomdp.agents.inter_pomdp.beliefs import ObstacleBelief, TargetBeliefs
 from interpomdp.agents.inter_pomdp.high_level import HighLevelCosts, HighLevelModel, RootBelief
-from interpomdp.agents.inter_pomdp.low_level import COLLISION, SENSE, GoalField, LowLevelModel
+from interpomdp.agents.inter_pomdp.low_level import (
+    COLLISION,
+    SENSE,
+    GoalField,
+    LowLevelModel,
+    risk_ahead,
+)
 from interpomdp.errors import ConfigError
 from interpomdp.knowledge.relations import make_relation_model
 from interpomdp.maps.navigation import NavGraph
@@ -44,6 +50,7 @@ class InterPOMDPOptions:
     n_particles: int = 32
     clutter_density: float = 0.02
     floor_weight: float = 0.05  # prior affinity of a room's floor against furniture
+    exhausted_share: float = 0.1  # a location with less of it unseen is not visited again
     memory: str | None = None  # path of a memory map M_m biasing the prior in houses seen before
 
 
@@ -62,6 +69,8 @@ class _Mission:
     vp_cache: dict[int, np.ndarray] = field(default_factory=dict)
     graph: NavGraph | None = None
     graph_key: tuple = ()
+    risk: np.ndarray | None = None  # expected obstacles ahead of each pose
+    risk_key: tuple | None = None
 
 
 class InterPOMDPAgent(Agent):
@@ -218,7 +227,9 @@ class InterPOMDPAgent(Agent):
         from_robot = graph.cell_distances(np.array([here]))[0]
         codes = known.plan.visibility_codes(np.where(m.occ.obstacle, 0, -1),
                                             len(known.furniture))
-        mass = refined[remaining].sum(0) * (m.sem.unseen > 0)
+        # a location is open while a useful part of it is unseen
+        open_ = m.sem.unseen >= np.maximum(2.0, opts.exhausted_share * m.sem.size)
+        mass = refined[remaining].sum(0) * open_
         order = np.argsort(-mass, kind="stable")
         candidates, reps = [], []
         for loc in order:
@@ -340,7 +351,10 @@ class InterPOMDPAgent(Agent):
     def _plan_low(self, m: _Mission, field: GoalField, s: int) -> int:
         layouts = m.obstacles.belief.states
         depth = int(m.robot.known.depth_cells)
-        model = LowLevelModel(field, layouts, depth)
+        if m.risk_key != m.graph_key:
+            p = np.where(m.occ.unknown, m.obstacles.probability(), 0.0)
+            m.risk, m.risk_key = risk_ahead(p, m.occ.blocked, depth), m.graph_key
+        model = LowLevelModel(field, layouts, depth, m.risk)
         planner = POMCP(model, self.options.low,
                         SearchHooks(rollout_policy=model.rollout, leaf_value=model.leaf_value))
         root = _LowRoot(s, m.obstacles)

@@ -56,26 +56,36 @@ class LowLevelModel:
     """State ``(pose state, particle, sense credit, bumped cells)`` against particle obstacle layouts.
 
     move_ahead into a particle's obstacle is a collision (-10, the robot stays, the cell becomes known in
-    that simulation); a Sense (-1) reveals the cells ahead for the next moves, so an obstacle there costs
-    a turn instead of a collision. Reaching a goal pose pays ``goal_reward`` and ends the simulation.
+    that simulation); a Sense (``-sense_cost``: detections are a metric too) reveals the cells ahead for
+    the next moves, so an obstacle there costs a turn instead of a collision. Sense is offered only
+    where the expected number of obstacles on the cells ahead reaches ``min_risk``. Reaching a goal
+    pose pays ``goal_reward`` and ends the simulation.
     """
 
     def __init__(self, field: GoalField, layouts: np.ndarray, depth_cells: int,
-                 goal_reward: float = 20.0, allow_sense: bool = True):
+                 risk_ahead: np.ndarray, goal_reward: float = 20.0, sense_cost: float = 2.0,
+                 min_risk: float = 0.15):
         self.f = field
         self.layouts = layouts.reshape(len(layouts), -1)
         self.depth = depth_cells
         self.goal_reward = goal_reward
-        self.actions = [MOVE_AHEAD, TURN_LEFT, TURN_RIGHT] + ([SENSE] if allow_sense else [])
-        self.turns_only = self.actions[1:]
+        self.sense_cost = sense_cost
+        self.worth_sensing = risk_ahead.reshape(-1) >= min_risk  # per pose state
+        self._legal = {}
 
     def legal_actions(self, state):
-        return self.actions if self.f.can_move[state[0]] else self.turns_only
+        """Turns always; move_ahead where the known map allows; Sense where obstacles may be ahead."""
+        s, _, credit, _ = state
+        key = (bool(self.f.can_move[s]), credit == 0 and bool(self.worth_sensing[s]))
+        if key not in self._legal:
+            self._legal[key] = ([MOVE_AHEAD] if key[0] else []) + [TURN_LEFT, TURN_RIGHT] + \
+                ([SENSE] if key[1] else [])
+        return self._legal[key]
 
     def step(self, state, action, rng):
         s, k, credit, bumped = state
         if action == SENSE:
-            return (s, k, self.depth, bumped), 0, -1.0, False
+            return (s, k, self.depth, bumped), 0, -self.sense_cost, False
         if action == MOVE_AHEAD:
             nxt = int(self.f.ahead[s])
             cell = nxt // 8
@@ -103,3 +113,20 @@ class LowLevelModel:
     def leaf_value(self, state, depth, context) -> float:
         d = self.f.dist[state[0]]
         return -float(d) if np.isfinite(d) else -100.0
+
+
+def risk_ahead(p_obstacle: np.ndarray, blocked: np.ndarray, depth: int) -> np.ndarray:
+    """(rows, cols, 8): expected obstacles on the ``depth`` cells straight ahead of each pose."""
+    rows, cols = p_obstacle.shape
+    pad = depth + 1
+    p = np.pad(p_obstacle, pad)
+    wall = np.pad(blocked, pad, constant_values=True)
+    out = np.zeros((rows, cols, 8))
+    for h, (dr, dc) in enumerate(HEADINGS):
+        open_ = np.ones((rows, cols), bool)
+        for t in range(1, depth + 1):
+            r0, c0 = pad + t * dr, pad + t * dc
+            window = (slice(r0, r0 + rows), slice(c0, c0 + cols))
+            open_ &= ~wall[window] | (p[window] > 0)
+            out[:, :, h] += np.where(open_, p[window], 0.0)
+    return out
