@@ -17,6 +17,7 @@ from interpomdp.world.generator import (
     generate_house,
     generated_house,
 )
+from interpomdp.world.geometry import points_in_polygon
 from interpomdp.world.grid import HouseGrid
 from interpomdp.world.procthor import house_from_json, load_house
 
@@ -27,6 +28,11 @@ WALL_ID = re.compile(r"^wall\|(\w+)\|(-?\d+\.\d\d)\|(-?\d+\.\d\d)\|(-?\d+\.\d\d)
 @pytest.fixture(scope="module")
 def houses() -> dict[int, dict]:
     return {seed: generate_house(seed) for seed in range(20)}
+
+
+@pytest.fixture(scope="module")
+def loaded(houses) -> dict:
+    return {seed: house_from_json(h, name=f"generated-{seed}") for seed, h in houses.items()}
 
 
 def test_same_seed_gives_the_same_house_byte_for_byte():
@@ -127,15 +133,15 @@ def test_doors_use_doorway_assets_about_a_metre_wide_on_coincident_walls(houses)
     assert 0.9 <= min(widths) and max(widths) <= 1.2
 
 
-def test_rooms_join_by_doors_and_by_open_walls(houses):
+def test_rooms_join_by_doors_and_by_open_walls(loaded):
     kinds = {"door": 0, "open": 0}
-    for seed in houses:
-        for c in generated_house(seed).connections:
+    for house in loaded.values():
+        for c in house.connections:
             kinds[c.kind] += 1
     assert kinds["door"] > 0 and kinds["open"] > 0
 
 
-def test_some_houses_have_corridors_and_narrow_passages(houses):
+def test_some_houses_have_corridors_and_narrow_passages(houses, loaded):
     corridors = 0
     for h in houses.values():
         for r in h["rooms"]:
@@ -146,7 +152,7 @@ def test_some_houses_have_corridors_and_narrow_passages(houses):
     assert corridors >= 3
     narrow = 0
     for seed in list(houses)[:8]:
-        grid = HouseGrid.from_house(generated_house(seed))
+        grid = HouseGrid.from_house(loaded[seed])
         passable = grid.free & (grid.obstacle < 0)
         # a passable cell with walls, furniture or obstacles 2-3 cells away on both sides
         for axis in (0, 1):
@@ -185,23 +191,20 @@ def test_assets_are_real_and_furniture_is_kinematic_with_children_on_top(houses)
                 assert child["position"]["y"] > 0.05
 
 
-def test_children_sit_on_their_receptacles_footprint():
-    house = generated_house(3)
-    furniture = house.furniture_by_id()
-    from interpomdp.world.geometry import points_in_polygon
-
-    for o in house.objects:
-        if o.parent is None:
-            continue
-        corners = furniture[o.parent].corners()
-        assert points_in_polygon(np.array([o.position]), corners)[0], o.id
+def test_children_sit_on_their_receptacles_footprint(loaded):
+    for house in list(loaded.values())[:5]:
+        furniture = house.furniture_by_id()
+        for o in house.objects:
+            if o.parent is not None:
+                corners = furniture[o.parent].corners()
+                assert points_in_polygon(np.array([o.position]), corners)[0], o.id
 
 
-def test_small_objects_follow_receptacle_frequencies_except_the_misplaced(houses):
+def test_small_objects_follow_receptacle_frequencies_except_the_misplaced(houses, loaded):
     table = default_assets().receptacles()
     total = misplaced = 0
     for seed, h in houses.items():
-        house = generated_house(seed)
+        house = loaded[seed]
         parent_type = {f.id: f.type for f in house.furniture}
         odd = set(h["metadata"]["generator"]["misplaced"])
         for o in house.objects:
@@ -225,22 +228,21 @@ def test_misplaced_share_is_configurable():
     assert len(h["metadata"]["generator"]["misplaced"]) >= 0.3 * n_objects
 
 
-def test_floor_clutter_becomes_obstacles_and_doors_stay_clear(houses):
+def test_floor_clutter_becomes_obstacles_and_doors_stay_clear(loaded):
     obstacles = 0
-    for seed in list(houses)[:10]:
-        house = generated_house(seed)
+    for seed in list(loaded)[:10]:
+        house = loaded[seed]
         grid = HouseGrid.from_house(house)
         obstacles += len(house.obstacles)
         assert not np.any(grid.opening & ((grid.furniture >= 0) | (grid.obstacle >= 0)))
     assert obstacles >= 10
 
 
-def test_every_room_type_gets_its_core_furniture(houses):
+def test_every_room_type_gets_its_core_furniture(loaded):
     core = {"Kitchen": {"CounterTop", "Fridge"}, "Bedroom": {"Bed"},
             "Bathroom": {"Toilet"}, "LivingRoom": set()}
     missing = present = 0
-    for seed in houses:
-        house = generated_house(seed)
+    for house in loaded.values():
         for room in house.rooms:
             have = {f.type for f in house.furniture if f.room == room.id}
             missing += len(core[room.type] - have)
@@ -248,9 +250,8 @@ def test_every_room_type_gets_its_core_furniture(houses):
     assert missing <= 0.05 * (missing + present)
 
 
-def test_agent_starts_on_a_reachable_cell():
-    for seed in range(5):
-        house = generated_house(seed)
+def test_agent_starts_on_a_reachable_cell(loaded):
+    for house in list(loaded.values())[:5]:
         grid = HouseGrid.from_house(house)
         reachable = grid.check_connected(grid.free & (grid.obstacle < 0))
         x, z, yaw = house.agent_start

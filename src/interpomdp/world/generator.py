@@ -535,11 +535,14 @@ def _fits(asset: Asset) -> bool:
 @dataclass
 class _Part:
     asset: Asset
-    center: tuple[float, float]  # world metres
+    center: tuple[float, float]  # world metres, rounded as the JSON will carry them
     yaw: float
     kinematic: bool
     room: int
     children: list[dict]
+
+    def __post_init__(self):
+        self.center = (round(float(self.center[0]), 4), round(float(self.center[1]), 4))
 
     def item(self) -> Item:
         return Item("", self.asset.type, self.asset.asset_id, None, self.center,
@@ -574,6 +577,7 @@ class _Furnisher:
             self.box.append((slice(max(rows.min() - 3, 0), rows.max() + 4),
                              slice(max(cols.min() - 3, 0), cols.max() + 4)))
         self.pieces = self._components_per_room()
+        self.slots = [self._wall_slots(i) for i in range(len(plan.types))]
 
     # -- structure ------------------------------------------------------------------------------
 
@@ -598,6 +602,29 @@ class _Furnisher:
         opening &= self.room >= 0
         self._door_cells &= opening
         return wall & ~opening, opening
+
+    def _wall_slots(self, room: int) -> dict:
+        """Every cell along the room's solid walls where a piece may start (padded grid), as
+        arrays: start cell ``a`` along the wall, ``end`` of the wall, the wall's row/column on its
+        +side ``line``, the ``inward`` sign, whether it runs along x, and its segment."""
+        cols: dict[str, list] = {k: [] for k in ("a", "end", "line", "inward", "horizontal")}
+        segs = []
+        for seg in self.plan.segments[room]:
+            if seg.key() in self.open_keys:
+                continue
+            axis = 0 if seg.horizontal else 1
+            lo = min(seg.start[axis], seg.end[axis]) + 1
+            n = seg.length
+            cols["a"].append(np.arange(lo, lo + n))
+            cols["end"].append(np.full(n, lo + n))
+            cols["line"].append(np.full(n, seg.start[1 - axis] + 1))
+            cols["inward"].append(np.full(n, seg.normal[1 - axis]))
+            cols["horizontal"].append(np.full(n, seg.horizontal))
+            segs.extend([seg] * n)
+        out = {k: np.concatenate(v) if v else np.zeros(0, int) for k, v in cols.items()}
+        out["horizontal"] = out["horizontal"].astype(bool)
+        out["segs"] = segs
+        return out
 
     def floor(self) -> np.ndarray:
         return (self.room >= 0) & ~self.wall & (self.furniture < 0) & (self.obstacle < 0)
@@ -626,8 +653,14 @@ class _Furnisher:
         rows, cols = np.mgrid[max(r0, 0):min(r1, self.room.shape[0]),
                               max(c0, 0):min(c1, self.room.shape[1])]
         near = (rows * self.room.shape[1] + cols).ravel()
-        centres = np.stack([(cols.ravel() - 0.5) * UNIT, (rows.ravel() - 0.5) * UNIT], axis=1)
-        inside = near[points_in_polygon(centres, corners)]
+        cx, cz = (cols.ravel() - 0.5) * UNIT, (rows.ravel() - 0.5) * UNIT
+        (x0, z0), (x1, z1) = corners.min(0), corners.max(0)
+        gaps = np.abs(np.concatenate([cx - x0, cx - x1, cz - z0, cz - z1]))
+        if part.yaw % 90 == 0 and gaps.min() > 1e-6:  # a box clear of every centre: no ties
+            hit = (cx > x0) & (cx < x1) & (cz > z0) & (cz < z1)
+        else:
+            hit = points_in_polygon(np.stack([cx, cz], axis=1), corners)
+        inside = near[hit]
         inside = inside[allowed.reshape(-1)[inside]]
         if inside.size == 0:
             r, c = self.geo.to_cell(*part.center)
@@ -690,7 +723,7 @@ class _Furnisher:
                         self._place_furniture(i, ftype)
                 continue
             for ftype in REQUIRED[rtype]:
-                self._place_furniture(i, ftype)
+                self._place_furniture(i, ftype, attempts=4)
             if rtype == "Kitchen":  # kitchens run counters along several walls
                 for p in (0.7, 0.35):
                     if self.rng.random() < p:
@@ -709,15 +742,15 @@ class _Furnisher:
         options = self.cat.fitting(ftype, small)
         return options[int(self.rng.integers(len(options)))] if options else None
 
-    def _place_furniture(self, room: int, ftype: str) -> bool:
-        for attempt in range(3):  # later attempts: smaller assets, bare pieces
+    def _place_furniture(self, room: int, ftype: str, attempts: int = 2) -> bool:
+        for attempt in range(attempts):  # later attempts: smaller assets, bare pieces
             asset = self._choose_asset(ftype, small=attempt > 0)
             if asset is None:
                 return False
             if ftype in CENTRE_TYPES:
-                placed = self._place_centre(room, asset, with_chairs=attempt < 2)
+                placed = self._place_centre(room, asset, with_chairs=attempt < 1)
             else:
-                placed = self._place_on_wall(room, asset, with_extras=attempt < 2)
+                placed = self._place_on_wall(room, asset, with_extras=attempt < 1)
             if placed:
                 return True
         return False
@@ -757,26 +790,15 @@ class _Furnisher:
         bad_cover = _SAT((self.room[box] != room) | self.occupied[box] | self.reserved[box]
                          | self.clear[box], origin)
         bad_front = _SAT((self.room[box] != room) | self.wall[box] | self.occupied[box], origin)
-        segs, starts, deeps, fronts, flat = [], [], [], [], []
-        for seg in self.plan.segments[room]:
-            if seg.length < n_along or seg.key() in self.open_keys:
-                continue
-            axis = 0 if seg.horizontal else 1
-            lo = min(seg.start[axis], seg.end[axis])
-            a = np.arange(lo, lo + seg.length - n_along + 1)
-            line = seg.start[1 - axis] + 1  # padded index of the row/column on the wall's +side
-            inward = seg.normal[1 - axis]
-            near = line if inward > 0 else line - n_deep
-            front = near + n_deep if inward > 0 else near - FRONT_CLEAR
-            segs.extend([seg] * len(a))
-            flat.append(np.full(len(a), seg.horizontal))
-            starts.append(a + 1)
-            deeps.append(np.full(len(a), near))
-            fronts.append(np.full(len(a), front))
+        slots = self.slots[room]
+        fits = slots["a"] + n_along <= slots["end"]
+        a, line, inward, horizontal = (slots[k][fits]
+                                       for k in ("a", "line", "inward", "horizontal"))
+        segs = [slots["segs"][k] for k in np.flatnonzero(fits)]
         if not segs:
             return False
-        a, deep, front = np.concatenate(starts), np.concatenate(deeps), np.concatenate(fronts)
-        horizontal = np.concatenate(flat)
+        deep = np.where(inward > 0, line, line - n_deep)
+        front = np.where(inward > 0, line + n_deep, line - n_deep - FRONT_CLEAR)
         along_span = (a, a + n_along)
 
         def empty(sat: _SAT, depth_start: np.ndarray, size: int) -> np.ndarray:
@@ -906,6 +928,7 @@ class _Furnisher:
         reachable = plan.check_connected(passable)
         self.codes = plan.visibility_codes(self.obstacle, len(self.parts))
         self.viewers = np.argwhere(reachable)
+        self._seen: dict[tuple[int, int], bool] = {}
 
         hosts = [k for k, p in enumerate(self.parts) if p.asset.type in self.cat.receptacles]
         wanted: list[tuple[int, str]] = []  # (part index, object type)
@@ -961,6 +984,11 @@ class _Furnisher:
         return False
 
     def _observable(self, cell: tuple[int, int]) -> bool:
+        if cell not in self._seen:
+            self._seen[cell] = self._sees(cell)
+        return self._seen[cell]
+
+    def _sees(self, cell: tuple[int, int]) -> bool:
         r, c = cell
         depth = CAMERA_DEPTH / UNIT
         v = self.viewers
