@@ -48,24 +48,18 @@ class TabularHooks:
 
 
 # -- kernels ----
+# ``tree`` = (v_visits, v_first, v_nact, q_action, q_visits, q_value, q_child);
+# ``sizes`` = [history nodes in use, action nodes in use];
+# ``model`` = (next_states, next_cum, rewards, obs_cum, terminal, legal_lists, legal_counts);
+# ``hooks`` = (prior_value, prior_count, rollout_cum, use_rollout_table, leaf_value).
 
 
 @numba.njit(cache=True, nogil=True)
-def _expand(
-    state,
-    v_visits,
-    v_first,
-    v_nact,
-    q_action,
-    q_visits,
-    q_value,
-    q_child,
-    sizes,
-    legal_lists,
-    legal_counts,
-    prior_value,
-    prior_count,
-):
+def _expand(state, tree, sizes, model, hooks):
+    """Append a history node for ``state`` with its legal action nodes; return its id."""
+    v_visits, v_first, v_nact, q_action, q_visits, q_value, q_child = tree
+    legal_lists, legal_counts = model[5], model[6]
+    prior_value, prior_count = hooks[0], hooks[1]
     v = sizes[0]
     first = sizes[1]
     k = legal_counts[state]
@@ -95,68 +89,47 @@ def _sample_row(cum, u):
 
 
 @numba.njit(cache=True, nogil=True)
-def _search(
-    v_visits,
-    v_first,
-    v_nact,
-    q_action,
-    q_visits,
-    q_value,
-    q_child,
-    sizes,
-    next_states,
-    next_cum,
-    rewards,
-    obs_cum,
-    terminal,
-    legal_lists,
-    legal_counts,
-    prior_value,
-    prior_count,
-    rollout_cum,
-    use_rollout_table,
-    leaf_value,
-    root_states,
-    root_cum,
-    n_sims,
-    max_depth,
-    rollout_steps,
-    gamma,
-    c,
-    rng,
-    path_q,
-    path_v,
-    path_r,
-):
+def _rollout(state, depth, model, hooks, max_depth, rollout_steps, gamma, rng):
+    """Discounted return of a rollout from ``state`` at ``depth``, leaf value included."""
+    next_states, next_cum, rewards, _, terminal, legal_lists, legal_counts = model
+    rollout_cum, use_rollout_table, leaf_value = hooks[2], hooks[3], hooks[4]
+    end = min(max_depth, depth + rollout_steps)
+    ret = 0.0
+    scale = 1.0
+    while depth < end:
+        if use_rollout_table:
+            a = _sample_row(rollout_cum[state], rng.random())
+        else:
+            a = legal_lists[state, int(rng.random() * legal_counts[state])]
+        k = _sample_row(next_cum[state, a], rng.random())
+        ret += scale * rewards[state, a, k]
+        state = next_states[state, a, k]
+        scale *= gamma
+        depth += 1
+        if terminal[state]:
+            return ret
+    return ret + scale * leaf_value[state]
+
+
+@numba.njit(cache=True, nogil=True)
+def _search(tree, sizes, model, hooks, root_states, root_cum, n_sims, max_depth, rollout_steps,
+            gamma, c, rng, path_q, path_v, path_r):  # fmt: skip
     """Run up to ``n_sims`` simulations; stop early when the tree arrays may overflow.
 
     Returns (simulations run, deepest tree depth).
     """
+    v_visits, v_first, v_nact, q_action, q_visits, q_value, q_child = tree
+    next_states, next_cum, rewards, obs_cum, terminal, _, _ = model
+    leaf_value = hooks[4]
     n_actions = next_states.shape[1]
-    cap_v = v_visits.shape[0]
-    cap_q = q_action.shape[0]
     sims = 0
     deepest = 0
     while sims < n_sims:
-        if sizes[0] + 2 > cap_v or sizes[1] + 2 * n_actions > cap_q:
+        if sizes[0] + 2 > v_visits.shape[0] or sizes[1] + 2 * n_actions > q_action.shape[0]:
             break
         state = root_states[_sample_row(root_cum, rng.random())]
         if sizes[0] == 0:
-            _expand(
-                state,
-                v_visits,
-                v_first,
-                v_nact,
-                q_action,
-                q_visits,
-                q_value,
-                q_child,
-                sizes,
-                legal_lists,
-                legal_counts,
-                prior_value,
-                prior_count,
-            )
+            _expand(state, tree, sizes, model, hooks)
         v = 0
         depth = 0
         tail = 0.0
@@ -176,12 +149,11 @@ def _search(
                     q = qi
             a = q_action[q]
             k = _sample_row(next_cum[state, a], rng.random())
-            reward = rewards[state, a, k]
-            state = next_states[state, a, k]
-            obs = _sample_row(obs_cum[a, state], rng.random())
             path_q[depth] = q
             path_v[depth] = v
-            path_r[depth] = reward
+            path_r[depth] = rewards[state, a, k]
+            state = next_states[state, a, k]
+            obs = _sample_row(obs_cum[a, state], rng.random())
             depth += 1
             if terminal[state]:
                 break
@@ -190,45 +162,11 @@ def _search(
                 break
             child = q_child[q, obs]
             if child < 0:
-                q_child[q, obs] = _expand(
-                    state,
-                    v_visits,
-                    v_first,
-                    v_nact,
-                    q_action,
-                    q_visits,
-                    q_value,
-                    q_child,
-                    sizes,
-                    legal_lists,
-                    legal_counts,
-                    prior_value,
-                    prior_count,
-                )
-                # rollout from the new node
-                end = min(max_depth, depth + rollout_steps)
-                d = depth
-                scale = 1.0
-                ended = False
-                while d < end:
-                    if use_rollout_table:
-                        ra = _sample_row(rollout_cum[state], rng.random())
-                    else:
-                        ra = legal_lists[state, int(rng.random() * legal_counts[state])]
-                    rk = _sample_row(next_cum[state, ra], rng.random())
-                    tail += scale * rewards[state, ra, rk]
-                    state = next_states[state, ra, rk]
-                    scale *= gamma
-                    d += 1
-                    if terminal[state]:
-                        ended = True
-                        break
-                if not ended:
-                    tail += scale * leaf_value[state]
+                q_child[q, obs] = _expand(state, tree, sizes, model, hooks)
+                tail = _rollout(state, depth, model, hooks, max_depth, rollout_steps, gamma, rng)
                 break
             v = child
-        if depth > deepest:
-            deepest = depth
+        deepest = max(deepest, depth)
         ret = tail
         for i in range(depth - 1, -1, -1):
             ret = path_r[i] + gamma * ret
@@ -242,25 +180,29 @@ def _search(
 
 
 @numba.njit(cache=True, nogil=True)
-def _compact(
-    new_root,
-    v_visits,
-    v_first,
-    v_nact,
-    q_action,
-    q_visits,
-    q_value,
-    q_child,
-    sizes,
-    o_v_visits,
-    o_v_first,
-    o_v_nact,
-    o_q_action,
-    o_q_visits,
-    o_q_value,
-    o_q_child,
-):
-    """Copy the subtree under ``new_root`` breadth-first into the ``o_*`` arrays; returns sizes."""
+def _subtree_size(root, tree, n_nodes):
+    """Number of history nodes in the subtree under ``root``."""
+    v_first, v_nact, q_child = tree[1], tree[2], tree[6]
+    queue = np.empty(n_nodes, np.int64)
+    queue[0] = root
+    head = 0
+    tail = 1
+    while head < tail:
+        v = queue[head]
+        for q in range(v_first[v], v_first[v] + v_nact[v]):
+            for o in range(q_child.shape[1]):
+                if q_child[q, o] >= 0:
+                    queue[tail] = q_child[q, o]
+                    tail += 1
+        head += 1
+    return tail
+
+
+@numba.njit(cache=True, nogil=True)
+def _compact(new_root, tree, sizes, out):
+    """Copy the subtree under ``new_root`` breadth-first into the ``out`` tree; return its sizes."""
+    v_visits, v_first, v_nact, q_action, q_visits, q_value, q_child = tree
+    o_v_visits, o_v_first, o_v_nact, o_q_action, o_q_visits, o_q_value, o_q_child = out
     queue = np.empty(sizes[0], np.int64)
     queue[0] = new_root
     head = 0
@@ -286,24 +228,6 @@ def _compact(
             n_q += 1
         head += 1
     return tail, n_q
-
-
-@numba.njit(cache=True, nogil=True)
-def _subtree_size(root, v_first, v_nact, q_child, n_nodes):
-    """Number of history nodes in the subtree under ``root``."""
-    queue = np.empty(n_nodes, np.int64)
-    queue[0] = root
-    head = 0
-    tail = 1
-    while head < tail:
-        v = queue[head]
-        for q in range(v_first[v], v_first[v] + v_nact[v]):
-            for o in range(q_child.shape[1]):
-                if q_child[q, o] >= 0:
-                    queue[tail] = q_child[q, o]
-                    tail += 1
-        head += 1
-    return tail
 
 
 # -- planner ----
@@ -342,6 +266,10 @@ class TabularPOUCT:
         initial_capacity: int = 1 << 14,
     ) -> None:
         self.model = model
+        self._model_arrays = (
+            model.next_states, model.next_cum, model.rewards, model.obs_cum, model.terminal,
+            model.legal_lists, model.legal_counts,
+        )  # fmt: skip
         self.options = options if options is not None else PlannerOptions()
         self.hooks = hooks if hooks is not None else TabularHooks()
         self.last_stats = PlanStats()
@@ -357,12 +285,12 @@ class TabularPOUCT:
     @hooks.setter
     def hooks(self, hooks: TabularHooks) -> None:
         shape = (self.model.n_states, self.model.n_actions)
-        self._prior_value = _state_action_table("q_init_value", hooks.q_init_value, shape, 0.0)
-        self._prior_count = _state_action_table("q_init_count", hooks.q_init_count, shape, 0.0)
-        if self._prior_count.min() < 0:
+        prior_value = _state_action_table("q_init_value", hooks.q_init_value, shape, 0.0)
+        prior_count = _state_action_table("q_init_count", hooks.q_init_count, shape, 0.0)
+        if prior_count.min() < 0:
             raise ConfigError("TabularHooks.q_init_count must be >= 0")
-        self._use_rollout_table = hooks.rollout_probs is not None
-        if self._use_rollout_table:
+        rollout_cum = np.ones((1, 1))  # unused unless a rollout table is given
+        if hooks.rollout_probs is not None:
             probs = _state_action_table("rollout_probs", hooks.rollout_probs, shape, 0.0)
             if probs.min() < 0 or np.any(probs[~self.model.legal] > 0):
                 raise ConfigError(
@@ -371,20 +299,19 @@ class TabularPOUCT:
             sums = probs.sum(axis=1, keepdims=True)
             if np.any(sums <= 0):
                 raise ConfigError("TabularHooks.rollout_probs has a state with no probability mass")
-            cum = np.cumsum(probs / sums, axis=1)
-            cum[:, -1] = 1.0
-            self._rollout_cum = cum
-        else:
-            self._rollout_cum = np.ones((1, 1))
+            rollout_cum = np.cumsum(probs / sums, axis=1)
+            rollout_cum[:, -1] = 1.0
         if hooks.leaf_value is None:
-            self._leaf_value = np.zeros(self.model.n_states)
+            leaf_value = np.zeros(self.model.n_states)
         else:
-            self._leaf_value = np.ascontiguousarray(hooks.leaf_value, dtype=np.float64)
-            if self._leaf_value.shape != (self.model.n_states,):
+            leaf_value = np.ascontiguousarray(hooks.leaf_value, dtype=np.float64)
+            if leaf_value.shape != (self.model.n_states,):
                 raise ConfigError(
-                    f"TabularHooks.leaf_value has shape {self._leaf_value.shape}, "
+                    f"TabularHooks.leaf_value has shape {leaf_value.shape}, "
                     f"expected ({self.model.n_states},)"
                 )
+        use_table = hooks.rollout_probs is not None
+        self._hook_arrays = (prior_value, prior_count, rollout_cum, use_table, leaf_value)
         self._hooks = hooks
 
     def _empty_tree(self, capacity: int) -> tuple[np.ndarray, ...]:
@@ -438,7 +365,6 @@ class TabularPOUCT:
         """Search and return the root action with the highest Q(h, a) (``context`` is unused:
         tabular hooks are arrays)."""
         opts = self.options
-        model = self.model
         root_states, root_cum = self._root_distribution(belief)
         depth = opts.max_depth
         path_q = np.empty(depth, np.int64)
@@ -454,32 +380,10 @@ class TabularPOUCT:
         while sims < budget:
             n = int(min(batch, budget - sims))
             done, reached = _search(
-                *self._tree,
-                self._sizes,
-                model.next_states,
-                model.next_cum,
-                model.rewards,
-                model.obs_cum,
-                model.terminal,
-                model.legal_lists,
-                model.legal_counts,
-                self._prior_value,
-                self._prior_count,
-                self._rollout_cum,
-                self._use_rollout_table,
-                self._leaf_value,
-                root_states,
-                root_cum,
-                n,
-                int(depth),
-                int(opts.rollout_steps),
-                float(opts.discount),
-                float(opts.exploration),
-                rng,
-                path_q,
-                path_v,
-                path_r,
-            )
+                self._tree, self._sizes, self._model_arrays, self._hook_arrays,
+                root_states, root_cum, n, int(depth), int(opts.rollout_steps),
+                float(opts.discount), float(opts.exploration), rng, path_q, path_v, path_r,
+            )  # fmt: skip
             sims += done
             deepest = max(deepest, reached)
             if done < n:
@@ -533,12 +437,10 @@ class TabularPOUCT:
             logger.debug("update: branch (%r, %r) never simulated; fresh tree", action, observation)
             self.reset()
             return False
-        kept = _subtree_size(
-            child, self._tree[1], self._tree[2], self._tree[6], int(self._sizes[0])
-        )
+        kept = _subtree_size(child, self._tree, int(self._sizes[0]))
         self._capacity = max(self._initial_capacity, 1 << int(2 * kept - 1).bit_length())
         fresh = self._empty_tree(self._capacity)
-        self._sizes[:] = _compact(child, *self._tree, self._sizes, *fresh)
+        self._sizes[:] = _compact(child, self._tree, self._sizes, fresh)
         self._tree = fresh
         return True
 
