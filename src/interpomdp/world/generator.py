@@ -47,7 +47,7 @@ from interpomdp.world.visibility import sees
 
 log = logging.getLogger(__name__)
 
-DEFAULT_SEED = 7  # the project's embedded default house is generate_house(DEFAULT_SEED)
+DEFAULT_SEED = 44  # the project's embedded default house is generate_house(DEFAULT_SEED)
 
 UNIT = 0.25  # metres: the layout lattice, equal to the default grid cell
 WALL_HEIGHT = 2.6
