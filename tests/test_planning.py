@@ -230,9 +230,13 @@ def test_update_reuses_the_real_branch_and_starts_fresh_on_an_unseen_one(planner
     planner = planner_type(model, PlannerOptions(num_sims=2000, max_depth=6, exploration=100))
     planner.plan(belief, rng)
     full_size = planner.tree_size
+    listen_visits = planner.root_action_visits()[LISTEN]
     assert planner.update(LISTEN, HEAR_LEFT) is True
     kept = planner.tree_size
     assert 0 < kept < full_size
+    # The new root is the (listen, hear-left) node: visited by part of the listen simulations.
+    assert 0 < sum(planner.root_action_visits().values()) < listen_visits
+    assert set(planner.root_action_values()) == {OPEN_LEFT, OPEN_RIGHT, LISTEN}
     planner.plan(model.belief_update(belief, LISTEN, HEAR_LEFT), rng)
     assert planner.tree_size > kept
     # The reused root keeps the visits its subtree already had.

@@ -402,7 +402,7 @@ class TabularPOUCT:
             elapsed_s=elapsed,
             tree_vnodes=int(self._sizes[0]),
             action_values=values,
-            action_visits=self._root_field(4),
+            action_visits=self.root_action_visits(),
         )
         logger.debug("plan: %d sims in %.4f s, depth %d", sims, elapsed, deepest)
         return self.last_stats.best_action()
@@ -417,6 +417,10 @@ class TabularPOUCT:
     def root_action_values(self) -> dict[int, float]:
         """Q(h, a) at the root per legal action (empty before the first ``plan``)."""
         return self._root_field(5)
+
+    def root_action_visits(self) -> dict[int, float]:
+        """N(h, a) at the root per legal action, pseudo-counts included (empty before ``plan``)."""
+        return self._root_field(4)
 
     @property
     def tree_size(self) -> int:

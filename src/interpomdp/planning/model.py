@@ -50,6 +50,10 @@ class Planner(Protocol):
         """Q(h, a) per legal root action."""
         ...
 
+    def root_action_visits(self) -> dict[int, float]:
+        """N(h, a) per legal root action, pseudo-counts included."""
+        ...
+
 
 class RootSampler(Protocol):
     """Anything a root state can be drawn from: a particle belief, a histogram belief, ..."""

@@ -86,7 +86,7 @@ class POUCT:
             if sims >= max_sims or time.perf_counter() >= deadline:
                 break
         elapsed = time.perf_counter() - start
-        values, visits = self.root_action_values(), self._root_visits()
+        values, visits = self.root_action_values(), self.root_action_visits()
         self.last_stats = PlanStats(
             simulations=sims,
             max_depth_reached=deepest,
@@ -142,7 +142,10 @@ class POUCT:
         self._q_children: list[dict[Hashable, int] | None] = []
         self._root = _NO_NODE
 
-    def _root_visits(self) -> dict[int, float]:
+    def root_action_visits(self) -> dict[int, float]:
+        """N(h, a) at the root per legal action, pseudo-counts included (empty before ``plan``)."""
+        if self._root == _NO_NODE:
+            return {}
         first = self._v_first[self._root]
         qs = range(first, first + self._v_nact[self._root])
         return {self._q_action[q]: self._q_visits[q] for q in qs}
@@ -181,21 +184,16 @@ class POUCT:
         return v_id
 
     def _compact(self, new_root: int) -> None:
-        """Keep only the subtree under ``new_root``, renumbered breadth-first."""
-        old = (
-            self._v_visits,
-            self._v_first,
-            self._v_nact,
-            self._v_particles,
-            self._q_action,
-            self._q_visits,
-            self._q_value,
-            self._q_children,
-        )
-        v_visits, v_first, v_nact, v_particles, q_action, q_visits, q_value, q_children = old
+        """Keep only the subtree under ``new_root``, renumbered breadth-first (root 0)."""
+        v_visits, v_first, v_nact, v_particles = (
+            self._v_visits, self._v_first, self._v_nact, self._v_particles
+        )  # fmt: skip
+        q_action, q_visits, q_value, q_children = (
+            self._q_action, self._q_visits, self._q_value, self._q_children
+        )  # fmt: skip
         self._clear_tree()
-        new_id = {new_root: 0}
         queue = deque([new_root])
+        n_queued = 1  # the new id of a node is its position in the breadth-first order
         while queue:
             v = queue.popleft()
             self._v_visits.append(v_visits[v])
@@ -208,11 +206,12 @@ class POUCT:
                 self._q_value.append(q_value[q])
                 children = q_children[q]
                 if children is not None:
-                    remapped = {}
+                    renumbered = {}
                     for obs, child in children.items():
-                        new_id[child] = remapped[obs] = len(new_id)
+                        renumbered[obs] = n_queued
+                        n_queued += 1
                         queue.append(child)
-                    children = remapped
+                    children = renumbered
                 self._q_children.append(children)
         self._root = 0
 
