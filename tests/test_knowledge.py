@@ -212,3 +212,17 @@ def test_household_table_only_names_known_types():
     for name, knowledge in HOUSEHOLD.items():
         assert set(knowledge.places) <= types | {FLOOR}, name
         assert set(knowledge.rooms) <= set(ROOM_TYPES), name
+
+
+def test_models_pickle_for_worker_processes(model):
+    import pickle
+
+    from interpomdp.knowledge.llm import LLMConfig, LLMRelationModel
+
+    again = pickle.loads(pickle.dumps(model))
+    np.testing.assert_array_equal(again.relations(["Mug"], ["Sofa"]).c_of,
+                                  model.relations(["Mug"], ["Sofa"]).c_of)
+    llm = LLMRelationModel(LLMConfig(api_key="k", cache_path=None))
+    llm._http()
+    assert pickle.loads(pickle.dumps(llm)).config.model == "gpt-4o"
+    llm.close()

@@ -48,8 +48,9 @@ class CommonsenseModel(RelationModel):
 
     def __init__(self, strict: bool = True, table: dict[str, TypeKnowledge] | None = None):
         self.strict = strict
-        self.table = dict(HOUSEHOLD if table is None else table)
-        self.types: tuple[str, ...] = tuple(sorted(self.table))
+        table = dict(HOUSEHOLD if table is None else table)
+        self.types: tuple[str, ...] = tuple(sorted(table))
+        self._attributes = {t: k.attributes for t, k in table.items()}
         self.places: tuple[str, ...] = (*self.types, FLOOR)
         self._row = {t: i for i, t in enumerate(self.types)}
         self._place_col = {t: j for j, t in enumerate(self.places)}
@@ -58,7 +59,7 @@ class CommonsenseModel(RelationModel):
         of = np.full((n, len(self.places)), UNLIKELY)
         room = np.full((n, len(ROOM_TYPES)), UNLIKELY)
         for i, t in enumerate(self.types):
-            k = self.table[t]
+            k = table[t]
             for place, w in k.places.items():
                 if place not in self._place_col:
                     raise ConfigError(f"commonsense table: {t!r} rests on unknown type {place!r}")
@@ -83,11 +84,11 @@ class CommonsenseModel(RelationModel):
         self._cache: dict[tuple, Relations] = {}
 
     def attributes(self, object_type: str) -> ObjectAttributes:
-        knowledge = self.table.get(object_type)
-        if knowledge is None:
+        attributes = self._attributes.get(object_type)
+        if attributes is None:
             self._unknown(object_type, "object")
             return UNKNOWN_ATTRIBUTES
-        return knowledge.attributes
+        return attributes
 
     def relations(
         self,
@@ -117,14 +118,11 @@ class CommonsenseModel(RelationModel):
         return rel
 
     def _index(self, names: tuple[str, ...], index: dict[str, int], what: str) -> np.ndarray:
-        out = np.empty(len(names), dtype=np.intp)
-        for k, name in enumerate(names):
-            i = index.get(name)
-            if i is None:
+        out = [index.get(name, -1) for name in names]
+        for name, i in zip(names, out, strict=True):
+            if i < 0:
                 self._unknown(name, what)
-                i = -1
-            out[k] = i
-        return out
+        return np.array(out, dtype=np.intp)
 
     def _unknown(self, name: str, what: str) -> None:
         if self.strict:
@@ -135,7 +133,9 @@ class CommonsenseModel(RelationModel):
 
     @staticmethod
     def _gather(table: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-        out = table[np.ix_(np.maximum(rows, 0), np.maximum(cols, 0))].copy()
-        out[:, cols < 0] = UNLIKELY
-        out[rows < 0, :] = UNINFORMED
+        out = table.take(rows, axis=0, mode="clip").take(cols, axis=1, mode="clip")
+        if cols.size and cols.min() < 0:
+            out[:, cols < 0] = UNLIKELY
+        if rows.size and rows.min() < 0:
+            out[rows < 0, :] = UNINFORMED
         return out

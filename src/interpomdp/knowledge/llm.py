@@ -420,6 +420,11 @@ class LLMRelationModel(RelationModel):
         key = self.config.api_key
         return text.replace(key, "***") if key else text
 
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state["_client"] = None  # an HTTP client does not travel to another process
+        return state
+
     def close(self) -> None:
         """Close the HTTP client this model made."""
         if self._client is not None:
