@@ -83,16 +83,23 @@ def test_csg_tl_visits_the_best_scored_candidate_first(grid):
 
 
 def test_correlation_model_learns_mean_distances_and_keeps_close_pairs():
-    def house(points):
-        return SimpleNamespace(objects=[SimpleNamespace(type=t, position=p) for t, p in points])
+    def house(points, furniture=()):
+        return SimpleNamespace(objects=[SimpleNamespace(type=t, position=p) for t, p in points],
+                               furniture=[SimpleNamespace(type=t, center=c) for t, c in furniture])
 
-    houses = [house([("Mug", (0, 0)), ("Coffee", (1, 0)), ("Book", (5, 0))]),
-              house([("Mug", (0, 0)), ("Coffee", (0, 1.5)), ("Book", (0, 7))])]
+    houses = [house([("Mug", (0, 0)), ("Coffee", (1, 0)), ("Book", (5, 0)), ("Coffee", (9, 0))],
+                    [("CounterTop", (0, 0.5))]),
+              house([("Mug", (0, 0)), ("Coffee", (0, 1.5)), ("Book", (0, 7))],
+                    [("CounterTop", (0.5, 0))])]
     model = CorrelationModel.fit(houses)
-    assert model.distance[("Mug", "Coffee")] == pytest.approx(1.25)
+    assert model.distance[("Mug", "Coffee")] == pytest.approx(1.25)  # to the nearest Coffee
     assert model.distance[("Mug", "Book")] == pytest.approx(6.0)
-    assert model.correlated("Mug") == [("Coffee", pytest.approx(1.25))]
-    assert [c for c, _ in model.correlated("Mug", max_m=None)] == ["Coffee", "Book"]
+    assert model.correlated("Mug") == [("CounterTop", pytest.approx(0.5)),
+                                       ("Coffee", pytest.approx(1.25))]
+    assert [c for c, _ in model.correlated("Mug", max_m=None)] == ["CounterTop", "Coffee", "Book"]
+    both = CorrelationModel.fit(houses[:1]).merged(CorrelationModel.fit(houses[1:]))
+    assert both.distance == pytest.approx(model.distance)
+    assert CorrelationModel.from_json(model.to_json()) == model
 
 
 def test_correlational_belief_clears_seen_cells_and_moves_mass_near_a_close_landmark():

@@ -22,10 +22,14 @@ Every executed high-level action ends with one Sense (the observation of that st
 from __future__ import annotations
 
 import functools
+import hashlib
+import json
 import logging
 import math
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from scipy.signal import fftconvolve
@@ -44,7 +48,9 @@ from interpomdp.world.visibility import FanSensor
 log = logging.getLogger(__name__)
 
 CLOSE_M = 2.0  # a correlated pair is "close" below this mean distance
-TRAINING_HOUSES = 20  # generated houses (seeds 0..19, the relation models' training split)
+TRAINING_HOUSES = 60  # generated houses (seeds 0..59, the relation models' training split)
+HOUSES_ENV = "INTERPOMDP_HOUSES"  # a folder of real training houses for the correlation model
+CACHE_DIR = Path(os.environ.get("INTERPOMDP_CACHE", Path.home() / ".cache" / "interpomdp"))
 
 
 # -- correlation model --------------------------------------------------------------------------
@@ -52,46 +58,117 @@ TRAINING_HOUSES = 20  # generated houses (seeds 0..19, the relation models' trai
 
 @dataclass(frozen=True)
 class CorrelationModel:
-    """Mean distance (metres) between instances of two object classes in training houses."""
+    """How far, on average, an object class lies from the nearest instance of another class
+    (small objects and furniture) in the training houses, in metres.
 
-    distance: dict[tuple[str, str], float]
-    support: dict[tuple[str, str], int]  # number of training houses holding both classes
+    Held as per-pair sums and house counts, so models of two house sets merge exactly.
+    """
+
+    sums: dict[tuple[str, str], float]
+    counts: dict[tuple[str, str], int]  # number of training houses holding both classes
+
+    @property
+    def distance(self) -> dict[tuple[str, str], float]:
+        return {k: v / self.counts[k] for k, v in self.sums.items()}
 
     @classmethod
     def fit(cls, houses: Sequence[House]) -> CorrelationModel:
-        sums: dict[tuple[str, str], list[float]] = {}
+        """For each small-object class ``a`` and other class ``b`` of each house, the mean over
+        ``a``'s instances of the distance to the nearest ``b``; then the mean over houses.
+
+        The nearest instance, not all pairs: in a many-room house all-pairs means are dominated by
+        instances in other rooms and every pair would come out "far".
+        """
+        sums: dict[tuple[str, str], float] = {}
+        counts: dict[tuple[str, str], int] = {}
         for house in houses:
-            by_type: dict[str, list[tuple[float, float]]] = {}
+            small: dict[str, list[tuple[float, float]]] = {}
             for o in house.objects:
-                by_type.setdefault(o.type, []).append(o.position)
-            types = sorted(by_type)
-            for a in types:
-                pa = np.asarray(by_type[a])
-                for b in types:
+                small.setdefault(o.type, []).append(o.position)
+            anything = {t: list(p) for t, p in small.items()}
+            for f in getattr(house, "furniture", ()):
+                anything.setdefault(f.type, []).append(f.center)
+            for a in sorted(small):
+                pa = np.asarray(small[a], float)
+                for b in sorted(anything):
                     if a == b:
                         continue
-                    pb = np.asarray(by_type[b])
+                    pb = np.asarray(anything[b], float)
                     d = np.hypot(pa[:, None, 0] - pb[None, :, 0], pa[:, None, 1] - pb[None, :, 1])
-                    sums.setdefault((a, b), []).append(float(d.mean()))
-        return cls({k: float(np.mean(v)) for k, v in sums.items()},
-                   {k: len(v) for k, v in sums.items()})
+                    sums[(a, b)] = sums.get((a, b), 0.0) + float(d.min(axis=1).mean())
+                    counts[(a, b)] = counts.get((a, b), 0) + 1
+        return cls(sums, counts)
+
+    def merged(self, other: CorrelationModel) -> CorrelationModel:
+        """The model of both house sets."""
+        sums, counts = dict(self.sums), dict(self.counts)
+        for k, v in other.sums.items():
+            sums[k] = sums.get(k, 0.0) + v
+            counts[k] = counts.get(k, 0) + other.counts[k]
+        return CorrelationModel(sums, counts)
 
     def correlated(self, target: str, k: int = 5, min_support: int = 2,
                    max_m: float | None = CLOSE_M) -> list[tuple[str, float]]:
         """The ``k`` classes closest to ``target`` on average (seen together in enough houses),
         among the "close" ones (``max_m``; None keeps "far" pairs too)."""
         pairs = [(b, d) for (a, b), d in self.distance.items()
-                 if a == target and self.support[(a, b)] >= min_support
+                 if a == target and self.counts[(a, b)] >= min_support
                  and (max_m is None or d < max_m)]
         return sorted(pairs, key=lambda p: (p[1], p[0]))[:k]
 
+    def to_json(self) -> str:
+        return json.dumps({"sums": [[a, b, v] for (a, b), v in sorted(self.sums.items())],
+                           "counts": [[a, b, n] for (a, b), n in sorted(self.counts.items())]})
+
+    @classmethod
+    def from_json(cls, text: str) -> CorrelationModel:
+        data = json.loads(text)
+        return cls({(a, b): float(v) for a, b, v in data["sums"]},
+                   {(a, b): int(n) for a, b, n in data["counts"]})
+
 
 @functools.lru_cache(maxsize=1)
-def default_correlations(n_houses: int = TRAINING_HOUSES) -> CorrelationModel:
-    """Fitted once per process on the generator's training houses (never the benchmark's)."""
-    from interpomdp.world.generator import generated_house
+def generated_correlations(n_houses: int = TRAINING_HOUSES) -> CorrelationModel:
+    """Fitted on the generator's training houses (seeds ``0..n-1``, never the benchmark's), once
+    per process, and cached on disk under a key of the generator's source (a changed generator
+    is refitted, never read stale)."""
+    from interpomdp.world import generator
 
-    return CorrelationModel.fit([generated_house(seed) for seed in range(n_houses)])
+    digest = hashlib.sha256(Path(generator.__file__).read_bytes()).hexdigest()[:12]
+    path = CACHE_DIR / f"cos-correlations-{n_houses}-{digest}.json"
+    try:
+        return CorrelationModel.from_json(path.read_text())
+    except (OSError, ValueError, KeyError):
+        pass
+    model = CorrelationModel.fit([generator.generated_house(seed) for seed in range(n_houses)])
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(model.to_json())
+        tmp.replace(path)  # atomic: parallel workers never read half a file
+    except OSError as exc:
+        log.debug("cos-pomdp: cannot cache the correlation model (%s)", exc)
+    return model
+
+
+@functools.lru_cache(maxsize=4)
+def house_correlations(folder: str, exclude: str) -> CorrelationModel:
+    """Fitted on the real house JSON files of ``folder`` except the one named ``exclude``."""
+    from interpomdp.world.procthor import load_house
+
+    houses = [h for h in (load_house(f) for f in sorted(Path(folder).glob("*.json")))
+              if h.name != exclude]
+    return CorrelationModel.fit(houses)
+
+
+def default_correlations(house_name: str = "", folder: str | None = None) -> CorrelationModel:
+    """The generated training houses, plus the real houses of ``folder`` (default
+    ``$INTERPOMDP_HOUSES``) other than the one being searched (leave one out)."""
+    model = generated_correlations()
+    folder = folder or os.environ.get(HOUSES_ENV)
+    if folder and Path(folder).is_dir():
+        model = model.merged(house_correlations(str(folder), house_name))
+    return model
 
 
 # -- belief -------------------------------------------------------------------------------------
@@ -112,7 +189,7 @@ class CorrelationalBelief:
     """
 
     def __init__(self, space: np.ndarray, correlated: Sequence[tuple[str, float]], cell_m: float,
-                 false_rate: float = 0.1):
+                 false_rate: float = 0.1, known: dict[str, np.ndarray] | None = None):
         self.space = space  # (rows, cols) bool: cells an object can be in
         self.false_rate = false_rate
         self.flat = np.flatnonzero(space)
@@ -131,6 +208,13 @@ class CorrelationalBelief:
             norm = count if close else mask.sum() - count
             self.classes.append((cls_type, radius, close, kernel.astype(float),
                                  np.maximum(norm.reshape(-1)[self.flat], 1.0)))
+        # classes on the known map (furniture) were observed before the first step
+        self.known = {t: c for t, c in (known or {}).items() if len(c)}
+        lik = np.ones(self.flat.size)
+        for cls_type, radius, close, _, norm in self.classes:
+            if cls_type in self.known:
+                lik *= self._detected(self.known[cls_type], radius, close, norm)
+        self._apply(lik)
 
     def update(self, obs: Observation, target: str) -> None:
         """Bayes' rule for one Sense: the target's null over the seen cells, then each class."""
@@ -149,14 +233,11 @@ class CorrelationalBelief:
         seen.reshape(-1)[obs.seen] = 1.0
         seen *= self.space
         for cls_type, radius, close, kernel, norm in self.classes:
+            if cls_type in self.known:
+                continue
             cells = [d.cell for d in obs.landmarks if d.type == cls_type]
             if cells:
-                c = np.asarray(cells)
-                d = np.hypot(self.coords[:, None, 0] - c[None, :, 0],
-                             self.coords[:, None, 1] - c[None, :, 1])
-                hit = (d <= radius) if close else (d >= radius)
-                p = hit.mean(axis=1) / norm  # any instance may be the one that correlates
-                lik *= (1 - self.false_rate) * p + self.false_rate / self.flat.size
+                lik *= self._detected(np.asarray(cells), radius, close, norm)
             else:
                 inside = np.rint(fftconvolve(seen, kernel, mode="same")).reshape(-1)[self.flat]
                 if not close:
@@ -164,6 +245,14 @@ class CorrelationalBelief:
                 p = np.clip(1.0 - inside / norm, 0.0, 1.0)
                 lik *= (1 - self.false_rate) * p + self.false_rate
         self._apply(lik)
+
+    def _detected(self, cells: np.ndarray, radius: float, close: bool,
+                  norm: np.ndarray) -> np.ndarray:
+        """``Pr(z_i = cells | s)``: any instance may be the one that correlates."""
+        d = np.hypot(self.coords[:, None, 0] - cells[None, :, 0],
+                     self.coords[:, None, 1] - cells[None, :, 1])
+        hit = (d <= radius) if close else (d >= radius)
+        return (1 - self.false_rate) * hit.mean(axis=1) / norm + self.false_rate / self.flat.size
 
     def _apply(self, lik: np.ndarray) -> None:
         probs = self.belief.probs * lik
@@ -310,19 +399,23 @@ class COSPOMDPAgent(Agent):
         num_places: places sampled for the topological graph (about 20).
         max_decisions: decisions per target before giving it up (100).
         correlations: the correlation model (default: fitted on the training houses).
+        training_houses: a folder of real house JSON files added to the generated training houses
+            (default ``$INTERPOMDP_HOUSES``); the house being searched is left out.
     """
 
     name = "cos-pomdp"
 
     def __init__(self, num_sims: int = 150, max_depth: int = 20, discount: float = 0.95,
                  exploration: float = 100.0, num_places: int = 20, max_decisions: int = 100,
-                 correlations: CorrelationModel | None = None):
+                 correlations: CorrelationModel | None = None,
+                 training_houses: str | None = None):
         super().__init__()
         self.options = PlannerOptions(num_sims=num_sims, max_depth=max_depth, discount=discount,
                                       exploration=exploration)
         self.num_places = num_places
         self.max_decisions = max_decisions
         self.correlations = correlations
+        self.training_houses = training_houses
 
     def run(self, robot: Robot, rng: np.random.Generator) -> None:
         known = robot.known
@@ -334,14 +427,20 @@ class COSPOMDPAgent(Agent):
         self.codes = plan.visibility_codes()
         self.fan = FanSensor.make(known.sensor.fov_deg, known.depth_cells)
         self.driver = Driver(robot, OccupancyMap(known))
-        correlations = self.correlations or default_correlations()
+        correlations = self.correlations or default_correlations(plan.name, self.training_houses)
+        centres: dict[str, list] = {}
+        for f in known.furniture:
+            if len(f.cells):
+                centres.setdefault(f.type, []).append(np.rint(f.cells.mean(axis=0)).astype(int))
+        self.furniture_cells = {t: np.array(c) for t, c in centres.items()}
         history: list[Observation] = []
         for target in known.target_types:
             if robot.done or not self.driver.affordable(0):
                 break
             if target in robot.found:
                 continue
-            belief = CorrelationalBelief(self.space, correlations.correlated(target), self.cell_m)
+            belief = CorrelationalBelief(self.space, correlations.correlated(target), self.cell_m,
+                                         known=self.furniture_cells)
             for obs in history:  # what earlier targets' Senses showed holds for this one too
                 belief.update(obs, target)
             self._search(target, belief, history)

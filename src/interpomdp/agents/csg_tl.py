@@ -14,6 +14,7 @@ the method.
 from __future__ import annotations
 
 import logging
+import os
 
 import numpy as np
 
@@ -25,18 +26,32 @@ log = logging.getLogger(__name__)
 _warned: set[str] = set()
 
 
+MODEL_ENV = "INTERPOMDP_RELATION_MODEL"  # default checkpoint of the learned model
+
+
 def scene_graph_model(backend: str = "learned", path: str | None = None) -> RelationModel:
-    """The relation model CSG-TL scores links with; falls back to ``commonsense`` (logged once)."""
+    """The relation model CSG-TL scores links with; falls back to ``commonsense`` (logged once).
+
+    The learned model's checkpoint is ``path``, else ``$INTERPOMDP_RELATION_MODEL``.
+    """
     if backend == "commonsense":
         return make_relation_model("commonsense", strict=False)
+    path = path or os.environ.get(MODEL_ENV)
+    if backend == "learned" and not path:
+        return _fallback(backend, f"no checkpoint given (set ${MODEL_ENV} or model_path)")
     try:
-        return make_relation_model(backend, **({"path": path} if path else {}))
-    except (ImportError, OSError, ConfigError, TypeError) as exc:
-        if backend not in _warned:
-            _warned.add(backend)
-            log.warning("csg-tl: the %s relation model is unavailable (%s); scoring links with the "
-                        "commonsense table instead", backend, exc)
-        return make_relation_model("commonsense", strict=False)
+        options = {"path": path, "strict": False} if backend == "learned" else {}
+        return make_relation_model(backend, **options)
+    except (ImportError, OSError, ConfigError) as exc:
+        return _fallback(backend, str(exc))
+
+
+def _fallback(backend: str, why: str) -> RelationModel:
+    if backend not in _warned:
+        _warned.add(backend)
+        log.warning("csg-tl: the %s relation model is unavailable (%s); scoring links with the "
+                    "commonsense table instead", backend, why)
+    return make_relation_model("commonsense", strict=False)
 
 
 class CSGTLAgent(LocationVisitor):
@@ -44,7 +59,7 @@ class CSGTLAgent(LocationVisitor):
 
     Args:
         relations: relation backend for the link scores (``learned`` by default).
-        model_path: checkpoint of the learned model (its default location when None).
+        model_path: checkpoint of the learned model (default ``$INTERPOMDP_RELATION_MODEL``).
     """
 
     name = "csg-tl"
