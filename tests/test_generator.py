@@ -258,3 +258,22 @@ def test_agent_starts_on_a_reachable_cell(loaded):
         r, c = grid.geometry.to_cell(x, z)
         assert reachable[r, c]
         assert yaw % 90 == 0
+
+
+def test_houses_do_not_depend_on_the_interpreter_hash_seed():
+    import hashlib
+    import os
+    import subprocess
+    import sys
+
+    code = ("import json, hashlib; from interpomdp.world.generator import generate_house; "
+            "print(hashlib.sha256(json.dumps(generate_house(11), sort_keys=True).encode())"
+            ".hexdigest())")
+    digests = set()
+    for hash_seed in ("1", "2"):
+        env = {**os.environ, "PYTHONHASHSEED": hash_seed}
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                             text=True, check=True)
+        digests.add(out.stdout.strip())
+    here = hashlib.sha256(json.dumps(generate_house(11), sort_keys=True).encode()).hexdigest()
+    assert digests == {here}
