@@ -16,6 +16,7 @@ from interpomdp.errors import HouseError
 from interpomdp.world.geometry import points_in_polygon
 from interpomdp.world.house import House
 
+MAX_CELLS = 4_000_000  # a 500 m x 500 m house at 0.25 m: anything larger is a corrupt file
 FREE, HARD = -1, -2  # visibility codes: furniture cells carry their furniture index (>= 0)
 
 # 8 headings, 45 degrees apart, counter-clockwise seen from above with +x right and +z up
@@ -135,6 +136,9 @@ class HouseGrid(FloorPlan):
         x0, z0, x1, z1 = house.bounds()
         origin = (x0 - cell, z0 - cell)
         shape = (int(np.ceil((z1 - z0) / cell)) + 2, int(np.ceil((x1 - x0) / cell)) + 2)
+        if shape[0] * shape[1] > MAX_CELLS:
+            raise HouseError(f"{house.name}: the house spans {x1 - x0:.0f} x {z1 - z0:.0f} m, "
+                             f"too large for a grid of {cell} m cells")
         geo = GridGeometry(origin, cell, shape)
         centres = _cell_centres(geo)
 

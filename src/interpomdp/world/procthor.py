@@ -32,6 +32,7 @@ from interpomdp.world.house import Connection, House, Item, Room, SmallObject, W
 
 ROOM_TYPES = ("Kitchen", "LivingRoom", "Bedroom", "Bathroom")
 ELEVATED = 0.25  # metres: a kinematic object whose bottom is higher stands on other furniture
+MAX_COORD = 1000.0  # metres: no house is larger; beyond it a coordinate is corrupt
 
 
 def load_house(path: str | Path, assets: AssetDatabase | None = None) -> House:
@@ -75,19 +76,29 @@ class _Parser:
         if key not in obj:
             raise self.fail(where, f"missing field {key!r}")
         value = obj[key]
-        if not isinstance(value, kind) or isinstance(value, bool) and kind is not bool:
+        if not isinstance(value, kind) or (isinstance(value, bool) and kind is not bool):
             want = kind.__name__ if isinstance(kind, type) else "/".join(k.__name__ for k in kind)
             raise self.fail(f"{where}.{key}", f"expected {want}, got {value!r:.60}")
         return value
 
     def number(self, obj: Any, key: str, where: str) -> float:
-        value = float(self.field(obj, key, (int, float), where))
+        raw = self.field(obj, key, (int, float), where)
+        try:
+            value = float(raw)
+        except OverflowError:
+            value = float("inf")
         if not np.isfinite(value):
-            raise self.fail(f"{where}.{key}", f"not a finite number: {value}")
+            raise self.fail(f"{where}.{key}", f"not a finite number: {raw!r:.60}")
         return value
 
+    def optional_number(self, obj: dict, key: str, where: str, default: float = 0.0) -> float:
+        return self.number(obj, key, where) if obj.get(key) is not None else default
+
     def point(self, obj: Any, where: str) -> tuple[float, float]:
-        return self.number(obj, "x", where), self.number(obj, "z", where)
+        x, z = self.number(obj, "x", where), self.number(obj, "z", where)
+        if max(abs(x), abs(z)) > MAX_COORD:
+            raise self.fail(where, f"point ({x:g}, {z:g}) lies over {MAX_COORD:g} m from origin")
+        return x, z
 
     # -- sections -----------------------------------------------------------------------------
 
@@ -263,11 +274,13 @@ class _Parser:
                                    "(not in asset-database.json)")
         center = self.point(self.field(o, "position", dict, where), f"{where}.position")
         rotation = o.get("rotation") or {}
-        yaw = float(rotation.get("y", 0.0)) if isinstance(rotation, dict) else 0.0
+        if not isinstance(rotation, dict):
+            raise self.fail(f"{where}.rotation", f"expected an object, got {rotation!r:.60}")
+        yaw = self.optional_number(rotation, "y", f"{where}.rotation")
         return oid, self.assets[asset_id], center, yaw
 
     def height(self, o: dict, where: str) -> float:
-        return float(o["position"].get("y", 0.0))
+        return self.optional_number(o["position"], "y", f"{where}.position")
 
     def room_of(self, point: tuple[float, float], rooms: tuple[Room, ...]) -> str | None:
         p = np.asarray([point])
@@ -280,7 +293,10 @@ class _Parser:
         return rooms[k].id if dist[k] < 0.5 else None
 
     def agent_start(self) -> tuple[float, float, float] | None:
-        agent = (self.data.get("metadata") or {}).get("agent")
+        metadata = self.data.get("metadata") or {}
+        if not isinstance(metadata, dict):
+            raise self.fail("metadata", f"expected an object, got {type(metadata).__name__}")
+        agent = metadata.get("agent")
         if not isinstance(agent, dict) or not isinstance(agent.get("position"), dict):
             return None
         pos, rot = agent["position"], agent.get("rotation") or {}
