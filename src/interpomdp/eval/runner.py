@@ -28,8 +28,8 @@ log = logging.getLogger(__name__)
 class RunConfig:
     """Everything but the house, method and seed that shapes an episode."""
 
-    episode: EpisodeConfig = EpisodeConfig()
-    sim: SimConfig = SimConfig()
+    episode: EpisodeConfig = field(default_factory=EpisodeConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
     cell: float = 0.25
     agent_options: dict = field(default_factory=dict)
 

@@ -13,6 +13,8 @@ Diagonal moves never squeeze between two blocked orthogonal neighbours, as in th
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
@@ -115,7 +117,7 @@ class NavGraph:
         while states[-1] != start:
             states.append(int(pred[states[-1]]))
         states.reverse()
-        return [_primitive(a, b) for a, b in zip(states, states[1:])]
+        return [_primitive(a, b) for a, b in itertools.pairwise(states)]
 
 
 def _primitive(a: int, b: int) -> int:

@@ -7,7 +7,7 @@ metrics. Agents never get it: they get :func:`robot_for`'s :class:`SimulatedRobo
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -33,7 +33,7 @@ class EpisodeOver(InterPOMDPError):
 
 @dataclass(frozen=True)
 class SimConfig:
-    sensor: SensorSpec = SensorSpec()
+    sensor: SensorSpec = field(default_factory=SensorSpec)
     step_limit: int = 2000  # motion primitives plus Senses; then the mission ends in failure
     detect_prob: float = 1.0  # < 1: a noisy detector that misses each visible object with 1 - p
 

@@ -6,7 +6,6 @@ for every method that is compared on it.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -80,7 +79,7 @@ def make_episode(grid: HouseGrid, rng: np.random.Generator, config: EpisodeConfi
 
     # clutter, one cell each, never on a passage and never cutting a room off
     spots = np.argwhere(reachable & ~_near(grid.opening, 1))
-    want = int(round(config.clutter * reachable.sum()))
+    want = round(config.clutter * float(reachable.sum()))
     for r, c in spots[rng.permutation(len(spots))]:
         if want == 0:
             break
@@ -140,7 +139,7 @@ def _start_pose(grid: HouseGrid, reachable: np.ndarray, config: EpisodeConfig,
         r, c = grid.geometry.to_cell(x, z)
         if grid.geometry.inside(r, c) and reachable[r, c]:
             # Unity yaw 0 faces +z, 90 faces +x; our heading 0 faces +x, counter-clockwise
-            heading = int(round((90.0 - yaw) / 45.0)) % 8
+            heading = round((90.0 - yaw) / 45.0) % 8
             return int(r), int(c), heading
     elif config.start not in ("random", "house"):
         raise ConfigError(f"start must be 'random' or 'house', got {config.start!r}")

@@ -37,10 +37,10 @@ class InterPOMDPOptions:
     """Inter-POMDP's settings; the three ``use_*`` switches are the paper's ablations."""
 
     relations: str = "commonsense"  # relation backend: commonsense | llm | learned
-    high: PlannerOptions = PlannerOptions(num_sims=200, max_depth=8, discount=0.95,
-                                          exploration=30.0)
-    low: PlannerOptions = PlannerOptions(num_sims=24, max_depth=12, discount=0.95,
-                                         exploration=5.0)
+    high: PlannerOptions = field(default_factory=lambda: PlannerOptions(
+        num_sims=200, max_depth=8, discount=0.95, exploration=30.0))
+    low: PlannerOptions = field(default_factory=lambda: PlannerOptions(
+        num_sims=24, max_depth=12, discount=0.95, exploration=5.0))
     candidates: int = 8  # Navigate branching: the most promising locations under b'
     n_init: float = 5.0  # pseudo-count of Q_init
     use_q_init: bool = True  # low-level costs initialise Q of new high-level action nodes
@@ -218,6 +218,29 @@ class InterPOMDPAgent(Agent):
             m.vp_cache[loc] = mask
         return m.vp_cache[loc] & ~m.occ.blocked
 
+    def _shortlist(self, m: _Mission, mass: np.ndarray, from_robot: np.ndarray,
+                   codes: np.ndarray) -> tuple[list[int], list[int]]:
+        """The Navigate branching: half the most likely locations under b', half the most likely per
+        step of the way, each with its nearest reachable viewpoint cell."""
+        k = self.options.candidates
+        reach: dict[int, tuple[int, float]] = {}
+        for loc in np.argsort(-mass, kind="stable")[: 4 * k]:
+            if mass[loc] <= 1e-9:
+                break
+            vp = np.flatnonzero(self._viewpoint_mask(m, int(loc), codes).reshape(-1))
+            if vp.size and np.isfinite(from_robot[vp]).any():
+                best = int(vp[np.argmin(from_robot[vp])])
+                reach[int(loc)] = (best, float(from_robot[best]))
+        by_mass = sorted(reach, key=lambda loc: -mass[loc])
+        by_rate = sorted(reach, key=lambda loc: -mass[loc] / (1.0 + reach[loc][1] / 10.0))
+        chosen: list[int] = []
+        for loc in [*by_mass[: k // 2], *by_rate, *by_mass]:
+            if len(chosen) == k:
+                break
+            if loc not in chosen:
+                chosen.append(loc)
+        return chosen, [reach[loc][0] for loc in chosen]
+
     def _plan_high(self, m: _Mission, remaining: list[int]):
         opts = self.options
         robot, known = m.robot, m.robot.known
@@ -230,16 +253,7 @@ class InterPOMDPAgent(Agent):
         # a location is open while a useful part of it is unseen
         open_ = m.sem.unseen >= np.maximum(2.0, opts.exhausted_share * m.sem.size)
         mass = refined[remaining].sum(0) * open_
-        order = np.argsort(-mass, kind="stable")
-        candidates, reps = [], []
-        for loc in order:
-            if mass[loc] <= 1e-9 or len(candidates) == opts.candidates:
-                break
-            vp = np.flatnonzero(self._viewpoint_mask(m, int(loc), codes).reshape(-1))
-            if vp.size == 0 or not np.isfinite(from_robot[vp]).any():
-                continue
-            candidates.append(int(loc))
-            reps.append(int(vp[np.argmin(from_robot[vp])]))
+        candidates, reps = self._shortlist(m, mass, from_robot, codes)
         if not candidates:
             # everything reachable has been looked at in vain: look again, the second time closer
             log.info("no unseen location left for %s; searching everything again",

@@ -57,7 +57,7 @@ class HighLevelModel:
         return self._legal[key]
 
     def step(self, state, action: int, rng: np.random.Generator):
-        node, locs, found, sensed = state
+        node, locs, found, _ = state
         if action < self.k:
             cost = float(self.c.cost[node, action]) if action != node else 0.0
             return (action, locs, found, 0), 0, -1.0 - cost, False

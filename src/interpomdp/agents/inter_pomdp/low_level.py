@@ -104,7 +104,7 @@ class LowLevelModel:
         return (s, k, credit, bumped), 0, -1.0 + (self.goal_reward if done else 0.0), done
 
     def rollout(self, state, depth, context, rng):
-        s, k, credit, bumped = state
+        s, _, _, bumped = state
         a = int(self.f.policy[s])
         if a == MOVE_AHEAD and (int(self.f.ahead[s]) // 8) in bumped:
             return TURN_LEFT if rng.random() < 0.5 else TURN_RIGHT
