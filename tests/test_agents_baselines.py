@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from interpomdp.agents.cos_pomdp import CorrelationalBelief, CorrelationModel
-from interpomdp.agents.csg_tl import CSGTLAgent
+from interpomdp.agents.csg_tl import CSGTLAgent, known_house
 from interpomdp.eval.runner import RunConfig, episode_for, load_grid, run_episode
 from interpomdp.sim.robot import Detection, Observation
 from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
@@ -126,3 +126,14 @@ def test_cos_pomdp_finds_targets_on_a_small_house(grid):
     r = run_episode(grid, "cos-pomdp", seed=0, config=config).result
     assert sum(t["found"] for t in r["targets"]) >= 2, r
     assert r["decisions"] > 0 and "high" in r["median_latency_s"]
+
+
+def test_csg_tl_scene_graph_of_the_known_map_has_the_true_rooms_furniture_and_passages(grid):
+    known = Simulator(episode_for(grid, 0)).known
+    house = known_house(known)
+    assert [r.type for r in house.rooms] == [r.type for r in grid.house.rooms]
+    assert [(f.type, f.room) for f in house.furniture] == [
+        (f.type, f.room) for f in grid.house.furniture]
+    assert not house.objects  # the robot knows no small object at the start
+    joined = {tuple(sorted(c.rooms)) for c in house.connections}
+    assert joined == {tuple(sorted(c.rooms)) for c in grid.house.connections}

@@ -17,10 +17,14 @@ import logging
 import os
 
 import numpy as np
+from scipy import ndimage
 
 from interpomdp.agents.visiting import LocationVisitor, location_prior
 from interpomdp.errors import ConfigError
 from interpomdp.knowledge.relations import RelationModel, make_relation_model
+from interpomdp.maps.semantic import SemanticMap
+from interpomdp.sim.robot import KnownMap
+from interpomdp.world.house import Connection, House, Item, Room
 
 log = logging.getLogger(__name__)
 _warned: set[str] = set()
@@ -54,6 +58,43 @@ def _fallback(backend: str, why: str) -> RelationModel:
     return make_relation_model("commonsense", strict=False)
 
 
+def known_house(known: KnownMap) -> House:
+    """The robot's known map as a :class:`House` without small objects: the scene graph CSG-TL
+    inserts the target into (rooms, furniture in their rooms, rooms joined through passages)."""
+    plan, geo = known.plan, known.plan.geometry
+    rooms = tuple(Room(r.id, r.type, r.polygon) for r in known.rooms)
+    furniture = []
+    for f in known.furniture:
+        cells = f.cells if len(f.cells) else np.zeros((1, 2))
+        centre = geo.to_world(*cells.mean(axis=0))
+        extent = (np.ptp(cells, axis=0) + 1) * geo.cell
+        room = known.rooms[f.room].id if f.room >= 0 else None
+        furniture.append(Item(f.id, f.type, "", room, centre, (float(extent[1]), float(extent[0]))))
+    labels, n = ndimage.label(plan.opening, structure=np.ones((3, 3)))
+    connections = []
+    for k in range(1, n + 1):
+        passage = labels == k
+        beside = plan.room[ndimage.binary_dilation(passage)]
+        counts = np.bincount(beside[beside >= 0], minlength=len(rooms))
+        a, b = np.argsort(-counts, kind="stable")[:2] if len(rooms) > 1 else (0, 0)
+        if a != b and counts[b] > 0:  # the two rooms a passage joins: those along most of it
+            middle = geo.to_world(*np.argwhere(passage).mean(axis=0))
+            connections.append(Connection((rooms[a].id, rooms[b].id), middle, middle, "door"))
+    return House(plan.name, rooms, (), tuple(connections), tuple(furniture), (), ())
+
+
+def link_scores(semantic: SemanticMap, known: KnownMap, model: RelationModel,
+                targets: list[str]) -> np.ndarray:
+    """(T, L) score of each target's link to each search location: the model's scene-graph
+    inference for furniture (its room link included), ``C_of(Floor) x C_room`` for room floors."""
+    scores = location_prior(semantic, known, model, targets, normalise=False)
+    furniture = model.furniture_scores(known_house(known), targets)
+    for j, loc in enumerate(semantic.locations):
+        if loc.furniture >= 0:
+            scores[:, j] = furniture[:, loc.furniture]
+    return scores
+
+
 class CSGTLAgent(LocationVisitor):
     """Score-ordered candidate visits, target by target.
 
@@ -72,7 +113,7 @@ class CSGTLAgent(LocationVisitor):
     def setup(self, known) -> None:
         model = scene_graph_model(self.relations, self.model_path)
         self.targets = list(known.target_types)
-        self.scores = location_prior(self.semantic, known, model, self.targets)
+        self.scores = link_scores(self.semantic, known, model, self.targets)
         self.visited: set[int] = set()  # candidates sensed in this pass for the current target
         self.current: str | None = None
 

@@ -189,10 +189,11 @@ class LocationVisitor(Agent):
         """Hook after each Sense (beliefs that go beyond seen cells)."""
 
 
-def location_prior(semantic: SemanticMap, known, model, targets) -> np.ndarray:
+def location_prior(semantic: SemanticMap, known, model, targets,
+                   normalise: bool = True) -> np.ndarray:
     """(T, L) prior of each target over the locations: C_of of the type x C_room of the room.
 
-    Every row sums to 1 over the locations.
+    With ``normalise`` every row sums to 1 over the locations; otherwise the raw affinities.
     """
     types = sorted({loc.type for loc in semantic.locations})
     room_types = sorted({r.type for r in known.rooms})
@@ -205,5 +206,7 @@ def location_prior(semantic: SemanticMap, known, model, targets) -> np.ndarray:
         if loc.room >= 0:
             room_factor[:, j] = rel.c_room[:, room_col[known.rooms[loc.room].type]]
     prior = of * room_factor
+    if not normalise:
+        return prior
     return prior / np.maximum(prior.sum(axis=1, keepdims=True), 1e-12)
 
