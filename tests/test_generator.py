@@ -141,42 +141,24 @@ def test_rooms_join_by_doors_and_by_open_walls(loaded):
     assert kinds["door"] > 0 and kinds["open"] > 0
 
 
-def test_some_houses_have_corridors_and_narrow_passages(houses, loaded):
-    corridors = 0
-    for h in houses.values():
-        for r in h["rooms"]:
-            xs = [p["x"] for p in r["floorPolygon"]]
-            zs = [p["z"] for p in r["floorPolygon"]]
-            if min(max(xs) - min(xs), max(zs) - min(zs)) <= 1.75:
-                corridors += 1
-    assert corridors >= 3
-    narrow = 0
-    for seed in list(houses)[:8]:
-        grid = HouseGrid.from_house(loaded[seed])
+def test_corridors_narrow_to_two_or_three_free_cells_somewhere(loaded):
+    """The paper's narrow passages: corridors 1.25-1.5 m wide that furniture narrows further."""
+    corridors, widths = 0, []
+    for house in loaded.values():
+        grid = HouseGrid.from_house(house)
         passable = grid.free & (grid.obstacle < 0)
-        # a passable cell with walls, furniture or obstacles 2-3 cells away on both sides
-        for axis in (0, 1):
-            run = _free_run_lengths(passable, axis)
-            narrow += int(np.sum((run >= 2) & (run <= 3)))
-    assert narrow > 0
-
-
-def _free_run_lengths(passable: np.ndarray, axis: int) -> np.ndarray:
-    """For each passable cell, the length of the passable run through it along ``axis``."""
-    grid = passable if axis == 1 else passable.T
-    out = np.zeros(grid.shape, int)
-    for i, row in enumerate(grid):
-        j = 0
-        while j < len(row):
-            if row[j]:
-                k = j
-                while k < len(row) and row[k]:
-                    k += 1
-                out[i, j:k] = k - j
-                j = k
-            else:
-                j += 1
-    return out if axis == 1 else out.T
+        for i, room in enumerate(house.rooms):
+            extent = room.polygon.max(0) - room.polygon.min(0)
+            if extent.min() > 1.75:
+                continue
+            corridors += 1
+            inside = passable & (grid.room == i)
+            # free cells across the corridor at each step along it
+            across = inside.sum(axis=0 if extent[0] > extent[1] else 1)
+            widths.append(int(across[across > 0].min()))
+    assert corridors >= 5
+    assert min(widths) >= 1
+    assert any(2 <= w <= 3 for w in widths), widths
 
 
 def test_assets_are_real_and_furniture_is_kinematic_with_children_on_top(houses):
