@@ -123,12 +123,8 @@ def theirs(problem: Problem, sims: int, repeats: int) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawTextHelpFormatter
-    )
-    parser.add_argument(
-        "--sims", type=int, default=10000, help="simulations per decision (every planner)"
-    )
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    parser.add_argument("--sims", type=int, default=10000, help="simulations per decision (every planner)")
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--problems", nargs="+", choices=sorted(PROBLEMS), default=list(PROBLEMS))
     args = parser.parse_args()

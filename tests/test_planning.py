@@ -84,9 +84,7 @@ def test_compiled_pouct_matches_exact_tiger_solution(horizon: int) -> None:
 
 
 def test_python_pouct_matches_exact_tiger_solution() -> None:
-    options = PlannerOptions(
-        num_sims=50_000, max_depth=2, discount=GAMMA, exploration=100, rollout_depth=0
-    )
+    options = PlannerOptions(num_sims=50_000, max_depth=2, discount=GAMMA, exploration=100, rollout_depth=0)
     _check_against_exact(POUCT(tiger(NOISE), options), 2, tolerance=0.6)
 
 
@@ -187,9 +185,7 @@ def test_rollout_policy_and_leaf_value_hooks_see_state_depth_and_context() -> No
         return 1000.0
 
     options = PlannerOptions(num_sims=200, max_depth=4, discount=1.0, exploration=1)
-    planner = POUCT(
-        tiger(NOISE), options, SearchHooks(rollout_policy=always_listen, leaf_value=leaf)
-    )
+    planner = POUCT(tiger(NOISE), options, SearchHooks(rollout_policy=always_listen, leaf_value=leaf))
     planner.plan(HistogramBelief([0.5, 0.5]), np.random.default_rng(0), context="ctx")
     assert {c for _, _, c in calls} == {"ctx"}
     assert all(0 < d < 4 for kind, d, _ in calls if kind == "rollout")

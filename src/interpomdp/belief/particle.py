@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+from bisect import bisect_right
 from collections.abc import Callable
 from typing import Any
 
@@ -35,9 +36,7 @@ class ParticleBelief:
     def __init__(self, states: ArrayLike, weights: ArrayLike | None = None) -> None:
         values = np.array(states)
         if values.ndim == 0 or len(values) == 0:
-            raise BeliefError(
-                f"ParticleBelief needs at least one particle, got shape {values.shape}"
-            )
+            raise BeliefError(f"ParticleBelief needs at least one particle, got shape {values.shape}")
         self._states = values
         self._set_weights(np.ones(len(values)) if weights is None else weights)
 
@@ -53,6 +52,7 @@ class ParticleBelief:
         self._weights = w / total
         self._uniform = bool(np.all(w == w[0]))
         self._cum: np.ndarray | None = None
+        self._cum_py: list[float] | None = None
 
     @property
     def states(self) -> np.ndarray:
@@ -88,16 +88,24 @@ class ParticleBelief:
             self._cum[-1] = 1.0
         return np.searchsorted(self._cum, rng.random(size), side="right")
 
+    def sample_index(self, rng: np.random.Generator) -> int:
+        """Index of one particle drawn in proportion to the weights (fast single draw)."""
+        if self._uniform:
+            return int(rng.random() * self.n)
+        if self._cum is None:
+            self._cum = np.cumsum(self._weights)
+            self._cum[-1] = 1.0
+        return bisect_right(self._cum_list(), rng.random())
+
+    def _cum_list(self) -> list[float]:
+        # A list: bisect on it is several times faster than np.searchsorted for one value.
+        if self._cum_py is None:
+            self._cum_py = self._cum.tolist()
+        return self._cum_py
+
     def sample(self, rng: np.random.Generator) -> Any:
         """Draw one particle state (a Python scalar for 1-D states, else an array row)."""
-        if self._uniform:
-            i = int(rng.random() * self.n)
-        else:
-            if self._cum is None:
-                self._cum = np.cumsum(self._weights)
-                self._cum[-1] = 1.0
-            i = int(np.searchsorted(self._cum, rng.random(), side="right"))
-        state = self._states[i]
+        state = self._states[self.sample_index(rng)]
         return state.item() if self._states.ndim == 1 else state
 
     def mean(self) -> np.ndarray:
@@ -127,9 +135,7 @@ class ParticleBelief:
         ``likelihood`` is an (N,) array or a function of the states array. Raises ``BeliefError``
         (belief unchanged) when every particle has likelihood 0; reinvigorate and retry then.
         """
-        lik = np.asarray(
-            likelihood(self._states) if callable(likelihood) else likelihood, dtype=np.float64
-        )
+        lik = np.asarray(likelihood(self._states) if callable(likelihood) else likelihood, dtype=np.float64)
         if lik.shape != (self.n,):
             raise BeliefError(f"likelihood has shape {lik.shape}, expected ({self.n},)")
         if not np.all(np.isfinite(lik)) or lik.min() < 0.0:
@@ -178,9 +184,7 @@ class ParticleBelief:
             raise BeliefError(f"rejection update: none of {n_tried} simulated observations matched")
         states = np.concatenate(kept)
         if n_kept < target:
-            logger.debug(
-                "rejection update: %d of %d particles, filling by resampling", n_kept, target
-            )
+            logger.debug("rejection update: %d of %d particles, filling by resampling", n_kept, target)
             states = np.concatenate([states, states[rng.integers(0, n_kept, target - n_kept)]])
         self._states = states[:target]
         self._set_weights(np.ones(target))
@@ -204,9 +208,7 @@ class ParticleBelief:
         self.resample(rng)
         return True
 
-    def reinvigorate(
-        self, proposal: Proposal, rng: np.random.Generator, fraction: float = 0.1
-    ) -> int:
+    def reinvigorate(self, proposal: Proposal, rng: np.random.Generator, fraction: float = 0.1) -> int:
         """Replace the lowest-weight ``ceil(fraction * N)`` particles by fresh ``proposal`` draws.
 
         New particles get the average weight 1/N before renormalising, so they start as plausible

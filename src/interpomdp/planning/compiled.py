@@ -240,9 +240,7 @@ def _state_action_table(
         return np.full(shape, default)
     array = np.asarray(values, dtype=np.float64)
     if array.shape not in ((shape[1],), shape):
-        raise ConfigError(
-            f"TabularHooks.{name} has shape {array.shape}, expected ({shape[1]},) or {shape}"
-        )
+        raise ConfigError(f"TabularHooks.{name} has shape {array.shape}, expected ({shape[1]},) or {shape}")
     if not np.all(np.isfinite(array)):
         raise ConfigError(f"TabularHooks.{name} must be finite")
     return np.ascontiguousarray(np.broadcast_to(array, shape))
@@ -293,9 +291,7 @@ class TabularPOUCT:
         if hooks.rollout_probs is not None:
             probs = _state_action_table("rollout_probs", hooks.rollout_probs, shape, 0.0)
             if probs.min() < 0 or np.any(probs[~self.model.legal] > 0):
-                raise ConfigError(
-                    "TabularHooks.rollout_probs must be >= 0 and 0 on illegal actions"
-                )
+                raise ConfigError("TabularHooks.rollout_probs must be >= 0 and 0 on illegal actions")
             sums = probs.sum(axis=1, keepdims=True)
             if np.any(sums <= 0):
                 raise ConfigError("TabularHooks.rollout_probs has a state with no probability mass")
@@ -307,8 +303,7 @@ class TabularPOUCT:
             leaf_value = np.ascontiguousarray(hooks.leaf_value, dtype=np.float64)
             if leaf_value.shape != (self.model.n_states,):
                 raise ConfigError(
-                    f"TabularHooks.leaf_value has shape {leaf_value.shape}, "
-                    f"expected ({self.model.n_states},)"
+                    f"TabularHooks.leaf_value has shape {leaf_value.shape}, expected ({self.model.n_states},)"
                 )
         use_table = hooks.rollout_probs is not None
         self._hook_arrays = (prior_value, prior_count, rollout_cum, use_table, leaf_value)
@@ -336,9 +331,7 @@ class TabularPOUCT:
     def _root_distribution(self, belief: Any) -> tuple[np.ndarray, np.ndarray]:
         if isinstance(belief, HistogramBelief):
             if belief.n != self.model.n_states:
-                raise ConfigError(
-                    f"belief has {belief.n} outcomes, model has {self.model.n_states} states"
-                )
+                raise ConfigError(f"belief has {belief.n} outcomes, model has {self.model.n_states} states")
             states = np.flatnonzero(belief.probs)
             weights = belief.probs[states]
         elif isinstance(belief, ParticleBelief) and belief.states.ndim == 1:
@@ -371,9 +364,7 @@ class TabularPOUCT:
         path_v = np.empty(depth, np.int64)
         path_r = np.empty(depth)
         budget = opts.num_sims if opts.num_sims is not None else math.inf
-        deadline = (
-            math.inf if opts.time_limit_s is None else time.perf_counter() + opts.time_limit_s
-        )
+        deadline = math.inf if opts.time_limit_s is None else time.perf_counter() + opts.time_limit_s
         batch = _MIN_BATCH if opts.time_limit_s is not None else _MAX_BATCH
         start = time.perf_counter()
         sims = deepest = 0

@@ -22,9 +22,7 @@ class GenerativeModel(Protocol):
         """The actions available in ``state`` (non-empty; the engine keeps their order)."""
         ...
 
-    def step(
-        self, state: Any, action: int, rng: np.random.Generator
-    ) -> tuple[Any, int, float, bool]:
+    def step(self, state: Any, action: int, rng: np.random.Generator) -> tuple[Any, int, float, bool]:
         """Sample ``(next_state, observation, reward, done)``; ``done`` ends the simulation."""
         ...
 

@@ -42,13 +42,9 @@ class PlannerOptions:
         if not 0.0 < self.discount <= 1.0:
             raise ConfigError(f"PlannerOptions.discount must be in (0, 1], got {self.discount}")
         if not (self.exploration >= 0.0 and math.isfinite(self.exploration)):
-            raise ConfigError(
-                f"PlannerOptions.exploration must be finite and >= 0, got {self.exploration}"
-            )
+            raise ConfigError(f"PlannerOptions.exploration must be finite and >= 0, got {self.exploration}")
         if self.rollout_depth is not None and self.rollout_depth < 0:
-            raise ConfigError(
-                f"PlannerOptions.rollout_depth must be >= 0 or None, got {self.rollout_depth}"
-            )
+            raise ConfigError(f"PlannerOptions.rollout_depth must be >= 0 or None, got {self.rollout_depth}")
 
     @property
     def rollout_steps(self) -> int:

@@ -26,13 +26,18 @@ _NO_NODE = -1
 
 
 def _per_action(name: str, value: Any, k: int) -> list[float]:
-    try:
-        array = np.broadcast_to(np.asarray(value, dtype=float), (k,))
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"q_init {name} must be a number or {k} numbers: {exc}") from None
-    if not np.all(np.isfinite(array)):
-        raise ConfigError(f"q_init {name} must be finite, got {array.tolist()}")
-    return array.tolist()
+    """``value`` (a number, or k numbers) as k finite floats."""
+    if isinstance(value, (int, float)):
+        values = [float(value)] * k
+    else:
+        values = np.asarray(value, dtype=float).ravel().tolist()
+        if len(values) == 1:
+            values *= k
+        elif len(values) != k:
+            raise ConfigError(f"q_init {name} must be a number or {k} numbers, got {len(values)}")
+    if not all(map(math.isfinite, values)):
+        raise ConfigError(f"q_init {name} must be finite, got {values}")
+    return values
 
 
 class POUCT:
@@ -74,9 +79,7 @@ class POUCT:
         """
         opts = self.options
         max_sims = opts.num_sims if opts.num_sims is not None else math.inf
-        deadline = (
-            time.perf_counter() + opts.time_limit_s if opts.time_limit_s is not None else math.inf
-        )
+        deadline = time.perf_counter() + opts.time_limit_s if opts.time_limit_s is not None else math.inf
         start = time.perf_counter()
         sims = 0
         deepest = 0

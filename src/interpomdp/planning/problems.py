@@ -85,9 +85,7 @@ def rocksample(
     """Build RockSample(n, len(rocks)) as in pomdp-py (moves off the grid are not legal)."""
     k = len(rocks)
     if len(set(rocks)) != k or not all(0 <= x < n and 0 <= y < n for x, y in (*rocks, start)):
-        raise ConfigError(
-            f"rocksample: rocks {rocks} / start {start} must be distinct cells of {n}x{n}"
-        )
+        raise ConfigError(f"rocksample: rocks {rocks} / start {start} must be distinct cells of {n}x{n}")
     n_cells, n_configs = n * n, 1 << k
     terminal_id = n_cells * n_configs
     n_states, n_actions = terminal_id + 1, 5 + k
@@ -117,9 +115,7 @@ def rocksample(
     has_rock = rock_here >= 0
     good = has_rock & ((bits >> np.maximum(rock_here, 0)) & 1 == 1)
     rewards[:terminal_id, SAMPLE, 0] = np.where(has_rock, np.where(good, 10.0, -10.0), 0.0)
-    next_states[:terminal_id, SAMPLE, 0] = np.where(
-        good, ids & ~(1 << np.maximum(rock_here, 0)), ids
-    )
+    next_states[:terminal_id, SAMPLE, 0] = np.where(good, ids & ~(1 << np.maximum(rock_here, 0)), ids)
 
     obs_probs = np.zeros((n_actions, n_states, 3))
     obs_probs[:, :, OBS_NONE] = 1.0

@@ -27,9 +27,7 @@ def _check_distribution(name: str, probs: np.ndarray) -> None:
     bad = np.argwhere(np.abs(sums - 1.0) > _PROB_TOL)
     if len(bad):
         idx = tuple(int(i) for i in bad[0])
-        raise ConfigError(
-            f"TabularPOMDP.{name}{list(idx)} sums to {sums[idx]:.6g}, expected 1 (last axis)"
-        )
+        raise ConfigError(f"TabularPOMDP.{name}{list(idx)} sums to {sums[idx]:.6g}, expected 1 (last axis)")
 
 
 def _cumulative(probs: np.ndarray) -> np.ndarray:
@@ -79,9 +77,7 @@ class TabularPOMDP:
         n_states, n_actions, _ = ns.shape
         for name in ("next_probs", "rewards"):
             if arrays[name].shape != ns.shape:
-                raise ConfigError(
-                    f"TabularPOMDP.{name} has shape {arrays[name].shape}, expected {ns.shape}"
-                )
+                raise ConfigError(f"TabularPOMDP.{name} has shape {arrays[name].shape}, expected {ns.shape}")
         if self.obs_probs.ndim != 3 or self.obs_probs.shape[:2] != (n_actions, n_states):
             raise ConfigError(
                 f"TabularPOMDP.obs_probs has shape {self.obs_probs.shape}, "
@@ -93,8 +89,7 @@ class TabularPOMDP:
             )
         if self.legal.shape != (n_states, n_actions):
             raise ConfigError(
-                f"TabularPOMDP.legal has shape {self.legal.shape}, "
-                f"expected ({n_states}, {n_actions})"
+                f"TabularPOMDP.legal has shape {self.legal.shape}, expected ({n_states}, {n_actions})"
             )
         if ns.min() < 0 or ns.max() >= n_states:
             raise ConfigError(f"TabularPOMDP.next_states has ids outside 0..{n_states - 1}")
@@ -195,9 +190,7 @@ class TabularPOMDP:
         """The legal actions of ``state``, ascending."""
         return self._python_tables()[5][state]
 
-    def belief_update(
-        self, belief: HistogramBelief, action: int, observation: int
-    ) -> HistogramBelief:
+    def belief_update(self, belief: HistogramBelief, action: int, observation: int) -> HistogramBelief:
         """Exact Bayes filter: ``b'(s') ~ P(o | a, s') * sum_s T(s' | s, a) b(s)`` as a new belief.
 
         Raises ``BeliefError`` when the observation is impossible under ``belief``.
@@ -212,9 +205,7 @@ class TabularPOMDP:
         posterior.update(self.obs_probs[action, :, observation])
         return posterior
 
-    def step(
-        self, state: int, action: int, rng: np.random.Generator
-    ) -> tuple[int, int, float, bool]:
+    def step(self, state: int, action: int, rng: np.random.Generator) -> tuple[int, int, float, bool]:
         """Sample ``(next_state, observation, reward, done)`` (the Python generative model)."""
         next_cum, next_states, rewards, obs_cum, terminal, _ = self._python_tables()
         k = bisect_right(next_cum[state][action], rng.random())
@@ -229,9 +220,7 @@ class TabularPOMDP:
             arrays = (self.next_cum, self.next_states, self.rewards, self.obs_cum, self.terminal)
             legal = [
                 tuple(row[:n])
-                for row, n in zip(
-                    self.legal_lists.tolist(), self.legal_counts.tolist(), strict=True
-                )
+                for row, n in zip(self.legal_lists.tolist(), self.legal_counts.tolist(), strict=True)
             ]
             tables = (*(t.tolist() for t in arrays), legal)
             object.__setattr__(self, "_lists", tables)
