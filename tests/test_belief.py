@@ -171,3 +171,12 @@ def test_particle_belief_serves_as_a_root_sampler() -> None:
     belief = ParticleBelief(np.array([4, 4, 7]), weights=[0.0, 0.0, 1.0])
     assert belief.sample(np.random.default_rng(0)) == 7
     assert isinstance(belief.sample(np.random.default_rng(0)), int)
+
+
+def test_single_particle_draws_follow_the_weights() -> None:
+    belief = ParticleBelief(np.array([10, 20]), weights=[0.2, 0.8])
+    rng = np.random.default_rng(0)
+    draws = np.array([belief.sample_index(rng) for _ in range(20_000)])
+    assert np.mean(draws == 1) == pytest.approx(0.8, abs=0.01)
+    belief.update_by_likelihood([1.0, 0.0])  # new weights invalidate the cached cumulative sums
+    assert {belief.sample(rng) for _ in range(100)} == {10}
