@@ -88,3 +88,19 @@ def two_room_house() -> dict:
         "metadata": {"agent": {"position": {"x": 1.0, "y": 0.9, "z": 1.5},
                                "rotation": {"x": 0, "y": 90, "z": 0}}},
     }
+
+
+def hand_episode(grid, start, targets=("Apple",), clutter=()):
+    """An episode set by hand: the house's own floor obstacles plus one-cell ``clutter`` cells."""
+    from interpomdp.world.episode import Episode
+    from interpomdp.world.house import Item
+
+    obstacle = grid.obstacle.copy()
+    obstacles = list(grid.house.obstacles)
+    for r, c in clutter:
+        obstacle[r, c] = len(obstacles)
+        obstacles.append(Item(f"Clutter|{len(obstacles)}", "Box", "", None,
+                              grid.geometry.to_world(r, c), (grid.geometry.cell,) * 2))
+    objects = grid.house.objects
+    target_objects = tuple(tuple(i for i, o in enumerate(objects) if o.type == t) for t in targets)
+    return Episode(grid, tuple(obstacles), obstacle, tuple(targets), target_objects, tuple(start))

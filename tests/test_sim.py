@@ -8,14 +8,14 @@ import ast
 import numpy as np
 import pytest
 
-from house_fixtures import REPO, TRAIN_1, requires_real_houses, two_room_house
+from house_fixtures import REPO, TRAIN_1, hand_episode, requires_real_houses, two_room_house
 from interpomdp.eval.runner import RunConfig, episode_for, load_grid
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.sim.robot import KnownMap, Robot, SensorSpec
 from interpomdp.sim.simulator import EpisodeOver, SimConfig, Simulator, robot_for
 from interpomdp.world.episode import Episode, EpisodeConfig
 from interpomdp.world.grid import FloorPlan, HouseGrid
-from interpomdp.world.house import House, Item
+from interpomdp.world.house import House
 from interpomdp.world.procthor import house_from_json
 
 # cells of two_room_house() at 0.25 m: room 1 is columns 2-16, room 2 columns 18-32, rows 2-12;
@@ -31,21 +31,8 @@ def grid() -> HouseGrid:
     return g
 
 
-def make_episode(grid: HouseGrid, start, targets=("Apple",), clutter=()) -> Episode:
-    """An episode set by hand: the house's own floor obstacles plus one-cell ``clutter``."""
-    obstacle = grid.obstacle.copy()
-    obstacles = list(grid.house.obstacles)
-    for r, c in clutter:
-        obstacle[r, c] = len(obstacles)
-        obstacles.append(Item(f"Clutter|{len(obstacles)}", "Box", "", None,
-                              grid.geometry.to_world(r, c), (0.25, 0.25)))
-    objects = grid.house.objects
-    target_objects = tuple(tuple(i for i, o in enumerate(objects) if o.type == t) for t in targets)
-    return Episode(grid, tuple(obstacles), obstacle, tuple(targets), target_objects, tuple(start))
-
-
 def simulate(grid, start, targets=("Apple",), clutter=(), **config) -> Simulator:
-    return Simulator(make_episode(grid, start, targets, clutter), SimConfig(**config),
+    return Simulator(hand_episode(grid, start, targets, clutter), SimConfig(**config),
                      np.random.default_rng(0))
 
 
@@ -163,7 +150,7 @@ def test_sense_reports_the_floor_obstacles_and_free_cells_in_view(grid):
 
 def test_the_noisy_detector_misses_some_detections_reproducibly(grid):
     def first_sense_finds(seed: int) -> bool:
-        sim = Simulator(make_episode(grid, (7, 25, EAST)), SimConfig(detect_prob=0.3),
+        sim = Simulator(hand_episode(grid, (7, 25, EAST)), SimConfig(detect_prob=0.3),
                         np.random.default_rng(seed))
         return bool(robot_for(sim).sense().newly_found)
 

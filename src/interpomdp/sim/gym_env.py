@@ -37,15 +37,6 @@ REWARD_DECLARE_FAILURE = -100.0
 REWARD_ACTION = -1.0
 REWARD_COLLISION = -10.0
 
-_COLOURS = np.array([
-    (40, 40, 40),  # outside
-    (150, 150, 150),  # unknown floor
-    (235, 235, 225),  # floor seen free
-    (139, 99, 63),  # furniture
-    (70, 70, 80),  # wall
-    (200, 40, 40),  # obstacle seen
-    (110, 60, 60),  # obstacle not yet seen
-], np.uint8)
 
 
 class HouseSearchEnv(gym.Env):
@@ -103,6 +94,7 @@ class HouseSearchEnv(gym.Env):
         if step_limit < 1:
             raise ConfigError(f"step_limit must be at least 1, got {step_limit}")
         self.render_mode = render_mode
+        self.num_targets = num_targets
         self.grid = load_grid(house, generate, cell)
         self.config = RunConfig(
             episode=EpisodeConfig(num_targets=num_targets, clutter=clutter),
@@ -124,9 +116,16 @@ class HouseSearchEnv(gym.Env):
     # -- Gymnasium API ---------------------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Start a mission. ``options={"episode": episode}`` replays a given
+        :class:`~interpomdp.world.episode.Episode` of this house instead of drawing one."""
         super().reset(seed=seed)
         episode_seed = int(self.np_random.integers(2**31 - 1)) if seed is None else int(seed)
-        episode = episode_for(self.grid, episode_seed, self.config)
+        episode = (options or {}).get("episode")
+        if episode is None:
+            episode = episode_for(self.grid, episode_seed, self.config)
+        elif episode.grid.shape != self.grid.shape or len(episode.targets) != self.num_targets:
+            raise ConfigError(f"the episode's house or target count ({len(episode.targets)}) "
+                              "does not match this environment's")
         self._sim = Simulator(episode, self.config.sim, np.random.default_rng([episode_seed, 2]))
         self._robot = robot_for(self._sim)
         self._map = OccupancyMap(self._robot.known)
@@ -163,7 +162,8 @@ class HouseSearchEnv(gym.Env):
         return self._observation(), reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
-        """An (H, W, 3) uint8 top-down picture: the agent's map over the house, robot in blue."""
+        """An (H, W, 3) uint8 top-down picture: the house, the cells seen (blue), obstacles found
+        (red), the target instances (stars, gold once found), the trajectory and the robot."""
         if self.render_mode is None or self._sim is None:
             return None
         return self._render_array()
@@ -197,29 +197,42 @@ class HouseSearchEnv(gym.Env):
             info["metrics"] = self._sim.metrics.as_dict()
         return info
 
-    def _render_array(self, scale: int = 8) -> np.ndarray:
-        grid, episode = self.grid, self._sim.episode
-        layer = np.where(grid.room >= 0, 1, 0)
-        layer[self._map.seen] = 2
-        layer[grid.furniture >= 0] = 3
-        layer[grid.wall] = 4
-        layer[(episode.obstacle >= 0) & ~self._map.obstacle] = 6
-        layer[self._map.obstacle] = 5
-        image = _COLOURS[layer]
-        for i in set().union(*episode.target_objects):
-            image[tuple(grid.object_cells[i])] = (230, 170, 0)
-        pose = self._robot.pose
-        image[pose.cell] = (30, 90, 220)
-        image = np.repeat(np.repeat(image, scale, axis=0), scale, axis=1)
-        # heading: a white tick from the robot's cell centre towards the cell ahead
-        ar, ac = pose.ahead()
-        cr, cc = (pose.row + 0.5) * scale, (pose.col + 0.5) * scale
-        for t in np.linspace(0, 0.5, scale):
-            r = int(cr + (ar - pose.row) * scale * t)
-            c = int(cc + (ac - pose.col) * scale * t)
-            if 0 <= r < image.shape[0] and 0 <= c < image.shape[1]:
-                image[r, c] = (255, 255, 255)
-        return np.ascontiguousarray(image[::-1])  # rows run along +z: put +z at the top
+    def _render_array(self) -> np.ndarray:
+        import matplotlib.pyplot as plt
+
+        from interpomdp.viz.house import ZORDER, draw_house, house_figure
+
+        grid, sim = self.grid, self._sim
+        geo = grid.geometry
+        fig, ax = house_figure(grid.house)
+        try:
+            draw_house(ax, grid.house, grid, show_objects=False, show_agent=False)
+            x0, z0 = geo.origin
+            extent = (x0, x0 + geo.shape[1] * geo.cell, z0, z0 + geo.shape[0] * geo.cell)
+            seen = np.ma.masked_where(~(self._map.seen & ~self._map.blocked), self._map.seen)
+            ax.imshow(seen, origin="lower", extent=extent, cmap="Blues", vmin=0, vmax=3,
+                      alpha=0.45, zorder=ZORDER["overlay"], interpolation="nearest")
+            bumped = np.ma.masked_where(~self._map.obstacle, self._map.obstacle)
+            ax.imshow(bumped, origin="lower", extent=extent, cmap="Reds", vmin=0, vmax=1,
+                      zorder=ZORDER["overlay"], interpolation="nearest")
+            for k, instances in enumerate(sim.episode.target_objects):
+                found = sim.episode.targets[k] in sim.found
+                pts = np.array([geo.to_world(*grid.object_cells[i]) for i in instances])
+                ax.scatter(pts[:, 0], pts[:, 1], marker="*", s=160, edgecolor="k",
+                           color="gold" if found else "white", zorder=ZORDER["overlay"] + 2)
+            path = np.array([geo.to_world(p.row, p.col) for p in sim.trajectory])
+            ax.plot(path[:, 0], path[:, 1], color="red", lw=1.4, zorder=ZORDER["overlay"] + 1)
+            pose = sim.trajectory[-1]
+            ax.scatter(*path[-1], marker=(3, 0, -90 + 45 * pose.heading), s=110, color="red",
+                       edgecolor="k", zorder=ZORDER["overlay"] + 3)
+            m = sim.metrics
+            ax.set_title(f"{grid.name}: found {len(sim.found)}/{len(sim.episode.targets)}, "
+                         f"{m.nav_steps} steps, {m.collisions} collisions, "
+                         f"{m.detections} detections", fontsize=9)
+            fig.canvas.draw()
+            return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+        finally:
+            plt.close(fig)
 
 
 def register_envs() -> None:
