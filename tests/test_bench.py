@@ -115,3 +115,22 @@ def test_dask_worker_that_dies_loses_only_its_running_episode(full_run, tmp_path
     assert calls[f"{SMALL}|0|random"] == 2  # the episode that was running is run again ...
     assert all(n == 1 for key, n in calls.items() if key != f"{SMALL}|0|random")  # ... no other
     assert (out / "summary.json").read_text() == (full_run / "summary.json").read_text()
+
+
+def test_agent_options_reach_the_agent_and_bad_ones_are_refused(tmp_path, capsys):
+    from interpomdp.commands.bench import parse_agent_options
+
+    assert parse_agent_options(["cos-pomdp.num_sims=20", "csg-tl.model_path=a.pt"],
+                               ("cos-pomdp", "csg-tl")) == {
+        "cos-pomdp": {"num_sims": 20}, "csg-tl": {"model_path": "a.pt"}}
+    with pytest.raises(ConfigError, match="no option 'sims'"):
+        BenchConfig(methods=("cos-pomdp",), agent_options={"cos-pomdp": {"sims": 1}})
+    out = tmp_path / "opts"
+    assert main(["bench", "--houses", str(SMALL), "--trials", "1", "--methods", "greedy",
+                 "--agent-option", "greedy.near_share=1.0", "--step-limit", "100",
+                 "--no-progress", "--out", str(out)]) == 0
+    assert json.loads((out / "bench.json").read_text())["agent_options"] == {
+        "greedy": {"near_share": 1.0}}
+    assert main(["bench", "--houses", str(SMALL), "--methods", "greedy", "--agent-option",
+                 "oracle.x=1", "--out", str(out), "--resume"]) == 1
+    assert "not in --methods" in capsys.readouterr().err

@@ -20,7 +20,6 @@ import numpy as np
 from scipy import ndimage
 
 from interpomdp.agents.visiting import LocationVisitor, location_prior
-from interpomdp.errors import ConfigError
 from interpomdp.knowledge.relations import RelationModel, make_relation_model
 from interpomdp.maps.semantic import SemanticMap
 from interpomdp.sim.robot import KnownMap
@@ -34,20 +33,20 @@ MODEL_ENV = "INTERPOMDP_RELATION_MODEL"  # default checkpoint of the learned mod
 
 
 def scene_graph_model(backend: str = "learned", path: str | None = None) -> RelationModel:
-    """The relation model CSG-TL scores links with; falls back to ``commonsense`` (logged once).
+    """The relation model CSG-TL scores links with.
 
-    The learned model's checkpoint is ``path``, else ``$INTERPOMDP_RELATION_MODEL``.
+    The learned model's checkpoint is ``path``, else ``$INTERPOMDP_RELATION_MODEL``; with neither,
+    the ``commonsense`` table stands in (logged once). A checkpoint that is named but cannot be
+    loaded is an error, never a silent substitute.
     """
     if backend == "commonsense":
         return make_relation_model("commonsense", strict=False)
+    if backend != "learned":
+        return make_relation_model(backend)
     path = path or os.environ.get(MODEL_ENV)
-    if backend == "learned" and not path:
+    if not path:
         return _fallback(backend, f"no checkpoint given (set ${MODEL_ENV} or model_path)")
-    try:
-        options = {"path": path, "strict": False} if backend == "learned" else {}
-        return make_relation_model(backend, **options)
-    except (ImportError, OSError, ConfigError) as exc:
-        return _fallback(backend, str(exc))
+    return make_relation_model("learned", path=path, strict=False)
 
 
 def _fallback(backend: str, why: str) -> RelationModel:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -41,8 +42,29 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="output folder (default ./bench-out)")
     parser.add_argument("--resume", action="store_true",
                         help="keep the episodes already in DIR/episodes.jsonl, run the rest")
+    parser.add_argument("--agent-option", action="append", default=[], metavar="METHOD.KEY=VALUE",
+                        help="constructor option of one method (VALUE as JSON, else a string), "
+                             "e.g. csg-tl.model_path=relations.pt; repeatable")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(func=run)
+
+
+def parse_agent_options(items: list[str], methods: tuple[str, ...]) -> dict:
+    """``["csg-tl.model_path=x.pt", "cos-pomdp.num_sims=300"]`` -> ``{method: {key: value}}``."""
+    options: dict[str, dict] = {}
+    for item in items:
+        target, sep, text = item.partition("=")
+        method, dot, key = target.rpartition(".")
+        if not (sep and dot and method and key):
+            raise ConfigError(f"--agent-option must look like METHOD.KEY=VALUE, got {item!r}")
+        if method not in methods:
+            raise ConfigError(f"--agent-option {item!r}: method {method!r} is not in --methods")
+        try:
+            value = json.loads(text)
+        except json.JSONDecodeError:
+            value = text
+        options.setdefault(method, {})[key] = value
+    return options
 
 
 def run(args: argparse.Namespace) -> int:
@@ -54,7 +76,8 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--step-limit must be at least 1, got {args.step_limit}")
     methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
     config = BenchConfig(trials=args.trials, num_targets=args.num_targets,
-                         step_limit=args.step_limit, methods=methods)
+                         step_limit=args.step_limit, methods=methods,
+                         agent_options=parse_agent_options(args.agent_option, methods))
     rooms = parse_rooms(args.rooms) if args.rooms else None
     refs = house_refs(args.houses or (), args.generate, rooms)
     t0 = time.perf_counter()

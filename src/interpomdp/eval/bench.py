@@ -11,6 +11,7 @@ alone.
 from __future__ import annotations
 
 import functools
+import inspect
 import json
 import logging
 import os
@@ -18,7 +19,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from interpomdp.agents import AGENTS
+from interpomdp.agents import AGENTS, agent_class
 from interpomdp.errors import ConfigError
 from interpomdp.eval.executors import dask_client, run_dask, run_serial
 from interpomdp.eval.runner import RunConfig, load_grid, run_episode
@@ -59,6 +60,8 @@ class BenchConfig:
                                   f"{', '.join(AGENTS)}")
         if len(set(self.methods)) != len(self.methods):
             raise ConfigError(f"a method is listed twice in --methods: {', '.join(self.methods)}")
+        for method, options in self.agent_options.items():
+            _check_options(method, options)
 
     def run_config(self, method: str) -> RunConfig:
         return RunConfig(episode=EpisodeConfig(num_targets=self.num_targets),
@@ -69,6 +72,17 @@ class BenchConfig:
         """The settings that change an episode's outcome; a resumed bench must share them."""
         return {"num_targets": self.num_targets, "step_limit": self.step_limit, "cell": self.cell,
                 "agent_options": self.agent_options}
+
+
+def _check_options(method: str, options: dict) -> None:
+    """Reject an option the method's constructor does not take, before any episode runs."""
+    params = inspect.signature(agent_class(method).__init__).parameters
+    if any(p.kind is p.VAR_KEYWORD for p in params.values()):
+        return
+    for key in options:
+        if key not in params or key in ("self", "episode"):
+            known = ", ".join(k for k in params if k not in ("self", "episode")) or "none"
+            raise ConfigError(f"method {method!r} has no option {key!r} (its options: {known})")
 
 
 @dataclass(frozen=True)
