@@ -134,3 +134,14 @@ def test_agent_options_reach_the_agent_and_bad_ones_are_refused(tmp_path, capsys
     assert main(["bench", "--houses", str(SMALL), "--methods", "greedy", "--agent-option",
                  "oracle.x=1", "--out", str(out), "--resume"]) == 1
     assert "not in --methods" in capsys.readouterr().err
+
+
+def test_a_variant_label_runs_its_method_with_its_own_options(tmp_path):
+    config = BenchConfig(trials=1, step_limit=120, methods=("greedy", "greedy@all-likely"),
+                         agent_options={"greedy@all-likely": {"near_share": 0.0}})
+    result = run_bench([str(SMALL)], config, tmp_path / "variants")
+    assert [r["method"] for r in result.records] == ["greedy", "greedy@all-likely"]
+    table = (tmp_path / "variants" / "table.md").read_text()
+    assert "Greedy (all-likely)" in table
+    with pytest.raises(ConfigError, match="NAME@LABEL"):
+        BenchConfig(methods=("nope@x",))

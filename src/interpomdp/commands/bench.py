@@ -31,7 +31,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--num-targets", type=int, default=3,
                         help="targets per episode (default 3)")
     parser.add_argument("--methods", default=",".join(DEFAULT_METHODS), metavar="A,B,...",
-                        help=f"comma-separated methods (default {','.join(DEFAULT_METHODS)})")
+                        help=f"comma-separated methods (default {','.join(DEFAULT_METHODS)}); "
+                             "NAME@LABEL is a variant of NAME with its own --agent-option")
     parser.add_argument("--step-limit", type=int, default=2000,
                         help="motion primitives plus Senses per episode (default 2000)")
     parser.add_argument("--workers", type=int, default=1,

@@ -55,13 +55,13 @@ class BenchConfig:
         if not self.methods:
             raise ConfigError("no method to benchmark")
         for m in self.methods:
-            if m not in AGENTS:
+            if base_method(m) not in AGENTS:
                 raise ConfigError(f"unknown method {m!r} in --methods; choose from "
-                                  f"{', '.join(AGENTS)}")
+                                  f"{', '.join(AGENTS)} (a variant is NAME@LABEL)")
         if len(set(self.methods)) != len(self.methods):
             raise ConfigError(f"a method is listed twice in --methods: {', '.join(self.methods)}")
         for method, options in self.agent_options.items():
-            _check_options(method, options)
+            _check_options(base_method(method), options)
 
     def run_config(self, method: str) -> RunConfig:
         return RunConfig(episode=EpisodeConfig(num_targets=self.num_targets),
@@ -72,6 +72,13 @@ class BenchConfig:
         """The settings that change an episode's outcome; a resumed bench must share them."""
         return {"num_targets": self.num_targets, "step_limit": self.step_limit, "cell": self.cell,
                 "agent_options": self.agent_options}
+
+
+def base_method(label: str) -> str:
+    """The registry name of a method label: ``inter-pomdp@no-qinit`` -> ``inter-pomdp``.
+
+    A label ``NAME@VARIANT`` is the method NAME with its own ``--agent-option``s (an ablation)."""
+    return label.split("@", 1)[0]
 
 
 def _check_options(method: str, options: dict) -> None:
@@ -165,9 +172,11 @@ def house_grid(ref: str, cell: float = 0.25) -> HouseGrid:
 def run_task(task: Task, config: BenchConfig) -> dict:
     """Run one episode and return its JSON record (the worker function)."""
     grid = house_grid(task.house, config.cell)
-    outcome = run_episode(grid, task.method, task.trial, config.run_config(task.method))
+    outcome = run_episode(grid, base_method(task.method), task.trial,
+                          config.run_config(task.method))
     record = dict(outcome.result)
-    record.update(house_ref=task.house, trial=task.trial, num_targets=config.num_targets)
+    record.update(method=task.method, house_ref=task.house, trial=task.trial,
+                  num_targets=config.num_targets)
     return record
 
 

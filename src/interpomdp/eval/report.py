@@ -23,6 +23,13 @@ METHOD_NAMES = {"csg-tl": "CSG-TL", "cos-pomdp": "COS-POMDP", "inter-pomdp": "In
 HOUSES_PER_TABLE = 3  # Table I shows three scenes side by side
 
 
+def display_name(label: str) -> str:
+    """``inter-pomdp@no-qinit`` -> ``Inter-POMDP (no-qinit)``."""
+    base, _, variant = label.partition("@")
+    name = METHOD_NAMES.get(base, base)
+    return f"{name} ({variant})" if variant else name
+
+
 def _stats(values: Sequence[float]) -> dict:
     v = np.asarray(values, float)
     if v.size == 0:
@@ -118,7 +125,7 @@ def table_markdown(records: Sequence[dict], methods: Sequence[str], num_targets:
                   "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
         for metric in METRICS:
             for m in methods:
-                row = [METRIC_NAMES[metric], METHOD_NAMES.get(m, m)]
+                row = [METRIC_NAMES[metric], display_name(m)]
                 for h in chunk:
                     rs = [r for r in records if r["house_ref"] == h and r["method"] == m]
                     row += [_cell([r["targets"][i][metric] for r in rs if i < len(r["targets"])])
@@ -134,7 +141,7 @@ def table_markdown(records: Sequence[dict], methods: Sequence[str], num_targets:
         decisions = sum(r["decisions"] for r in rs)
         plan_ms = 1000 * sum(r["planning_time_s"] for r in rs) / decisions if decisions else 0.0
         lines.append("| " + " | ".join([
-            METHOD_NAMES.get(m, m), str(len(rs)),
+            display_name(m), str(len(rs)),
             f"{np.mean([r['success'] for r in rs]):.0%}",
             *[_cell([r["total"][k] for r in rs]) for k in METRICS],
             f"{plan_ms:.1f}", f"{np.mean([r['wall_time_s'] for r in rs]):.2f}"]) + " |")
@@ -169,7 +176,7 @@ def aggregate_figure(records: Sequence[dict], methods: Sequence[str], num_target
             below = np.minimum(std, mean)  # counts are never negative
             ax.bar(x + (j - (len(methods) - 1) / 2) * width, mean, width, yerr=[below, std],
                    capsize=2,
-                   label=METHOD_NAMES.get(m, m), color=colors(j))
+                   label=display_name(m), color=colors(j))
         ax.set_title(METRIC_NAMES[metric])
         ax.set_xticks(x, groups, fontsize=8)
         ax.grid(axis="y", alpha=0.3)
