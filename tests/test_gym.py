@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -37,10 +38,17 @@ def make(house_path, **options) -> HouseSearchEnv:
     return HouseSearchEnv(house=house_path, num_targets=1, **options)
 
 
-def test_the_environment_passes_the_gymnasium_checker(house_path):
+def test_the_environment_passes_the_gymnasium_checker_without_warnings(house_path):
     env = gym.make(ENV_ID, house=house_path, num_targets=1, render_mode="rgb_array")
-    check_env(env.unwrapped)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
     env.close()
+
+
+def test_the_module_prefixed_id_imports_the_environment():
+    env = gym.make(f"interpomdp.sim.gym_env:{ENV_ID}")
+    assert isinstance(env.unwrapped, HouseSearchEnv)
 
 
 def test_make_finds_the_environment_by_id_with_the_default_house():
