@@ -3,8 +3,9 @@
     python benchmarks/relations.py [--houses PATH...] [--model relations.pt] [--repeat 2000]
 
 Prints, per backend, the time of one mission's relation query (3 targets x the house's furniture
-types x 20 landmark types x its room types; uncached and cached) and of ``furniture_scores``, then
-the ``relations eval`` figures (top-1, top-3, MRR) beside the uniform baseline.
+types x 20 landmark types x its room types; first and repeated, which commonsense caches) and of
+``furniture_scores``, then the ``relations eval`` figures (top-1, top-3, MRR) beside the uniform
+baseline.
 """
 
 from __future__ import annotations
@@ -58,8 +59,8 @@ def main() -> None:
             return query(model)
 
         repeat = args.repeat if isinstance(model, CommonsenseModel) else max(args.repeat // 100, 5)
-        print(f"{model.name:12} relations(): {per_call_us(uncached, repeat):9.1f} us uncached, "
-              f"{per_call_us(query, repeat):7.1f} us cached; furniture_scores(): "
+        print(f"{model.name:12} relations(): {per_call_us(uncached, repeat):9.1f} us first, "
+              f"{per_call_us(query, repeat):7.1f} us repeated; furniture_scores(): "
               f"{per_call_us(lambda m=model: m.furniture_scores(house, targets), repeat):9.1f} us")
     print()
     print(f"{'backend':12} {'top1':>6} {'top3':>6} {'mrr':>6}   (uniform {'top1':>6} {'top3':>6} "

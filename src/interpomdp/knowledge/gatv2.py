@@ -8,7 +8,8 @@ Only :mod:`interpomdp.knowledge.learned` imports this module.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,6 +18,18 @@ from torch import nn
 from torch_geometric.nn import GATv2Conv
 
 from interpomdp.knowledge.scene_graph import NUM_RELATIONS, SceneGraph
+
+
+@contextmanager
+def torch_threads(n: int) -> Iterator[None]:
+    """Run torch ops on ``n`` CPU threads, then restore the setting. Scene graphs are small: extra
+    threads only add synchronisation, which on a busy machine costs far more than it saves."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 class RelationNet(nn.Module):
@@ -136,13 +149,14 @@ def link_probabilities(
     net: RelationNet, graph: SceneGraph, targets: np.ndarray, nodes: np.ndarray
 ) -> np.ndarray:
     """``(len(targets), len(nodes))`` link probabilities of each target type with each node."""
-    net.eval()
-    h = net.encode(to_torch(graph))[torch.from_numpy(nodes)]
     t, n = len(targets), len(nodes)
     if t == 0 or n == 0:
         return np.zeros((t, n))
-    q = torch.from_numpy(np.repeat(np.asarray(targets, dtype=np.int64), n))
-    logits = net.link_logits(q, h.repeat(t, 1))
+    net.eval()
+    with torch_threads(1):
+        h = net.encode(to_torch(graph))[torch.from_numpy(np.asarray(nodes, dtype=np.int64))]
+        q = torch.from_numpy(np.repeat(np.asarray(targets, dtype=np.int64), n))
+        logits = net.link_logits(q, h.repeat(t, 1))
     return torch.sigmoid(logits).reshape(t, n).double().numpy()
 
 

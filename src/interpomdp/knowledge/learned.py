@@ -163,11 +163,11 @@ class LearnedRelationModel(RelationModel):
         times (``use_rooms``) its link probability with the item's room."""
         tokens = self._target_tokens(dedupe(targets, "targets"))
         graph = scene_graph(house, self.vocabulary)
-        gatv2 = _gatv2()
-        scores = gatv2.link_probabilities(self.net, graph, tokens, graph.furniture)
+        nodes = np.concatenate([graph.furniture, graph.rooms])
+        p = _gatv2().link_probabilities(self.net, graph, tokens, nodes)
+        scores = p[:, :len(graph.furniture)]
         if use_rooms and len(house.furniture):
-            room_p = gatv2.link_probabilities(self.net, graph, tokens, graph.rooms)
-            room_p = np.hstack([room_p, np.ones((len(tokens), 1))])
+            room_p = np.hstack([p[:, len(graph.furniture):], np.ones((len(tokens), 1))])
             index = {r.id: i for i, r in enumerate(house.rooms)}
             scores = scores * room_p[:, [index.get(f.room, len(index)) for f in house.furniture]]
         return scores
@@ -270,8 +270,9 @@ def _type_tables(net, houses: Sequence[House], vocabulary: Sequence[str]):
     room_n = np.zeros(len(ROOM_TYPES))
     for house in houses:
         graph = scene_graph(house, vocabulary)
-        p_f = gatv2.link_probabilities(net, graph, tokens, graph.furniture)
-        p_r = gatv2.link_probabilities(net, graph, tokens, graph.rooms)
+        p = gatv2.link_probabilities(net, graph, tokens, np.concatenate([graph.furniture,
+                                                                         graph.rooms]))
+        p_f, p_r = p[:, :len(graph.furniture)], p[:, len(graph.furniture):]
         for j, f in enumerate(house.furniture):
             of_sum[:, place_col[f.type]] += p_f[:, j]
             of_n[place_col[f.type]] += 1
@@ -305,17 +306,13 @@ def train_relation_model(
     torch.manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
     vocabulary = default_vocabulary()
-    threads = torch.get_num_threads()
-    torch.set_num_threads(config.threads)
-    try:
+    with gatv2.torch_threads(config.threads):
         start, cpu_start = time.perf_counter(), time.process_time()
         samples = _samples(houses, vocabulary, config, rng)
         net = gatv2.RelationNet(len(vocabulary), config.dim, config.heads, config.layers)
         history = gatv2.train(net, samples, config.epochs, config.batch_size, config.lr, rng)
         c_of, c_room = _type_tables(net, houses, vocabulary)
         seconds, cpu_seconds = time.perf_counter() - start, time.process_time() - cpu_start
-    finally:
-        torch.set_num_threads(threads)
     summary = {"relations": len(samples), "houses": len(houses), "epochs": config.epochs,
                "seconds": round(seconds, 2), "cpu_seconds": round(cpu_seconds, 2),
                "final_loss": history[-1],
