@@ -114,6 +114,7 @@ class LocationVisitor(Agent):
         self.codes = known.plan.visibility_codes()
         self.dead = np.zeros(len(self.semantic), bool)  # nothing more to see there, or unreachable
         self.sightings: dict[str, list[tuple[int, int]]] = {}  # targets seen beyond found range
+        self.approached: set[tuple[int, int]] = set()  # sightings walked up to already
         self.setup(known)
         while not robot.done and robot.found != set(known.target_types):
             if not self._next_visit():
@@ -137,11 +138,11 @@ class LocationVisitor(Agent):
         return np.flatnonzero(~self.dead & (self.semantic.unseen > 0))
 
     def _next_visit(self) -> bool:
-        sighted = [c for t in self.remaining for c in self.sightings.get(t, [])]
+        sighted = [c for t in self.remaining for c in self.sightings.pop(t, [])
+                   if c not in self.approached]
         if sighted:
+            self.approached.update(sighted)  # one approach per sighting: no loop on a bad view
             goal = self._cells_goal(np.array(sighted))
-            for t in self.remaining:
-                self.sightings.pop(t, None)  # one approach per sighting; the Sense re-reports it
             if goal.any() and self.driver.drive(goal):
                 self._sense()
             return True
@@ -182,11 +183,7 @@ class LocationVisitor(Agent):
         for d in obs.landmarks:
             if d.type in targets:
                 self.sightings.setdefault(d.type, []).append(d.cell)
-        self.observed(obs)
         return obs
-
-    def observed(self, obs: Observation) -> None:
-        """Hook after each Sense (beliefs that go beyond seen cells)."""
 
 
 def location_prior(semantic: SemanticMap, known, model, targets,
