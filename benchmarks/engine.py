@@ -5,8 +5,8 @@ Prints one JSON object per line:
    "ours_python_sims_per_s": ..., "depth": ..., "discount": ..., "exploration": ...}
 ``ours_sims_per_s`` is the numba-compiled ``TabularPOUCT``; ``ours_python_sims_per_s`` is the
 generic ``POUCT`` (any Python model) on the same ``TabularPOMDP``. Each figure is total simulations
-over total search time across ``--repeats`` decisions from a fresh tree (JIT compile warmed up
-first).
+over total CPU time of the search (``time.process_time``, robust to other jobs on the machine) across
+``--repeats`` decisions from a fresh tree (JIT compile warmed up first).
 
   python benchmarks/engine.py [--sims 10000] [--repeats 2] [--problems tiger-d10 tiger-d90 ...]
 """
@@ -74,8 +74,9 @@ def ours(problem: Problem, sims: int, repeats: int, compiled: bool) -> float:
 
     def run_once() -> tuple[int, float]:
         planner = planner_type(model, options)
+        start = time.process_time()
         planner.plan(belief, rng)
-        return planner.last_stats.simulations, planner.last_stats.elapsed_s
+        return planner.last_stats.simulations, time.process_time() - start
 
     return _rate(run_once, repeats)
 
@@ -115,9 +116,9 @@ def theirs(problem: Problem, sims: int, repeats: int) -> float:
             value_init=0,
             rollout_policy=agent.policy_model,
         )
-        start = time.perf_counter()
+        start = time.process_time()
         planner.plan(agent)
-        return planner.last_num_sims, time.perf_counter() - start
+        return planner.last_num_sims, time.process_time() - start
 
     return _rate(run_once, repeats)
 
