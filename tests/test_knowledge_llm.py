@@ -218,3 +218,10 @@ def test_parse_answer_accepts_a_json_code_fence():
     fenced = "```json\n" + json.dumps({"object_room": {"Mug": {"Kitchen": 1}}}) + "\n```"
     parsed = parse_answer(fenced, ["Mug"], {"furniture": [], "landmarks": [], "rooms": ["Kitchen"]})
     assert parsed["object_room"] == {"Mug": {"Kitchen": 1.0}}
+
+
+def test_parse_answer_matches_names_up_to_case_and_spacing():
+    content = json.dumps({"object_furniture": {"cell phone": {"counter top": 0.4, "Side_Table": 0.9}}})
+    parsed = parse_answer(content, ["CellPhone"],
+                          {"furniture": ["CounterTop", "SideTable"], "landmarks": [], "rooms": []})
+    assert parsed["object_furniture"] == {"CellPhone": {"CounterTop": 0.4, "SideTable": 0.9}}

@@ -20,7 +20,7 @@ import os
 import re
 import sqlite3
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -212,7 +212,10 @@ def parse_answer(
     content: str, targets: Sequence[str], columns: Mapping[str, Sequence[str]]
 ) -> dict[str, dict[str, dict[str, float]]]:
     """Validate a model's answer: one JSON object (a Markdown code fence is tolerated), sections of
-    ``SECTIONS``, known targets and column names only, probabilities finite and in [0, 1]."""
+    ``SECTIONS``, known targets and column names only, probabilities finite and in [0, 1].
+
+    Names match exactly or up to case, spaces, ``_`` and ``-`` ("counter top" is "CounterTop");
+    the result uses the names as asked."""
     text = content.strip()
     fence = re.match(r"^```(?:json)?\s*(.*?)\s*```$", text, re.DOTALL)
     if fence:
@@ -226,30 +229,45 @@ def parse_answer(
     unknown_sections = set(data) - set(SECTIONS)
     if unknown_sections:
         raise InvalidAnswer(f"unknown answer fields {sorted(unknown_sections)}")
-    known_targets = set(targets)
+    target_of = _name_matcher(targets)
     out: dict[str, dict[str, dict[str, float]]] = {}
     for section, column_kind in SECTIONS.items():
         block = data.get(section, {})
         if not isinstance(block, dict):
             raise InvalidAnswer(f"{section} must be an object")
-        known_cols = set(columns[column_kind])
+        column_of = _name_matcher(columns[column_kind])
         out[section] = {}
-        for target, row in block.items():
-            if target not in known_targets:
-                raise InvalidAnswer(f"{section}: unknown target {target[:MAX_NAME]!r}")
+        for answered_target, row in block.items():
+            target = target_of(answered_target)
+            if target is None:
+                raise InvalidAnswer(f"{section}: unknown target {answered_target[:MAX_NAME]!r}")
             if not isinstance(row, dict):
                 raise InvalidAnswer(f"{section}.{target} must be an object")
-            parsed = {}
-            for name, p in row.items():
-                if name not in known_cols:
+            parsed = out[section].setdefault(target, {})
+            for answered_name, p in row.items():
+                name = column_of(answered_name)
+                if name is None:
                     raise InvalidAnswer(f"{section}.{target}: unknown {column_kind} type "
-                                        f"{name[:MAX_NAME]!r}")
+                                        f"{answered_name[:MAX_NAME]!r}")
                 if isinstance(p, bool) or not isinstance(p, (int, float)) or not 0.0 <= p <= 1.0:
                     raise InvalidAnswer(f"{section}.{target}.{name}: probability {p!r:.20} "
                                         "not in [0, 1]")
                 parsed[name] = float(p)
-            out[section][target] = parsed
     return out
+
+
+def _loose(name: str) -> str:
+    return re.sub(r"[\s_-]+", "", name).lower()
+
+
+def _name_matcher(names: Sequence[str]) -> Callable[[str], str | None]:
+    """name -> the asked name it denotes (exact, else unique up to case / spaces / ``_`` / ``-``)."""
+    exact = set(names)
+    loose: dict[str, str | None] = {}
+    for n in names:
+        key = _loose(n)
+        loose[key] = None if key in loose and loose[key] != n else n
+    return lambda answered: answered if answered in exact else loose.get(_loose(answered))
 
 
 class LLMRelationModel(RelationModel):
