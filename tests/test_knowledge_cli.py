@@ -31,13 +31,22 @@ def test_eval_json_reports_accuracy_and_the_uniform_baseline(house_file, capsys)
 def test_eval_text_and_folder_of_houses(house_file, capsys):
     assert main(["relations", "eval", "--houses", str(house_file.parent)]) == 0
     text = capsys.readouterr().out
-    assert "top-3" in text and "uniform" in text and "houses   1:" in text
+    assert "top-3" in text and "uniform" in text and "houses   1 (" in text
 
 
 def test_eval_default_houses_from_environment(house_file, monkeypatch, capsys):
     monkeypatch.setenv("INTERPOMDP_HOUSES", str(house_file.parent))
     assert main(["relations", "eval", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["houses"] == 1
+
+
+def test_eval_without_real_houses_uses_unseen_generated_ones(monkeypatch, tmp_path, capsys):
+    monkeypatch.delenv("INTERPOMDP_HOUSES", raising=False)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr("interpomdp.commands.relations.EVAL_GENERATED_SEEDS", range(10_000, 10_002))
+    assert main(["relations", "eval", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["houses"] == 2 and out["source"].startswith("generated houses 10000-10001")
 
 
 @pytest.mark.parametrize("argv, message", [

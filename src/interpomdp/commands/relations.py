@@ -14,6 +14,7 @@ from interpomdp.world.house import House
 from interpomdp.world.procthor import load_house
 
 HOUSES_ENV = "INTERPOMDP_HOUSES"
+EVAL_GENERATED_SEEDS = range(10_000, 10_010)  # the benchmark's generated houses, unseen in training
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -25,7 +26,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _backend_options(ev)
     ev.add_argument("--houses", nargs="+", type=Path, metavar="PATH",
                     help="house JSON files or folders (default: $INTERPOMDP_HOUSES, else "
-                         "shared/procthor/houses next to the checkout)")
+                         "shared/procthor/houses next to the checkout, else 10 generated houses)")
     ev.add_argument("--furniture-only", action="store_true",
                     help="rank by C_of of the furniture type alone, without the room affinity")
     ev.add_argument("--json", action="store_true", help="print JSON (keys top1, top3, mrr, n, ...)")
@@ -86,6 +87,22 @@ def default_house_paths() -> list[Path]:
                       f"${HOUSES_ENV} to a folder of ProcTHOR house JSON files")
 
 
+def evaluation_houses(paths: list[Path] | None) -> tuple[list[House], str]:
+    """The houses to evaluate on and where they come from: ``paths``, else the default real houses,
+    else generated houses with the benchmark's seeds (never the learned model's training seeds)."""
+    if paths:
+        return load_houses(paths), ", ".join(map(str, paths))
+    try:
+        default = default_house_paths()
+    except ConfigError:
+        from interpomdp.world.generator import generated_house
+
+        seeds = EVAL_GENERATED_SEEDS
+        return ([generated_house(s) for s in seeds],
+                f"generated houses {seeds.start}-{seeds.stop - 1} (no real houses found)")
+    return load_houses(default), ", ".join(map(str, default))
+
+
 def load_houses(paths: list[Path]) -> list[House]:
     """Every house JSON named by ``paths`` (files, or folders of ``*.json``), in sorted order."""
     files: list[Path] = []
@@ -104,19 +121,21 @@ def load_houses(paths: list[Path]) -> list[House]:
 
 def run_eval(args: argparse.Namespace) -> int:
     model = _model(args)
-    houses = load_houses(args.houses or default_house_paths())
+    houses, source = evaluation_houses(args.houses)
     start = time.perf_counter()
     score = evaluate_receptacles(model, houses, use_rooms=not args.furniture_only)
     seconds = time.perf_counter() - start
     stats = getattr(model, "stats", None)
     if args.json:
-        out = {"backend": args.backend, **score.as_dict(), "seconds": round(seconds, 4)}
+        out = {"backend": args.backend, **score.as_dict(), "source": source,
+               "seconds": round(seconds, 4)}
         if stats is not None:
             out["llm"] = vars(stats)
         print(json.dumps(out, indent=1))
         return 0
     print(f"backend  {args.backend}{' (furniture type only)' if args.furniture_only else ''}")
-    print(f"houses   {score.houses}: {score.n} objects on furniture, {score.skipped} elsewhere")
+    print(f"houses   {score.houses} ({source}): {score.n} objects on furniture, "
+          f"{score.skipped} elsewhere")
     print(f"{'':8} {'model':>7} {'uniform':>8}")
     for label, value, base in (("top-1", score.top1, score.uniform_top1),
                                ("top-3", score.top3, score.uniform_top3),
@@ -153,7 +172,7 @@ def run_query(args: argparse.Namespace) -> int:
     model = _model(args)
     furniture = args.furniture
     if furniture is None:
-        houses = load_houses(default_house_paths())
+        houses, _ = evaluation_houses(None)
         furniture = sorted({f.type for h in houses for f in h.furniture})
     rel = model.relations(args.targets, furniture, rooms=ROOM_TYPES)
     for i, target in enumerate(rel.targets):
