@@ -395,3 +395,16 @@ def test_an_action_no_simulation_tried_is_not_chosen(planner_type) -> None:
     action = planner.plan(HistogramBelief([0.5, 0.5]), np.random.default_rng(0))
     assert planner.last_stats.action_visits[LISTEN] == 0
     assert action in (OPEN_LEFT, OPEN_RIGHT)
+
+
+def test_an_unhashable_observation_is_reported_clearly() -> None:
+    class ArrayObservations:
+        def legal_actions(self, state):
+            return (0,)
+
+        def step(self, state, action, rng):
+            return state, np.zeros(2), 0.0, False
+
+    planner = POUCT(ArrayObservations(), PlannerOptions(num_sims=5, max_depth=3))
+    with pytest.raises(ConfigError, match="unhashable observation"):
+        planner.plan(ParticleBelief(np.array([0])), np.random.default_rng(0))

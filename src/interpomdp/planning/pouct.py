@@ -266,7 +266,10 @@ class POUCT:
             children = q_children[q]
             if children is None:
                 children = q_children[q] = {}
-            child = children.get(obs, _NO_NODE)
+            try:
+                child = children.get(obs, _NO_NODE)
+            except TypeError:
+                raise ConfigError(f"model.step returned an unhashable observation {obs!r}") from None
             if child == _NO_NODE:
                 children[obs] = self._new_vnode(state, depth, context)
                 tail = self._rollout(state, depth, rng, context)
