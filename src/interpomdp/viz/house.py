@@ -151,7 +151,9 @@ def _open_point(index: int, room, grid) -> tuple[float, float]:
     if not mask.any():
         return room.centroid
     dist = ndimage.distance_transform_edt(mask)
-    r, c = np.unravel_index(int(np.argmax(dist)), dist.shape)
+    best = np.argwhere(dist >= min(dist.max(), 4.0) - 0.5)  # open enough; then the most central
+    middle = np.argwhere(grid.room == index).mean(0)
+    r, c = best[int(np.argmin(np.hypot(*(best - middle).T)))]
     return grid.geometry.to_world(r, c)
 
 

@@ -47,12 +47,11 @@ from interpomdp.world.visibility import sees
 
 log = logging.getLogger(__name__)
 
-DEFAULT_SEED = 44  # the project's embedded default house is generate_house(DEFAULT_SEED)
+DEFAULT_SEED = 12  # the project's embedded default house is generate_house(DEFAULT_SEED)
 
 UNIT = 0.25  # metres: the layout lattice, equal to the default grid cell
 WALL_HEIGHT = 2.6
 CAMERA_DEPTH = 2.0  # metres: every small object is seen from a reachable cell within this range
-ROOM_TYPES = ("Kitchen", "LivingRoom", "Bedroom", "Bathroom")
 PUBLIC = ("Kitchen", "LivingRoom")
 ROOM_AREA = {"Kitchen": (9.0, 16.0), "LivingRoom": (14.0, 24.0), "Bedroom": (9.0, 15.0),
              "Bathroom": (3.5, 6.0)}  # m², uniform
@@ -65,7 +64,7 @@ ANNOTATION_KEY = {"Kitchen": "inKitchens", "LivingRoom": "inLivingRooms", "Bedro
 
 # Furniture the annotations leave out or rate too low for a room to make sense (ProcTHOR has the
 # same kind of required core), and the types that stand in the middle of a room, not at a wall.
-REQUIRED = {"Kitchen": ("CounterTop", "Fridge"), "LivingRoom": ("Sofa",), "Bedroom": ("Bed",),
+REQUIRED = {"Kitchen": ("Fridge", "CounterTop"), "LivingRoom": ("Sofa",), "Bedroom": ("Bed",),
             "Bathroom": ("Toilet", "Sink")}
 CENTRE_TYPES = ("DiningTable", "CoffeeTable")
 COMPANION_ONLY = ("Chair",)  # chairs come with dining tables and desks (and as clutter)
@@ -87,6 +86,7 @@ class GeneratorConfig:
     min_rooms: int = 8
     max_rooms: int = 12
     corridor_probability: float = 0.5  # a wing of bedrooms and bathrooms along a corridor
+    l_shape_probability: float = 0.6  # (twice per house) two neighbours trade a corner: L rooms
     open_wall_probability: float = 0.4  # a join of two public rooms is an open wall, not a door
     extra_door_probability: float = 0.2  # each non-tree adjacency also gets a door (loops)
     misplaced_share: float = 0.1  # share of small objects put on a receptacle that never holds them
@@ -98,8 +98,8 @@ class GeneratorConfig:
         if not 1 <= self.min_rooms <= self.max_rooms <= 30:
             raise ConfigError(f"room counts must satisfy 1 <= min_rooms <= max_rooms <= 30, got "
                               f"min_rooms={self.min_rooms}, max_rooms={self.max_rooms}")
-        for name in ("corridor_probability", "open_wall_probability", "extra_door_probability",
-                     "misplaced_share"):
+        for name in ("corridor_probability", "l_shape_probability", "open_wall_probability",
+                     "extra_door_probability", "misplaced_share"):
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
                 raise ConfigError(f"{name} must be in [0, 1], got {value}")
@@ -123,9 +123,7 @@ def generate_house(seed: int, config: GeneratorConfig | None = None,
     catalogue = _catalogue(assets or default_assets())
     plan = _floor_plan(rng, config)
     house = _Furnisher(plan, catalogue, config, rng).run()
-    house["metadata"]["generator"] = {"name": "interpomdp", "seed": int(seed),
-                                      "config": asdict(config),
-                                      "misplaced": house["metadata"]["generator"]["misplaced"]}
+    house["metadata"]["generator"].update(name="interpomdp", seed=int(seed), config=asdict(config))
     return house
 
 
@@ -193,6 +191,9 @@ def _floor_plan(rng: np.random.Generator, config: GeneratorConfig) -> _Plan:
         labels = _layout(types, 0 if corridor else None, rng)
         if labels is None:
             continue
+        for _ in range(2):
+            if rng.random() < config.l_shape_probability:
+                labels = _notch(labels, types, 0 if corridor else None, rng)
         labels = _symmetry(labels, int(rng.integers(8)))
         segments = [_trace(labels, i) for i in range(n)]
         links = _connect(types, 0 if corridor else None, segments, rng, config)
@@ -345,6 +346,47 @@ def _treemap(rect: tuple[int, int, int, int], items: list[tuple[int, float]],
         cut = z0 + round(h * frac)
         _treemap((x0, z0, x1, cut), items[:k], rng, out)
         _treemap((x0, cut, x1, z1), items[k:], rng, out)
+
+
+def _notch(labels: np.ndarray, types: list[str], corridor: int | None,
+           rng: np.random.Generator) -> np.ndarray:
+    """Give a corner of one rectangular room to the room beside it: two L- (or T-) shaped rooms.
+
+    Works on one of four views of the plan (so the donor lies left of the taker) and returns the
+    plan in its own orientation; returns it unchanged when no pair of rectangles can trade.
+    """
+    view = int(rng.integers(4))
+    flip = view % 2 == 1
+    grid = labels.T if view >= 2 else labels
+    grid = np.ascontiguousarray(grid[:, ::-1] if flip else grid)
+    boxes = {}
+    for i in range(len(types)):
+        rows, cols = np.nonzero(grid == i)
+        box = (cols.min(), rows.min(), cols.max() + 1, rows.max() + 1)  # x0, z0, x1, z1
+        if len(rows) == (box[2] - box[0]) * (box[3] - box[1]):  # still a rectangle
+            boxes[i] = box
+    options = []
+    for a, (ax0, az0, ax1, az1) in boxes.items():
+        for b, (bx0, bz0, _bx1, bz1) in boxes.items():
+            if a == b or ax1 != bx0 or corridor in (a, b) or "Bathroom" in (types[a], types[b]):
+                continue
+            low, high = max(az0, bz0), min(az1, bz1)
+            max_w = (ax1 - ax0) - MIN_SIDE[types[a]]
+            max_h = min((az1 - az0) - MIN_SIDE[types[a]], high - low)
+            if max_w >= 4 and max_h >= 6 and (az0 >= bz0 or az1 <= bz1):
+                options.append((a, b, max_w, max_h))
+    if not options:
+        return labels
+    a, b, max_w, max_h = options[int(rng.integers(len(options)))]
+    ax0, az0, ax1, az1 = boxes[a]
+    bz0, bz1 = boxes[b][1], boxes[b][3]
+    w = int(rng.integers(4, max_w + 1))
+    h = int(rng.integers(6, max_h + 1))
+    corners = [z for z, ok in ((az0, az0 >= bz0), (az1 - h, az1 <= bz1)) if ok]
+    z0 = corners[int(rng.integers(len(corners)))]
+    grid[z0:z0 + h, ax1 - w:ax1] = b
+    grid = grid[:, ::-1] if flip else grid
+    return np.ascontiguousarray(grid.T if view >= 2 else grid)
 
 
 def _symmetry(labels: np.ndarray, k: int) -> np.ndarray:
