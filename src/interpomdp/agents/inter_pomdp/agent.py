@@ -51,6 +51,7 @@ class InterPOMDPOptions:
     clutter_density: float = 0.02
     floor_weight: float = 0.05  # prior affinity of a room's floor against furniture
     exhausted_share: float = 0.1  # a location with less of it unseen is not visited again
+    find_reward: float = 100.0  # planning reward per target detected in simulation
     memory: str | None = None  # path of a memory map M_m biasing the prior in houses seen before
 
 
@@ -278,7 +279,7 @@ class InterPOMDPAgent(Agent):
         found_bits = sum(1 << i for i, t in enumerate(m.targets) if t in robot.found)
         costs = HighLevelCosts(np.array(candidates), cost, near,
                                refined[:, candidates] if len(remaining) else refined[:, :0])
-        model = HighLevelModel(costs, len(m.targets), found_bits)
+        model = HighLevelModel(costs, len(m.targets), found_bits, find_reward=opts.find_reward)
         hooks = SearchHooks(
             q_init=model.q_init if opts.use_q_init else None,
             rollout_policy=model.rollout if opts.use_informed_rollout else model.uniform_rollout,
