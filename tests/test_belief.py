@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from interpomdp.belief import HistogramBelief, ParticleBelief
+from interpomdp.belief.sampling import cumulative
 from interpomdp.errors import BeliefError
 from interpomdp.planning.problems import HEAR_LEFT, LISTEN, TIGER_LEFT, tiger
 
@@ -180,3 +181,12 @@ def test_single_particle_draws_follow_the_weights() -> None:
     assert np.mean(draws == 1) == pytest.approx(0.8, abs=0.01)
     belief.update_by_likelihood([1.0, 0.0])  # new weights invalidate the cached cumulative sums
     assert {belief.sample(rng) for _ in range(100)} == {10}
+
+
+def test_sampling_tables_never_select_a_zero_probability_outcome() -> None:
+    # 0.1 + 0.2 + 0.7 rounds below 1 in floating point; the trailing 0 must stay unreachable.
+    cum = cumulative(np.array([[0.1, 0.2, 0.7, 0.0], [0.0, 2.0, 0.0, 2.0]]))
+    np.testing.assert_array_equal(cum[0, 2:], [1.0, 1.0])
+    np.testing.assert_allclose(cum[1], [0.0, 0.5, 0.5, 1.0])
+    u = np.nextafter(1.0, 0.0)  # the largest draw rng.random() can return
+    assert np.searchsorted(cum[0], u, side="right") == 2

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from interpomdp.belief.sampling import cumulative
 from interpomdp.errors import BeliefError
 
 
@@ -84,8 +85,7 @@ class HistogramBelief:
     def sample(self, rng: np.random.Generator) -> int:
         """Draw one outcome."""
         if self._cum is None:
-            self._cum = np.cumsum(self._probs)
-            self._cum[-1] = 1.0
+            self._cum = cumulative(self._probs)
         return int(np.searchsorted(self._cum, rng.random(), side="right"))
 
     def sample_many(self, rng: np.random.Generator, size: int) -> np.ndarray:

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from interpomdp.belief.sampling import cumulative
 from interpomdp.errors import BeliefError
 
 logger = logging.getLogger(__name__)
@@ -84,8 +85,7 @@ class ParticleBelief:
         if self._uniform:
             return rng.integers(0, self.n, size=size)
         if self._cum is None:
-            self._cum = np.cumsum(self._weights)
-            self._cum[-1] = 1.0
+            self._cum = cumulative(self._weights)
         return np.searchsorted(self._cum, rng.random(size), side="right")
 
     def sample_index(self, rng: np.random.Generator) -> int:
@@ -93,8 +93,7 @@ class ParticleBelief:
         if self._uniform:
             return int(rng.random() * self.n)
         if self._cum is None:
-            self._cum = np.cumsum(self._weights)
-            self._cum[-1] = 1.0
+            self._cum = cumulative(self._weights)
         return bisect_right(self._cum_list(), rng.random())
 
     def _cum_list(self) -> list[float]:
@@ -196,8 +195,7 @@ class ParticleBelief:
         if size < 1:
             raise BeliefError(f"resample needs n >= 1, got {size}")
         positions = (rng.random() + np.arange(size)) / size
-        cum = np.cumsum(self._weights)
-        cum[-1] = 1.0
+        cum = cumulative(self._weights)
         self._states = self._states[np.searchsorted(cum, positions, side="right")]
         self._set_weights(np.ones(size))
 

@@ -18,6 +18,7 @@ import numpy as np
 
 from interpomdp.belief.histogram import HistogramBelief
 from interpomdp.belief.particle import ParticleBelief
+from interpomdp.belief.sampling import cumulative
 from interpomdp.errors import ConfigError
 from interpomdp.planning.options import PlannerOptions, PlanStats
 from interpomdp.planning.tabular import TabularPOMDP
@@ -295,8 +296,7 @@ class TabularPOUCT:
             sums = probs.sum(axis=1, keepdims=True)
             if np.any(sums <= 0):
                 raise ConfigError("TabularHooks.rollout_probs has a state with no probability mass")
-            rollout_cum = np.cumsum(probs / sums, axis=1)
-            rollout_cum[:, -1] = 1.0
+            rollout_cum = cumulative(probs)
         if hooks.leaf_value is None:
             leaf_value = np.zeros(self.model.n_states)
         else:
@@ -344,9 +344,7 @@ class TabularPOUCT:
                 "TabularPOUCT needs a HistogramBelief over states or a "
                 f"ParticleBelief of state ids, got {type(belief).__name__}"
             )
-        cum = np.cumsum(weights)
-        cum /= cum[-1]
-        cum[-1] = 1.0
+        cum = cumulative(weights)
         return np.ascontiguousarray(states, dtype=np.int64), cum
 
     def plan(

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from interpomdp.belief.histogram import HistogramBelief
+from interpomdp.belief.sampling import cumulative
 from interpomdp.errors import BeliefError, ConfigError
 
 _PROB_TOL = 1e-6
@@ -28,12 +29,6 @@ def _check_distribution(name: str, probs: np.ndarray) -> None:
     if len(bad):
         idx = tuple(int(i) for i in bad[0])
         raise ConfigError(f"TabularPOMDP.{name}{list(idx)} sums to {sums[idx]:.6g}, expected 1 (last axis)")
-
-
-def _cumulative(probs: np.ndarray) -> np.ndarray:
-    cum = np.cumsum(probs, axis=-1)
-    cum[..., -1] = 1.0
-    return cum
 
 
 @dataclass(frozen=True)
@@ -101,8 +96,8 @@ class TabularPOMDP:
         _check_distribution("next_probs", self.next_probs)
         _check_distribution("obs_probs", self.obs_probs)
         order = np.argsort(~self.legal, axis=1, kind="stable")
-        object.__setattr__(self, "next_cum", _cumulative(self.next_probs))
-        object.__setattr__(self, "obs_cum", _cumulative(self.obs_probs))
+        object.__setattr__(self, "next_cum", cumulative(self.next_probs))
+        object.__setattr__(self, "obs_cum", cumulative(self.obs_probs))
         object.__setattr__(self, "legal_lists", np.ascontiguousarray(order, dtype=np.int64))
         object.__setattr__(self, "legal_counts", self.legal.sum(axis=1).astype(np.int64))
 
