@@ -233,18 +233,16 @@ def _layout(types: list[str], corridor: int | None, rng: np.random.Generator) ->
     private = _interleave_baths(private, types, rng)
     rects: dict[int, tuple[int, int, int, int]] = {}  # (x0, z0, x1, z1), block-local
 
+    corridor_z = None
     if corridor is not None:
-        wing, wing_h, corridor_z = _wing(private, corridor, area, types, rng, rects)
-        wing_w = wing
+        wing_h, corridor_z = _wing(private, corridor, area, rng, rects)
     elif private:
         block_area = sum(area[i] for i in private)
         wing_h = max(MIN_SIDE["Bedroom"], round(np.sqrt(block_area / rng.uniform(1.0, 1.6))))
         wing_w = max(MIN_SIDE["Bedroom"], round(block_area / wing_h))
         _treemap((0, 0, wing_w, wing_h), [(i, area[i]) for i in private], rng, rects)
-        corridor_z = None
     else:
-        wing_w = wing_h = 0
-        corridor_z = None
+        wing_h = 0
 
     public_area = sum(area[i] for i in public)
     if wing_h:
@@ -296,9 +294,9 @@ def _interleave_baths(private: list[int], types: list[str], rng: np.random.Gener
     return order
 
 
-def _wing(private: list[int], corridor: int, area: list[float], types: list[str],
-          rng: np.random.Generator, rects: dict) -> tuple[int, int, tuple[int, int]]:
-    """Rooms on both sides of a corridor along +x; returns (width, height, corridor z range)."""
+def _wing(private: list[int], corridor: int, area: list[float], rng: np.random.Generator,
+          rects: dict) -> tuple[int, tuple[int, int]]:
+    """Rooms on both sides of a corridor along +x; returns (height, the corridor's z range)."""
     sides: list[list[int]] = [[], []]
     totals = [0.0, 0.0]
     for i in private:  # keep the order (bathrooms beside bedrooms), balance the sides
@@ -323,7 +321,7 @@ def _wing(private: list[int], corridor: int, area: list[float], types: list[str]
             rects[i] = (x0, z, int(x1), z + depths[s])
             x0 = int(x1)
         z += depths[s]
-    return length, z, corridor_z
+    return z, corridor_z
 
 
 def _treemap(rect: tuple[int, int, int, int], items: list[tuple[int, float]],
