@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import asdict, dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from typing import Any
 
 import numpy as np
@@ -588,6 +588,11 @@ class _Part:
         return Item("", self.asset.type, self.asset.asset_id, None, self.center,
                     (self.asset.size[0], self.asset.size[2]), self.yaw, self.asset.size[1])
 
+    @cached_property
+    def corners(self) -> np.ndarray:
+        """(4, 2) footprint corners, exactly as the loaded :class:`Item` computes them."""
+        return self.item().corners()
+
 
 class _Furnisher:
     """Furniture, small objects and clutter, placed on a raster identical to ``HouseGrid``'s."""
@@ -608,6 +613,9 @@ class _Furnisher:
         reserve = ndimage.binary_dilation(self.opening & self._door_cells, iterations=DOOR_CLEAR)
         reserve |= ndimage.binary_dilation(self.opening & ~self._door_cells, iterations=OPEN_CLEAR)
         self.reserved = reserve & (self.room >= 0)
+        # where HouseGrid lets furniture and obstacles paint their cells
+        self.furniture_allowed = (self.room >= 0) & ~self.wall & ~self.opening
+        self.obstacle_allowed = (self.room >= 0) & ~self.wall
         self.parts: list[_Part] = []
         self._areas = np.zeros(0)  # footprint area per part, for the painting order
         self.clutter: list[_Part] = []
@@ -687,7 +695,7 @@ class _Furnisher:
 
     def _paint_cells(self, part: _Part, allowed: np.ndarray) -> np.ndarray:
         """Flat cells HouseGrid paints for the part: centres inside the footprint, else its own."""
-        corners = part.item().corners()
+        corners = part.corners
         (c0, r0), (c1, r1) = (np.floor(corners.min(0) / UNIT).astype(int),
                               np.ceil(corners.max(0) / UNIT).astype(int) + 2)
         rows, cols = np.mgrid[max(r0, 0):min(r1, self.room.shape[0]),
@@ -709,7 +717,7 @@ class _Furnisher:
 
     def _cover(self, part: _Part) -> tuple[int, int, int, int]:
         """(r0, r1, c0, c1): every cell the footprint overlaps, end-exclusive."""
-        corners = part.item().corners()
+        corners = part.corners
         (x0, z0), (x1, z1) = corners.min(0), corners.max(0)
         c0, c1 = int(np.floor(x0 / UNIT + 1e-6)) + 1, int(np.ceil(x1 / UNIT - 1e-6)) + 1
         r0, r1 = int(np.floor(z0 / UNIT + 1e-6)) + 1, int(np.ceil(z1 / UNIT - 1e-6)) + 1
@@ -719,7 +727,7 @@ class _Furnisher:
         """Place a group of furniture parts if it is inside the room, clear of everything, and keeps
         the room's floor in one piece. ``front`` is the (r0, r1, c0, c1) strip to keep clear."""
         cells, covers = [], []
-        allowed = (self.room >= 0) & ~self.wall & ~self.opening
+        allowed = self.furniture_allowed
         for part in parts:
             r0, r1, c0, c1 = self._cover(part)
             block = self.room[r0:r1, c0:c1]
@@ -950,7 +958,7 @@ class _Furnisher:
         block = (slice(r0, r1), slice(c0, c1))
         if np.any(self.room[block] != room) or np.any(self.occupied[block] | self.reserved[block]):
             return False
-        cells = self._paint_cells(part, (self.room >= 0) & ~self.wall)
+        cells = self._paint_cells(part, self.obstacle_allowed)
         if cells.size == 0 or not self._keeps_room_whole(room, cells):
             return False
         self.obstacle.reshape(-1)[cells] = len(self.clutter)
