@@ -184,9 +184,10 @@ def test_single_particle_draws_follow_the_weights() -> None:
 
 
 def test_sampling_tables_never_select_a_zero_probability_outcome() -> None:
-    # 0.1 + 0.2 + 0.7 rounds below 1 in floating point; the trailing 0 must stay unreachable.
-    cum = cumulative(np.array([[0.1, 0.2, 0.7, 0.0], [0.0, 2.0, 0.0, 2.0]]))
-    np.testing.assert_array_equal(cum[0, 2:], [1.0, 1.0])
-    np.testing.assert_allclose(cum[1], [0.0, 0.5, 0.5, 1.0])
+    # Ten 0.1s sum to 0.9999999999999999; the trailing 0 must stay unreachable all the same.
+    cum = cumulative(np.array([0.1] * 10 + [0.0]))
+    assert cum[-2] == cum[-1] == 1.0
     u = np.nextafter(1.0, 0.0)  # the largest draw rng.random() can return
-    assert np.searchsorted(cum[0], u, side="right") == 2
+    assert np.searchsorted(cum, u, side="right") == 9
+    rows = cumulative(np.array([[0.0, 2.0, 0.0, 2.0], [1.0, 0.0, 0.0, 0.0]]))
+    np.testing.assert_allclose(rows, [[0.0, 0.5, 0.5, 1.0], [1.0, 1.0, 1.0, 1.0]])
