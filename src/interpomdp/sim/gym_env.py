@@ -123,7 +123,8 @@ class HouseSearchEnv(gym.Env):
         episode = (options or {}).get("episode")
         if episode is None:
             episode = episode_for(self.grid, episode_seed, self.config)
-        elif episode.grid.shape != self.grid.shape or len(episode.targets) != self.num_targets:
+        elif (episode.grid.name, episode.grid.shape) != (self.grid.name, self.grid.shape) or len(
+                episode.targets) != self.num_targets:
             raise ConfigError(f"the episode's house or target count ({len(episode.targets)}) "
                               "does not match this environment's")
         self._sim = Simulator(episode, self.config.sim, np.random.default_rng([episode_seed, 2]))

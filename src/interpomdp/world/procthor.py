@@ -297,10 +297,11 @@ class _Parser:
         if not isinstance(metadata, dict):
             raise self.fail("metadata", f"expected an object, got {type(metadata).__name__}")
         agent = metadata.get("agent")
-        if not isinstance(agent, dict) or not isinstance(agent.get("position"), dict):
+        if agent is None:
             return None
-        pos, rot = agent["position"], agent.get("rotation") or {}
-        try:
-            return float(pos["x"]), float(pos["z"]), float(rot.get("y", 0.0))
-        except (KeyError, TypeError, ValueError):
-            return None
+        where = "metadata.agent"
+        x, z = self.point(self.field(agent, "position", dict, where), f"{where}.position")
+        rotation = agent.get("rotation") or {}
+        if not isinstance(rotation, dict):
+            raise self.fail(f"{where}.rotation", f"expected an object, got {rotation!r:.60}")
+        return x, z, self.optional_number(rotation, "y", f"{where}.rotation")
