@@ -259,3 +259,20 @@ def test_houses_do_not_depend_on_the_interpreter_hash_seed():
         digests.add(out.stdout.strip())
     here = hashlib.sha256(json.dumps(generate_house(11), sort_keys=True).encode()).hexdigest()
     assert digests == {here}
+
+
+def test_the_generator_plans_on_exactly_the_grid_the_loader_builds():
+    """The guarantees rest on this: the generator's own raster is HouseGrid's, cell for cell."""
+    from interpomdp.world import generator
+
+    catalogue = generator._catalogue(default_assets())
+    for seed in (0, 12, 57):
+        rng = np.random.default_rng(seed)
+        config = GeneratorConfig()
+        furnisher = generator._Furnisher(generator._floor_plan(rng, config), catalogue, config,
+                                         rng)
+        grid = HouseGrid.from_house(house_from_json(furnisher.run()))
+        for layer in ("room", "wall", "opening", "furniture", "obstacle"):
+            mine, theirs = getattr(furnisher, layer), getattr(grid, layer)
+            assert mine.shape == theirs.shape, layer
+            assert np.array_equal(mine, theirs), f"seed {seed}: {layer} layers differ"
