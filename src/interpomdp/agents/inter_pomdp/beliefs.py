@@ -95,13 +95,13 @@ class ObstacleBelief:
     def probability(self) -> np.ndarray:
         """P(obstacle) per cell."""
         if self.use_particles:
-            return np.tensordot(self.belief.weights, self.belief.states.astype(float), axes=1)
+            return self.belief.mean()
         occ = self.occupancy
         p = np.where(occ.unknown, self.density * 1.6, 0.0)
         return np.where(occ.obstacle, 1.0, p)
 
     def sample(self, rng: np.random.Generator) -> int:
-        return int(self.belief.sample_indices(rng, 1)[0])
+        return self.belief.sample_index(rng)
 
     def layout(self, k: int) -> np.ndarray:
         return self.belief.states[k]
