@@ -71,8 +71,8 @@ class Item:
         hw, hd = self.size[0] / 2, self.size[1] / 2
         local = np.array([[-hw, -hd], [hw, -hd], [hw, hd], [-hw, hd]])
         t = np.deg2rad(self.yaw)
-        # Unity yaw turns +z towards +x (clockwise seen from above, x right / z up)
-        rot = np.array([[np.cos(t), np.sin(t)], [-np.sin(t), np.cos(t)]])
+        # Unity yaw turns local +z towards +x: (0, 1) -> (sin t, cos t), (1, 0) -> (cos t, -sin t)
+        rot = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
         return local @ rot + np.asarray(self.center)
 
 

@@ -63,6 +63,7 @@ def house_from_json(
 
 class _Parser:
     def __init__(self, data: Any, source: str, assets: AssetDatabase):
+        self._room_cache: dict[tuple[float, float], str] = {}
         self.data = data
         self.source = source
         self.assets = assets
@@ -218,6 +219,7 @@ class _Parser:
 
     def objects(self, rooms: tuple[Room, ...]):
         raw = self.field(self.data, "objects", list, "house")
+        self._prefill_rooms(raw, rooms)
         furniture, objects, obstacles, elevated = [], [], [], []
         for i, o in enumerate(raw):
             where = f"objects[{i}]"
@@ -282,7 +284,37 @@ class _Parser:
     def height(self, o: dict, where: str) -> float:
         return self.optional_number(o["position"], "y", f"{where}.position")
 
+    def _prefill_rooms(self, raw: list, rooms: tuple[Room, ...]) -> None:
+        """One vectorised point-in-polygon pass per room over every well-formed object position."""
+        points: list[tuple[float, float]] = []
+        stack = list(raw)
+        while stack:
+            o = stack.pop()
+            if not isinstance(o, dict):
+                continue
+            pos = o.get("position")
+            try:
+                point = (float(pos["x"]), float(pos["z"]))
+            except (TypeError, KeyError, ValueError, OverflowError):
+                point = None  # the object's own parse reports what is wrong with it
+            if point is not None and np.isfinite(point).all():
+                points.append(point)
+            kids = o.get("children")
+            if isinstance(kids, list):
+                stack.extend(kids)
+        if not points:
+            return
+        pts = np.asarray(points)
+        found = np.full(len(pts), -1)
+        for i in range(len(rooms) - 1, -1, -1):  # the first room listed wins, as in room_of
+            found[points_in_polygon(pts, rooms[i].polygon)] = i
+        for p, k in zip(points, found, strict=True):
+            if k >= 0:
+                self._room_cache[p] = rooms[k].id
+
     def room_of(self, point: tuple[float, float], rooms: tuple[Room, ...]) -> str | None:
+        if point in self._room_cache:
+            return self._room_cache[point]
         p = np.asarray([point])
         for r in rooms:
             if points_in_polygon(p, r.polygon)[0]:
