@@ -74,12 +74,13 @@ def _load(path: Path | None, seed: int | None) -> tuple[House, str]:
     try:
         return generated_house(seed), label
     except HouseError as exc:
-        raise HouseError(f"{label}: {exc}") from None
+        raise HouseError(f"{label}: {str(exc).removeprefix(f'generated-{seed}: ')}") from None
 
 
 def checked_grid(house: House, label: str, cell: float) -> tuple[HouseGrid, np.ndarray]:
     """Rasterise and check connectivity; the grid and the cells reachable with the house's own
     floor obstacles in place. Raises :class:`HouseError` naming ``label``."""
+
     def problem(exc: HouseError) -> str:
         return str(exc).removeprefix(f"{house.name}: ")
 
