@@ -49,6 +49,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interpomdp: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader of our output went away (``... | head``)
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":
