@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import logging
 from abc import abstractmethod
+from collections import Counter
 
 import numpy as np
 from scipy import ndimage
@@ -28,6 +29,8 @@ from interpomdp.maps.viewpoints import facing, viewpoints
 from interpomdp.sim.robot import Observation, Robot
 
 log = logging.getLogger(__name__)
+
+MAX_APPROACHES = 3  # walks up to one sighting before it is left to the regular search
 
 
 class Driver:
@@ -114,7 +117,7 @@ class LocationVisitor(Agent):
         self.codes = known.plan.visibility_codes()
         self.dead = np.zeros(len(self.semantic), bool)  # nothing more to see there, or unreachable
         self.sightings: dict[str, list[tuple[int, int]]] = {}  # targets seen beyond found range
-        self.approached: set[tuple[int, int]] = set()  # sightings walked up to already
+        self.approached: Counter[tuple[int, int]] = Counter()  # walks up to each sighting
         self.setup(known)
         while not robot.done and robot.found != set(known.target_types):
             if not self._next_visit():
@@ -139,10 +142,12 @@ class LocationVisitor(Agent):
 
     def _next_visit(self) -> bool:
         sighted = [c for t in self.remaining for c in self.sightings.pop(t, [])
-                   if c not in self.approached]
+                   if self.approached[c] < MAX_APPROACHES]
         if sighted:
-            self.approached.update(sighted)  # one approach per sighting: no loop on a bad view
-            goal = self._cells_goal(np.array(sighted))
+            here = np.array(self.robot.pose.cell)
+            cell = min(sighted, key=lambda c: np.hypot(*(np.array(c) - here)))
+            self.approached[cell] += 1  # bounded: a view that keeps missing it is given up
+            goal = self._cells_goal(np.array([cell]))
             if goal.any() and self.driver.drive(goal):
                 self._sense()
             return True
