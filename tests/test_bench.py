@@ -145,3 +145,18 @@ def test_a_variant_label_runs_its_method_with_its_own_options(tmp_path):
     assert "Greedy (all-likely)" in table
     with pytest.raises(ConfigError, match="NAME@LABEL"):
         BenchConfig(methods=("nope@x",))
+
+
+def test_scheduler_address_runs_the_bench_on_that_cluster(tmp_path, monkeypatch):
+    distributed = pytest.importorskip("distributed")
+    config = BenchConfig(trials=1, methods=("oracle", "greedy"), step_limit=200)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=":0") as cluster:
+        result = run_bench([str(SMALL)], config, tmp_path / "remote",
+                           scheduler=cluster.scheduler_address)
+        with distributed.Client(cluster) as client:
+            assert client.run(lambda: 1)  # the cluster is still up: the bench only disconnected
+    assert result.ran == 2 and not result.failed
+    monkeypatch.setattr("interpomdp.eval.executors.CONNECT_TIMEOUT", "1s")
+    with pytest.raises(ConfigError, match="cannot reach the Dask scheduler"):
+        run_bench([str(SMALL)], config, tmp_path / "nowhere", scheduler="tcp://127.0.0.1:9")

@@ -19,6 +19,7 @@ from interpomdp.errors import ConfigError
 log = logging.getLogger(__name__)
 
 Outcome = tuple[int, Any, BaseException | None]
+CONNECT_TIMEOUT = "10s"  # how long to wait for a --scheduler before giving up
 
 
 def run_serial(fn: Callable, calls: Sequence[tuple]) -> Iterator[Outcome]:
@@ -43,7 +44,7 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
         raise ConfigError(f"the Dask executor needs the 'distributed' package ({exc})") from None
     if scheduler is not None:
         try:
-            client = Client(scheduler, timeout="20s")
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT)
         except (OSError, TimeoutError, ValueError) as exc:
             raise ConfigError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from None
         try:
