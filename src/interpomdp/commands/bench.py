@@ -20,7 +20,9 @@ from interpomdp.eval.bench import (
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "bench", help="benchmark methods on houses (Table I, Figure 3)", description=__doc__)
+        "bench", help="benchmark methods on houses (Table I, Figure 3)",
+        description="Run every (house, trial, method) episode of the paper's Table I protocol and "
+                    "write DIR/episodes.jsonl, table.md, summary.json and aggregate.png.")
     houses = parser.add_mutually_exclusive_group()
     houses.add_argument("--houses", nargs="+", metavar="PATH",
                         help="ProcTHOR house JSON files or folders of them")
