@@ -31,6 +31,8 @@ from interpomdp.sim.robot import TURN_LEFT, Observation, Robot
 
 log = logging.getLogger(__name__)
 
+MAX_VIEW_TARGETS = 24  # cells of a location sampled to find its viewpoints
+
 
 @dataclass(frozen=True)
 class InterPOMDPOptions:
@@ -67,7 +69,7 @@ class _Mission:
     landmark_types: list[str] = field(default_factory=list)
     landmarks_used: int = 0  # landmarks of the semantic map already folded into b'
     searched: set[int] = field(default_factory=set)  # flat cells a Search was made from
-    vp_cache: dict[int, np.ndarray] = field(default_factory=dict)
+    vp_cache: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     graph: NavGraph | None = None
     graph_key: tuple = ()
     risk: np.ndarray | None = None  # expected obstacles ahead of each pose
@@ -213,11 +215,16 @@ class InterPOMDPAgent(Agent):
         return m.graph
 
     def _viewpoint_mask(self, m: _Mission, loc: int, codes: np.ndarray) -> np.ndarray:
+        return self._viewpoints(m, loc, codes)[0] & ~m.occ.blocked
+
+    def _viewpoints(self, m: _Mission, loc: int, codes: np.ndarray):
+        """(mask, share): where the location can be seen from, and what share of it each cell sees."""
         if loc not in m.vp_cache:
-            mask, _ = viewpoints(codes, m.sem.locations[loc].cells, ~m.occ.static_blocked,
-                                 m.robot.known.depth_cells)
-            m.vp_cache[loc] = mask
-        return m.vp_cache[loc] & ~m.occ.blocked
+            cells = m.sem.locations[loc].cells
+            mask, coverage = viewpoints(codes, cells, ~m.occ.static_blocked,
+                                        m.robot.known.depth_cells, max_targets=MAX_VIEW_TARGETS)
+            m.vp_cache[loc] = (mask, coverage / min(len(cells), MAX_VIEW_TARGETS))
+        return m.vp_cache[loc]
 
     def _shortlist(self, m: _Mission, mass: np.ndarray, from_robot: np.ndarray,
                    codes: np.ndarray) -> tuple[list[int], list[int]]:
@@ -241,6 +248,11 @@ class InterPOMDPAgent(Agent):
             if loc not in chosen:
                 chosen.append(loc)
         return chosen, [reach[loc][0] for loc in chosen]
+
+    def _view_share(self, m: _Mission, loc: int, cell: int, codes: np.ndarray) -> float:
+        """The share of a location one look from its viewpoint ``cell`` takes in (at most the fan)."""
+        share = float(self._viewpoints(m, loc, codes)[1].reshape(-1)[cell])
+        return min(1.0, share)
 
     def _plan_high(self, m: _Mission, remaining: list[int]):
         opts = self.options
@@ -277,8 +289,10 @@ class InterPOMDPAgent(Agent):
         if here in m.searched:
             near[k] = False  # a second Search from the same spot shows nothing new
         found_bits = sum(1 << i for i, t in enumerate(m.targets) if t in robot.found)
-        costs = HighLevelCosts(np.array(candidates), cost, near,
-                               refined[:, candidates] if len(remaining) else refined[:, :0])
+        share = np.array([self._view_share(m, c, r, codes) for c, r in zip(candidates, reps,
+                                                                            strict=True)])
+        costs = HighLevelCosts(np.array(candidates), cost, near, refined[:, candidates],
+                               p_sense=np.clip(0.95 * share, 0.05, 0.95))
         model = HighLevelModel(costs, len(m.targets), found_bits, find_reward=opts.find_reward)
         hooks = SearchHooks(
             q_init=model.q_init if opts.use_q_init else None,

@@ -22,14 +22,15 @@ class HighLevelCosts:
     candidates: np.ndarray  # (K,) location indices
     cost: np.ndarray  # (K+1, K+1) expected primitive cost (steps + 10 x expected collisions)
     near: np.ndarray  # (K+1, K) bool: Search from node m looks over candidate k
-    mass: np.ndarray  # (T, K) refined belief b' of each remaining target at each candidate
+    mass: np.ndarray  # (T, K) refined belief b' of each target at each candidate
+    p_sense: np.ndarray  # (K,) chance one Sense on arrival sees a target that is there
     search_cost: float = 12.0
 
 
 class HighLevelModel:
     """Generative model of the high level for :class:`interpomdp.planning.POUCT`."""
 
-    def __init__(self, costs: HighLevelCosts, n_targets: int, found: int, p_sense: float = 0.9,
+    def __init__(self, costs: HighLevelCosts, n_targets: int, found: int,
                  p_search: float = 0.6, find_reward: float = 100.0):
         self.c = costs
         self.k = len(costs.candidates)
@@ -37,7 +38,7 @@ class HighLevelModel:
         self.n_targets = n_targets
         self.all_found = (1 << n_targets) - 1
         self.found0 = found
-        self.p_sense, self.p_search = p_sense, p_search
+        self.p_sense, self.p_search = costs.p_sense.tolist(), p_search
         self.find_reward = find_reward
         self.actions = list(range(self.k + 3))
         self._legal: dict[tuple[int, int], list[int]] = {}
@@ -64,7 +65,8 @@ class HighLevelModel:
         if action == self.declare:
             return state, 0, (100.0 if found == self.all_found else -100.0), True
         if action == self.sense:
-            hit = [i for i, loc in locs if loc == node and rng.random() < self.p_sense]
+            p = self.p_sense[node] if node < self.k else 0.0
+            hit = [i for i, loc in locs if loc == node and rng.random() < p]
             reward = -1.0
         else:
             near = self.c.near[node]
@@ -91,11 +93,11 @@ class HighLevelModel:
         mass = self.remaining_mass(found)
         gain = self.find_reward
         q = np.empty(self.k + 3)
-        q[: self.k] = gain * self.p_sense * mass - 1.0 - self.c.cost[node, : self.k]
+        q[: self.k] = gain * self.c.p_sense * mass - 1.0 - self.c.cost[node, : self.k]
         if node < self.k:
             q[node] = -50.0  # staying put is what Sense and Search are for
         here = mass[node] if node < self.k and not sensed else 0.0
-        q[self.sense] = gain * self.p_sense * here - 1.0
+        q[self.sense] = gain * (self.p_sense[node] if node < self.k else 0.0) * here - 1.0
         q[self.search] = gain * self.p_search * float(mass[self.c.near[node]].sum()) \
             - self.c.search_cost
         q[self.declare] = 100.0 if found == self.all_found else -100.0
