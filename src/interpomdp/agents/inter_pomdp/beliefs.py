@@ -59,7 +59,7 @@ class ObstacleBelief:
     """
 
     def __init__(self, occupancy: OccupancyMap, rng: np.random.Generator, n: int = 48,
-                 density: float = 0.02, particles: bool = True):
+                 density: float = 0.03, particles: bool = True):
         self.occupancy = occupancy
         self.n = n
         self.density = density
@@ -71,9 +71,10 @@ class ObstacleBelief:
     def _sample(self, m: int) -> np.ndarray:
         occ = self.occupancy
         unknown = occ.unknown
-        seeds = (self.rng.random((m, *unknown.shape)) < self.density / 2) & unknown
-        grow = self.rng.random((m, 1, 1)) < 0.5
-        blobs = np.where(grow, ndimage.binary_dilation(seeds, np.ones((1, 2, 2), bool)), seeds)
+        # blob seeds; half of them grow to 2 x 2 cells, so a seed covers 2.5 cells on average
+        seeds = (self.rng.random((m, *unknown.shape)) < self.density / 2.5) & unknown
+        grow = seeds & (self.rng.random(seeds.shape) < 0.5)
+        blobs = seeds | ndimage.binary_dilation(grow, np.ones((1, 2, 2), bool))
         return (blobs & unknown) | occ.obstacle
 
     def update(self) -> None:
@@ -97,7 +98,7 @@ class ObstacleBelief:
         if self.use_particles:
             return self.belief.mean()
         occ = self.occupancy
-        p = np.where(occ.unknown, self.density * 1.6, 0.0)
+        p = np.where(occ.unknown, self.density, 0.0)
         return np.where(occ.obstacle, 1.0, p)
 
     def sample(self, rng: np.random.Generator) -> int:
