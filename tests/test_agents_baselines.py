@@ -11,9 +11,10 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from interpomdp.agents.cos_pomdp import CorrelationalBelief, CorrelationModel
+from interpomdp.agents.cos_pomdp import CorrelationalBelief
 from interpomdp.agents.csg_tl import CSGTLAgent, known_house
 from interpomdp.eval.runner import RunConfig, episode_for, load_grid, run_episode
+from interpomdp.knowledge.correlations import CorrelationModel
 from interpomdp.sim.robot import Detection, Observation
 from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
 
