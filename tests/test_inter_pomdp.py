@@ -70,3 +70,26 @@ def test_run_cli_unknown_target_is_one_line_error(capsys):
     assert main(["run", "--house", str(SMALL), "--targets", "Unicorn"]) != 0
     err = capsys.readouterr().err.strip()
     assert "Unicorn" in err and "\n" not in err
+
+
+@pytest.mark.parametrize("suffix", [".gif", ".mp4"])
+def test_episode_animation(grid, tmp_path, suffix):
+    from interpomdp.viz.episode import render_episode
+
+    outcome = run_episode(grid, "greedy", seed=1)
+    out = render_episode(outcome, tmp_path / f"episode{suffix}", frames=3)
+    assert out.stat().st_size > 5_000
+    if suffix == ".gif":
+        from PIL import Image
+
+        with Image.open(out) as im:
+            assert im.n_frames == 3
+
+
+def test_render_rejects_unknown_format(grid, tmp_path):
+    from interpomdp.errors import ConfigError
+    from interpomdp.viz.episode import render_episode
+
+    outcome = run_episode(grid, "greedy", seed=1)
+    with pytest.raises(ConfigError, match=r"\.png, \.gif or \.mp4"):
+        render_episode(outcome, tmp_path / "episode.jpg")
