@@ -23,6 +23,7 @@ from interpomdp.agents.visiting import LocationVisitor, location_prior
 from interpomdp.knowledge.relations import RelationModel, make_relation_model
 from interpomdp.maps.semantic import SemanticMap
 from interpomdp.sim.robot import KnownMap
+from interpomdp.world.assets import DATA_DIR
 from interpomdp.world.house import Connection, House, Item, Room
 
 log = logging.getLogger(__name__)
@@ -30,20 +31,23 @@ _warned: set[str] = set()
 
 
 MODEL_ENV = "INTERPOMDP_RELATION_MODEL"  # default checkpoint of the learned model
+SHIPPED_MODEL = DATA_DIR.parent / "models" / "csg-gatv2.pt"  # trained at the paper's settings
 
 
 def scene_graph_model(backend: str = "learned", path: str | None = None) -> RelationModel:
     """The relation model CSG-TL scores links with.
 
-    The learned model's checkpoint is ``path``, else ``$INTERPOMDP_RELATION_MODEL``; with neither,
-    the ``commonsense`` table stands in (logged once). A checkpoint that is named but cannot be
-    loaded is an error, never a silent substitute.
+    The learned model's checkpoint is ``path``, else ``$INTERPOMDP_RELATION_MODEL``, else the one
+    shipped in ``interpomdp/data/models``; with none, the ``commonsense`` table stands in (logged
+    once). A checkpoint that is named but cannot be loaded is an error, never a silent substitute.
     """
     if backend == "commonsense":
         return make_relation_model("commonsense", strict=False)
     if backend != "learned":
         return make_relation_model(backend)
     path = path or os.environ.get(MODEL_ENV)
+    if not path and SHIPPED_MODEL.exists():
+        path = str(SHIPPED_MODEL)
     if not path:
         return _fallback(backend, f"no checkpoint given (set ${MODEL_ENV} or model_path)")
     return make_relation_model("learned", path=path, strict=False)

@@ -49,7 +49,7 @@ class InterPOMDPOptions:
     use_informed_rollout: bool = True  # high-level rollouts follow b' and the costs
     use_particles: bool = True  # particle obstacle belief (False: the per-cell histogram)
     low_level_pomcp: bool = True  # POMCP over primitives (False: follow the A* field)
-    n_particles: int = 32
+    n_particles: int = 64
     clutter_density: float = 0.03  # prior share of unseen floor cells holding an obstacle
     floor_weight: float = 0.05  # prior affinity of a room's floor against furniture
     exhausted_share: float = 0.1  # a location with less of it unseen is not visited again

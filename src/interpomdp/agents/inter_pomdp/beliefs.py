@@ -48,6 +48,9 @@ class TargetBeliefs:
         self.b /= self.b.sum(1, keepdims=True)
 
 
+PRIOR_PARTICLES = 16.0
+
+
 class ObstacleBelief:
     """Particles over the floor obstacles in cells not yet seen, from a clutter prior.
 
@@ -89,17 +92,39 @@ class ObstacleBelief:
             self.belief = ParticleBelief(fixed, weights)
             if self.belief.ess() < self.n / 2:
                 self.belief.resample(self.rng)
+                self._diversify()
             self.belief.reinvigorate(lambda rng, m: self._sample(m), self.rng, fraction=0.1)
         else:
             self.belief = ParticleBelief(self._sample(self.n))
 
-    def probability(self) -> np.ndarray:
-        """P(obstacle) per cell."""
-        if self.use_particles:
-            return self.belief.mean()
+    def _diversify(self) -> None:
+        """Redraw every particle away from the obstacles found so far.
+
+        Under the blob prior only the unseen cells next to a discovered obstacle learn anything from
+        what was seen; elsewhere the posterior is the prior. Resampling copies a few layouts many
+        times, so those cells are drawn afresh, which keeps the particles' spread honest there.
+        """
         occ = self.occupancy
-        p = np.where(occ.unknown, self.density, 0.0)
-        return np.where(occ.obstacle, 1.0, p)
+        informed = ndimage.binary_dilation(occ.obstacle, np.ones((3, 3), bool)) & occ.unknown
+        fresh = self._sample(self.belief.n)
+        states = np.where(informed[None], self.belief.states, fresh)
+        self.belief = ParticleBelief(states, self.belief.weights)
+
+    def probability(self) -> np.ndarray:
+        """P(obstacle) per cell.
+
+        From particles, their weighted mean shrunk towards the prior by ``PRIOR_PARTICLES``
+        pseudo-particles: a few dozen layouts leave most unseen cells empty in every one of them by
+        chance, which would make those cells look certainly free to the cost field.
+        """
+        occ = self.occupancy
+        prior = np.where(occ.unknown, self.density, 0.0)
+        if self.use_particles:
+            n, a = self.belief.n, PRIOR_PARTICLES
+            p = (n * self.belief.mean() + a * prior) / (n + a)
+        else:
+            p = prior
+        return np.where(occ.obstacle, 1.0, np.where(occ.unknown, p, 0.0))
 
     def sample(self, rng: np.random.Generator) -> int:
         return self.belief.sample_index(rng)
