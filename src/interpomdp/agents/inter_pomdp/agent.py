@@ -207,7 +207,7 @@ class InterPOMDPAgent(Agent):
     # -- low-level costs, propagated up -------------------------------------------------------------
 
     def _nav_graph(self, m: _Mission) -> NavGraph:
-        key = (m.occ.version, m.obstacles.belief is not None and id(m.obstacles.belief))
+        key = (m.occ.version, m.obstacles.version)
         if m.graph is None or key != m.graph_key:
             extra = COLLISION * np.where(m.occ.unknown, m.obstacles.probability(), 0.0)
             m.graph = NavGraph(m.occ.blocked, extra)

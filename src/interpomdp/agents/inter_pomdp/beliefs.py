@@ -68,7 +68,7 @@ class ObstacleBelief:
         self.density = density
         self.use_particles = particles
         self.rng = rng
-        self._seen_version = -1
+        self.version = 0  # bumps with every update, so cost fields know when to refresh
         self.belief = ParticleBelief(self._sample(n))
 
     def _sample(self, m: int) -> np.ndarray:
@@ -82,6 +82,7 @@ class ObstacleBelief:
 
     def update(self) -> None:
         """Condition on every cell seen or bumped so far."""
+        self.version += 1
         occ = self.occupancy
         known = occ.seen | occ.obstacle
         states = self.belief.states
