@@ -17,7 +17,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
 from interpomdp.agents.base import Agent, execute
-from interpomdp.maps.navigation import NavGraph, _primitive
+from interpomdp.maps.navigation import NavGraph, primitive_between
 from interpomdp.sim.robot import Pose, Robot
 from interpomdp.world.episode import Episode
 from interpomdp.world.grid import HEADINGS
@@ -149,5 +149,5 @@ class OracleAgent(Agent):
                     legs.append(leg)
                 leg = []
             else:
-                leg.append(_primitive(a % n, b % n))
+                leg.append(primitive_between(a % n, b % n))
         return legs

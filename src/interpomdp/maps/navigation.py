@@ -117,10 +117,11 @@ class NavGraph:
         while states[-1] != start:
             states.append(int(pred[states[-1]]))
         states.reverse()
-        return [_primitive(a, b) for a, b in itertools.pairwise(states)]
+        return [primitive_between(a, b) for a, b in itertools.pairwise(states)]
 
 
-def _primitive(a: int, b: int) -> int:
+def primitive_between(a: int, b: int) -> int:
+    """The primitive that takes pose-graph state ``a`` to its neighbour ``b`` (state = cell * 8 + heading)."""
     if a // 8 != b // 8:
         return MOVE_AHEAD
     return TURN_LEFT if (b % 8) == (a % 8 + 1) % 8 else TURN_RIGHT
