@@ -1,6 +1,6 @@
 """The high-level POMDP: where the remaining targets are, over a shortlist of search locations.
 
-State ``(node, locs, found, sensed)``: the robot's node (a candidate index, or ``K`` for where it
+State ``(node, locs, found, sensed, visited)``: the robot's node (a candidate index, or ``K`` for where it
 stands now), each remaining target's location (a candidate index, or -1 for "elsewhere"), a bit mask of
 the targets found, and whether the robot has sensed at its node since arriving. Actions: Navigate(k) for
 the ``K`` candidates, then Sense, Search, Declare. Rewards are the paper's (+100 / -100 Declare, -1 per
@@ -45,7 +45,7 @@ class HighLevelModel:
 
     def legal_actions(self, state) -> list[int]:
         """Navigate elsewhere; Sense only where not yet sensed; Search only where it shows something."""
-        node, _, _, sensed = state
+        node, _, _, sensed, _ = state
         key = (node, sensed)
         if key not in self._legal:
             acts = [a for a in range(self.k) if a != node]
@@ -58,10 +58,10 @@ class HighLevelModel:
         return self._legal[key]
 
     def step(self, state, action: int, rng: np.random.Generator):
-        node, locs, found, _ = state
+        node, locs, found, _, visited = state
         if action < self.k:
             cost = float(self.c.cost[node, action]) if action != node else 0.0
-            return (action, locs, found, 0), 0, -1.0 - cost, False
+            return (action, locs, found, 0, visited | 1 << action), 0, -1.0 - cost, False
         if action == self.declare:
             return state, 0, (100.0 if found == self.all_found else -100.0), True
         if action == self.sense:
@@ -79,7 +79,7 @@ class HighLevelModel:
         if new:
             locs = tuple((i, loc) for i, loc in locs if not (new >> i) & 1)
             reward += self.find_reward * bin(new).count("1")
-        return (node, locs, found | new, 1), new, reward, False
+        return (node, locs, found | new, 1, visited), new, reward, False
 
     # -- domain knowledge from the low level ------------------------------------------------------
 
@@ -89,7 +89,7 @@ class HighLevelModel:
 
     def q_init(self, state, depth, actions, context):
         """Q_init(h, a) from the low-level costs and b' (the paper's domain-knowledge UCT)."""
-        node, _, found, sensed = state
+        node, _, found, sensed, _ = state
         mass = self.remaining_mass(found)
         gain = self.find_reward
         q = np.empty(self.k + 3)
@@ -105,15 +105,15 @@ class HighLevelModel:
 
     def rollout(self, state, depth, context, rng: np.random.Generator) -> int:
         """Informed rollout: declare when done, sense on arrival, else go where b' per cost is high."""
-        node, _, found, sensed = state
+        node, _, found, sensed, visited = state
         if found == self.all_found:
             return self.declare
         if not sensed:
             return self.sense
         mass = self.remaining_mass(found)
         score = mass / (1.0 + self.c.cost[node, : self.k] / 10.0)
-        if node < self.k:
-            score[node] = 0.0
+        if visited:  # a rollout looks at each place once
+            score = score * [not (visited >> k) & 1 for k in range(self.k)]
         total = score.sum()
         if total <= 0:
             return self.uniform_rollout(state, depth, context, rng)
@@ -142,4 +142,4 @@ class RootBelief:
         locs = tuple(
             (i, int(self.slot[np.searchsorted(self.cum[j], u[j], side="right")]))
             for j, i in enumerate(self.remaining))
-        return (self.k, locs, self.found, 1)  # the robot has just sensed where it stands
+        return (self.k, locs, self.found, 1, 0)  # the robot has just sensed where it stands
