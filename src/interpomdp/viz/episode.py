@@ -16,16 +16,20 @@ from interpomdp.errors import ConfigError
 from interpomdp.viz.house import ZORDER, draw_house, house_figure
 
 
-def _draw_frame(ax, outcome, upto: int | None, heat: np.ndarray | None) -> None:
+def _draw_frame(ax, outcome, upto: int | None, heat: np.ndarray | None):
+    """Draw one frame; returns the heat-map image (for a colour bar) or None."""
     sim = outcome.simulator
     grid = sim.episode.grid
     draw_house(ax, grid.house, grid, show_obstacles=True, show_objects=False)
     geo = grid.geometry
+    image = None
     if heat is not None and heat.max() > 0:
         x0, z0 = geo.origin
         extent = (x0, x0 + geo.shape[1] * geo.cell, z0, z0 + geo.shape[0] * geo.cell)
-        ax.imshow(np.ma.masked_less_equal(heat, 0), origin="lower", extent=extent, cmap="hot_r",
-                  alpha=0.55, zorder=ZORDER["overlay"], interpolation="nearest")
+        # a few cells hold most of the mass: clip the scale so the rest of the belief shows too
+        vmax = float(np.quantile(heat[heat > 0], 0.95))
+        image = ax.imshow(np.ma.masked_less_equal(heat, 0), origin="lower", extent=extent, cmap="hot_r",
+                  alpha=0.55, zorder=ZORDER["overlay"], interpolation="nearest", vmin=0.0, vmax=vmax)
     poses = sim.trajectory[: None if upto is None else upto + 1]
     pts = np.array([geo.to_world(p.row, p.col) for p in poses])
     ax.plot(pts[:, 0], pts[:, 1], color="red", lw=1.6, zorder=ZORDER["overlay"] + 1)
@@ -50,6 +54,7 @@ def _draw_frame(ax, outcome, upto: int | None, heat: np.ndarray | None) -> None:
                  f"{'success' if r['success'] else 'failure'}, {r['total']['nav_steps']} steps, "
                  f"{r['total']['collisions']} collisions, {r['total']['detections']} detections",
                  fontsize=9)
+    return image
 
 
 def render_episode(outcome, out_path: str | Path, frames: int = 60, fps: int = 8) -> Path:
@@ -64,7 +69,10 @@ def render_episode(outcome, out_path: str | Path, frames: int = 60, fps: int = 8
     house = outcome.simulator.episode.grid.house
     if suffix == ".png":
         fig, ax = house_figure(house)
-        _draw_frame(ax, outcome, None, heat)
+        image = _draw_frame(ax, outcome, None, heat)
+        if image is not None:
+            fig.colorbar(image, ax=ax, fraction=0.035, pad=0.02,
+                         label="target belief b' per cell (clipped at the 95th percentile)")
         fig.savefig(out, dpi=130, bbox_inches="tight")
         plt.close(fig)
         return out
