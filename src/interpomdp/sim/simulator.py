@@ -59,7 +59,6 @@ class Simulator:
         self.metrics = Metrics(list(episode.targets))
         self.trajectory: list[Pose] = [self.pose]
         self.senses: list[tuple[int, Pose, tuple[str, ...]]] = []  # (trajectory index, pose, found)
-        self.collision_cells: list[tuple[int, int]] = []
 
         objects = grid.house.objects
         self._object_flat = grid.flat(grid.object_cells)
@@ -87,8 +86,7 @@ class Simulator:
             raise EpisodeOver("the mission has ended; no more actions")
 
     def _tick(self) -> None:
-        used = self.metrics.nav_steps + self.metrics.detections
-        if used >= self.config.step_limit and not self.done:
+        if self.steps_left == 0 and not self.done:
             self._end(False, f"step limit of {self.config.step_limit} reached")
 
     def move_ahead(self) -> MoveResult:
@@ -97,8 +95,6 @@ class Simulator:
         self.metrics.count(step=True, collision=blocked is not None)
         if blocked is None:
             self.pose = Pose(*self.pose.ahead(), self.pose.heading)
-        else:
-            self.collision_cells.append(blocked)
         self.trajectory.append(self.pose)
         self._tick()
         return MoveResult(self.pose, blocked is not None, blocked)

@@ -116,9 +116,6 @@ class FloorPlan:
         cells = np.asarray(cells).reshape(-1, 2)
         return cells[:, 0] * self.shape[1] + cells[:, 1]
 
-    def unflat(self, flat: np.ndarray) -> np.ndarray:
-        flat = np.asarray(flat)
-        return np.stack([flat // self.shape[1], flat % self.shape[1]], axis=-1)
 
 
 @dataclass(frozen=True, eq=False)

@@ -100,12 +100,6 @@ class House:
     obstacles: tuple[Item, ...]  # movable floor objects: unknown to the agent
     agent_start: tuple[float, float, float] | None = None  # (x, z, yaw) from the house metadata
 
-    def room(self, room_id: str) -> Room:
-        for room in self.rooms:
-            if room.id == room_id:
-                return room
-        raise KeyError(room_id)
-
     def furniture_by_id(self) -> dict[str, Item]:
         return {f.id: f for f in self.furniture}
 

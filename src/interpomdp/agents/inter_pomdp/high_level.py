@@ -40,7 +40,6 @@ class HighLevelModel:
         self.found0 = found
         self.p_sense, self.p_search = costs.p_sense.tolist(), p_search
         self.find_reward = find_reward
-        self.actions = list(range(self.k + 3))
         self._legal: dict[tuple[int, int], list[int]] = {}
 
     def legal_actions(self, state) -> list[int]:
