@@ -38,8 +38,9 @@ def scene_graph_model(backend: str = "learned", path: str | None = None) -> Rela
     """The relation model CSG-TL scores links with.
 
     The learned model's checkpoint is ``path``, else ``$INTERPOMDP_RELATION_MODEL``, else the one
-    shipped in ``interpomdp/data/models``; with none, the ``commonsense`` table stands in (logged
-    once). A checkpoint that is named but cannot be loaded is an error, never a silent substitute.
+    shipped in ``interpomdp/data/models`` (when torch is installed); with none, the ``commonsense``
+    table stands in (logged once). A checkpoint that is named but cannot be loaded is an error,
+    never a silent substitute.
     """
     if backend == "commonsense":
         return make_relation_model("commonsense", strict=False)
@@ -47,6 +48,11 @@ def scene_graph_model(backend: str = "learned", path: str | None = None) -> Rela
         return make_relation_model(backend)
     path = path or os.environ.get(MODEL_ENV)
     if not path and SHIPPED_MODEL.exists():
+        from interpomdp.knowledge.learned import learned_available
+
+        if not learned_available():
+            return _fallback(backend, "torch / torch-geometric not installed "
+                                      "(pip install 'interpomdp[learned]')")
         path = str(SHIPPED_MODEL)
     if not path:
         return _fallback(backend, f"no checkpoint given (set ${MODEL_ENV} or model_path)")
