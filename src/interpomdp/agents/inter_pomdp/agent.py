@@ -52,7 +52,6 @@ class InterPOMDPOptions:
     n_particles: int = 64
     clutter_density: float = 0.03  # prior share of unseen floor cells holding an obstacle
     floor_weight: float = 0.05  # prior affinity of a room's floor against furniture
-    exhausted_share: float = 0.1  # a location with less of it unseen is not visited again
     find_reward: float = 100.0  # planning reward per target detected in simulation
     memory: str | None = None  # path of a memory map M_m biasing the prior in houses seen before
 
@@ -263,9 +262,8 @@ class InterPOMDPAgent(Agent):
         from_robot = graph.cell_distances(np.array([here]))[0]
         codes = known.plan.visibility_codes(np.where(m.occ.obstacle, 0, -1),
                                             len(known.furniture))
-        # a location is open while a useful part of it is unseen
-        open_ = m.sem.unseen >= np.maximum(2.0, opts.exhausted_share * m.sem.size)
-        mass = refined[remaining].sum(0) * open_
+        # a location is open while any of it is unseen: b' already weighs what is left of it
+        mass = refined[remaining].sum(0) * (m.sem.unseen >= 1)
         candidates, reps = self._shortlist(m, mass, from_robot, codes)
         if not candidates:
             # everything reachable has been looked at in vain: look again, the second time closer
@@ -330,10 +328,13 @@ class InterPOMDPAgent(Agent):
         else:
             reached = self._navigate(m, loc)
             if reached and not robot.done:
+                unseen = m.sem.unseen[loc]
                 self._observe(m, robot.sense())
+                if m.sem.unseen[loc] == unseen:  # clutter hides what is left of it from there
+                    m.beliefs.penalise(loc)
             elif not reached:
                 # no way to see it from here and now: stop proposing it until the map changes
-                m.beliefs.b[:, loc] *= 0.2
+                m.beliefs.penalise(loc)
                 m.vp_cache.pop(loc, None)
 
     def _navigate(self, m: _Mission, loc: int) -> bool:

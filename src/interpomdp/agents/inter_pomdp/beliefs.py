@@ -32,6 +32,11 @@ class TargetBeliefs:
         self.b *= 1.0 - self.p_detect * seen_share[None, :]
         self.b /= np.maximum(self.b.sum(1, keepdims=True), 1e-300)
 
+    def penalise(self, location: int, factor: float = 0.2) -> None:
+        """A visit that could not look at the location: trust it less until the map says otherwise."""
+        self.b[:, location] *= factor
+        self.b /= np.maximum(self.b.sum(1, keepdims=True), 1e-300)
+
     def add_landmark(self, landmark_type: str, location: int) -> None:
         j = self.landmark_index.get(landmark_type)
         if j is not None:
