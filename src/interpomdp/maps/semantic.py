@@ -7,10 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from interpomdp.knowledge.household import FLOOR
 from interpomdp.maps.viewpoints import facing, viewpoints
 from interpomdp.sim.robot import Detection, KnownMap
-
-FLOOR = "Floor"
 
 
 @dataclass(frozen=True)

@@ -51,7 +51,7 @@ class InterPOMDPOptions:
     low_level_pomcp: bool = True  # POMCP over primitives (False: follow the A* field)
     n_particles: int = 64
     clutter_density: float = 0.03  # prior share of unseen floor cells holding an obstacle
-    floor_weight: float = 0.05  # prior affinity of a room's floor against furniture
+    floor_weight: float = 1.0  # scales the relation model's C_of(target | Floor) for a room's floor
     find_reward: float = 100.0  # planning reward per target detected in simulation
     memory: str | None = None  # path of a memory map M_m biasing the prior in houses seen before
 
@@ -128,16 +128,16 @@ class InterPOMDPAgent(Agent):
         occ = OccupancyMap(known)
         sem = SemanticMap(known)
         targets = known.target_types
-        furniture_types = sem.furniture_types
+        places = (*sem.furniture_types, FLOOR)
         room_types = tuple(sorted({r.type for r in known.rooms}))
-        rel = self.relation_model.relations(targets, furniture_types, (), room_types)
-        col = {t: j for j, t in enumerate(furniture_types)}
+        rel = self.relation_model.relations(targets, places, (), room_types)
+        col = {t: j for j, t in enumerate(places)}
         room_col = {t: j for j, t in enumerate(room_types)}
         prior = np.empty((len(targets), len(sem)))
         for loc in sem.locations:
             room_aff = (rel.c_room[:, room_col[known.rooms[loc.room].type]]
                         if loc.room >= 0 else np.full(len(targets), 0.5))
-            of = rel.c_of[:, col[loc.type]] if loc.type != FLOOR else self.options.floor_weight
+            of = rel.c_of[:, col[loc.type]] * (self.options.floor_weight if loc.type == FLOOR else 1.0)
             prior[:, loc.index] = of * room_aff
         prior *= self._memory_weights(known, sem, targets)
         beliefs = TargetBeliefs(prior, (), np.zeros((len(targets), 0)))
