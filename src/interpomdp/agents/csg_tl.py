@@ -19,7 +19,7 @@ import os
 import numpy as np
 from scipy import ndimage
 
-from interpomdp.agents.visiting import LocationVisitor, location_prior
+from interpomdp.agents.visiting import LocationVisitor
 from interpomdp.knowledge.relations import RelationModel, make_relation_model
 from interpomdp.maps.semantic import SemanticMap
 from interpomdp.sim.robot import KnownMap
@@ -96,7 +96,7 @@ def link_scores(semantic: SemanticMap, known: KnownMap, model: RelationModel,
                 targets: list[str]) -> np.ndarray:
     """(T, L) score of each target's link to each search location: the model's scene-graph
     inference for furniture (its room link included), ``C_of(Floor) x C_room`` for room floors."""
-    scores = location_prior(semantic, known, model, targets, normalise=False)
+    scores = semantic.prior(model, targets)
     furniture = model.furniture_scores(known_house(known), targets)
     for j, loc in enumerate(semantic.locations):
         if loc.furniture >= 0:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
-from interpomdp.agents.visiting import LocationVisitor, location_prior
+from interpomdp.agents.visiting import LocationVisitor
 from interpomdp.knowledge.relations import make_relation_model
 
 
@@ -34,7 +34,7 @@ class GreedyAgent(LocationVisitor):
         options = {"strict": False} if self.relations == "commonsense" else {}
         model = make_relation_model(self.relations, **options)
         self.targets = list(known.target_types)
-        self.prior = location_prior(self.semantic, known, model, self.targets)
+        self.prior = self.semantic.prior(model, self.targets)
 
     def belief(self) -> np.ndarray:
         """(T_remaining, L) location belief of each target still to find."""

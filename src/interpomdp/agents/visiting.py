@@ -190,25 +190,3 @@ class LocationVisitor(Agent):
                 self.sightings.setdefault(d.type, []).append(d.cell)
         return obs
 
-
-def location_prior(semantic: SemanticMap, known, model, targets,
-                   normalise: bool = True) -> np.ndarray:
-    """(T, L) prior of each target over the locations: C_of of the type x C_room of the room.
-
-    With ``normalise`` every row sums to 1 over the locations; otherwise the raw affinities.
-    """
-    types = sorted({loc.type for loc in semantic.locations})
-    room_types = sorted({r.type for r in known.rooms})
-    rel = model.relations(list(targets), types, rooms=room_types)
-    col = {t: j for j, t in enumerate(types)}
-    room_col = {t: j for j, t in enumerate(room_types)}
-    of = rel.c_of[:, [col[loc.type] for loc in semantic.locations]]
-    room_factor = np.ones_like(of)
-    for j, loc in enumerate(semantic.locations):
-        if loc.room >= 0:
-            room_factor[:, j] = rel.c_room[:, room_col[known.rooms[loc.room].type]]
-    prior = of * room_factor
-    if not normalise:
-        return prior
-    return prior / np.maximum(prior.sum(axis=1, keepdims=True), 1e-12)
-

@@ -1,13 +1,15 @@
-"""The semantic map M_s: search locations (each furniture item, one floor region per room), which of
-their cells have been seen, their viewpoints, and the landmarks discovered on them."""
+"""The semantic map M_s: search locations (each furniture item, the floor of each room), which of their
+cells have been seen, their viewpoints, and the landmarks discovered on them."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from interpomdp.knowledge.household import FLOOR
+from interpomdp.knowledge.relations import RelationModel
 from interpomdp.maps.viewpoints import facing, viewpoints
 from interpomdp.sim.robot import Detection, KnownMap
 
@@ -19,12 +21,19 @@ class Location:
     room: int  # room index, -1 outside every room
     furniture: int  # furniture index, -1 for a floor region
     cells: np.ndarray  # (n, 2) where an object at this location can be
+    share: float = 1.0  # of a floor region: its share of the room's floor
 
 
 class SemanticMap:
-    """Search locations over the known map; every index into beliefs is a location index."""
+    """Search locations over the known map; every index into beliefs is a location index.
 
-    def __init__(self, known: KnownMap):
+    Args:
+        known: the map the robot is given.
+        floor_tile: side, in cells, of the squares a room's floor is split into (each its own location,
+            small enough for a look or two to cover); ``None``: one floor region per room.
+    """
+
+    def __init__(self, known: KnownMap, floor_tile: int | None = None):
         self.known = known
         plan = known.plan
         locs: list[Location] = []
@@ -33,8 +42,8 @@ class SemanticMap:
                 locs.append(Location(len(locs), f.type, f.room, f.index, f.cells))
         for room in known.rooms:
             cells = np.argwhere(plan.free & (plan.room == room.index))
-            if len(cells):
-                locs.append(Location(len(locs), FLOOR, room.index, -1, cells))
+            for part in floor_tiles(cells, floor_tile):
+                locs.append(Location(len(locs), FLOOR, room.index, -1, part, len(part) / len(cells)))
         self.locations = tuple(locs)
         self.cell_location = np.full(known.shape, -1, np.int32)
         for loc in self.locations:
@@ -51,6 +60,27 @@ class SemanticMap:
     @property
     def furniture_types(self) -> tuple[str, ...]:
         return tuple(sorted({loc.type for loc in self.locations if loc.furniture >= 0}))
+
+    def prior(self, model: RelationModel, targets: Sequence[str], floor_weight: float = 1.0
+              ) -> np.ndarray:
+        """(T, L) prior affinity of each target for each location: ``C_of(type) x C_room(room)``.
+
+        A floor region weighs ``floor_weight x C_of(Floor)`` times its share of the room's floor, so
+        splitting a floor into tiles does not make the floor more likely. Rows are not normalised.
+        """
+        known = self.known
+        types = sorted({loc.type for loc in self.locations})
+        room_types = sorted({r.type for r in known.rooms})
+        rel = model.relations(list(targets), types, rooms=room_types)
+        col = {t: j for j, t in enumerate(types)}
+        room_col = {t: j for j, t in enumerate(room_types)}
+        prior = rel.c_of[:, [col[loc.type] for loc in self.locations]].copy()
+        for j, loc in enumerate(self.locations):
+            if loc.room >= 0:
+                prior[:, j] *= rel.c_room[:, room_col[known.rooms[loc.room].type]]
+            if loc.type == FLOOR:
+                prior[:, j] *= floor_weight * loc.share
+        return prior
 
     def observe(self, seen_flat: np.ndarray, landmarks: tuple[Detection, ...] = ()) -> np.ndarray:
         """Mark cells seen; return per location the share of its still-unseen cells now seen."""
@@ -88,3 +118,28 @@ class SemanticMap:
         for r, c in best:
             goal[r, c, facing((r, c), targets)] = True
         return goal
+
+
+def floor_tiles(cells: np.ndarray, tile: int | None) -> list[np.ndarray]:
+    """Split a room's floor cells into squares of ``tile`` cells a side, aligned to the room.
+
+    Slivers (under a third of a full tile) join the tile nearest to them, so no location is a
+    couple of cells along a wall. Without ``tile``, or for a floor of about one tile, one region.
+    """
+    if len(cells) == 0:
+        return []
+    if tile is None or len(cells) <= 1.5 * tile * tile:
+        return [cells]
+    key = (cells - cells.min(0)) // tile
+    _, label = np.unique(key, axis=0, return_inverse=True)
+    label = label.reshape(-1)
+    counts = np.bincount(label)
+    big = np.flatnonzero(counts >= tile * tile / 3)
+    if len(big) <= 1:
+        return [cells]
+    centres = np.stack([cells[label == k].mean(0) for k in big])
+    for k in np.flatnonzero(counts < tile * tile / 3):
+        mine = label == k
+        d = np.linalg.norm(centres - cells[mine].mean(0), axis=1)
+        label[mine] = big[int(np.argmin(d))]
+    return [cells[label == k] for k in big]

@@ -22,7 +22,7 @@ from interpomdp.errors import ConfigError
 from interpomdp.knowledge.relations import make_relation_model
 from interpomdp.maps.navigation import NavGraph
 from interpomdp.maps.occupancy import OccupancyMap
-from interpomdp.maps.semantic import FLOOR, SemanticMap
+from interpomdp.maps.semantic import SemanticMap
 from interpomdp.maps.viewpoints import viewpoints
 from interpomdp.planning.model import SearchHooks
 from interpomdp.planning.options import PlannerOptions
@@ -52,6 +52,7 @@ class InterPOMDPOptions:
     n_particles: int = 64
     clutter_density: float = 0.03  # prior share of unseen floor cells holding an obstacle
     floor_weight: float = 1.0  # scales the relation model's C_of(target | Floor) for a room's floor
+    floor_tile: int | None = 6  # a room's floor is searched as squares of this many cells a side
     find_reward: float = 100.0  # planning reward per target detected in simulation
     memory: str | None = None  # path of a memory map M_m biasing the prior in houses seen before
 
@@ -126,19 +127,9 @@ class InterPOMDPAgent(Agent):
     def _start(self, robot: Robot, rng: np.random.Generator) -> _Mission:
         known = robot.known
         occ = OccupancyMap(known)
-        sem = SemanticMap(known)
+        sem = SemanticMap(known, self.options.floor_tile)
         targets = known.target_types
-        places = (*sem.furniture_types, FLOOR)
-        room_types = tuple(sorted({r.type for r in known.rooms}))
-        rel = self.relation_model.relations(targets, places, (), room_types)
-        col = {t: j for j, t in enumerate(places)}
-        room_col = {t: j for j, t in enumerate(room_types)}
-        prior = np.empty((len(targets), len(sem)))
-        for loc in sem.locations:
-            room_aff = (rel.c_room[:, room_col[known.rooms[loc.room].type]]
-                        if loc.room >= 0 else np.full(len(targets), 0.5))
-            of = rel.c_of[:, col[loc.type]] * (self.options.floor_weight if loc.type == FLOOR else 1.0)
-            prior[:, loc.index] = of * room_aff
+        prior = sem.prior(self.relation_model, targets, self.options.floor_weight)
         prior *= self._memory_weights(known, sem, targets)
         beliefs = TargetBeliefs(prior, (), np.zeros((len(targets), 0)))
         obstacles = ObstacleBelief(occ, rng, self.options.n_particles, self.options.clutter_density,
