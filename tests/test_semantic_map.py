@@ -1,0 +1,73 @@
+"""The semantic map M_s: floor tiles, the location prior, and which locations the high level offers."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from interpomdp.agents.inter_pomdp import InterPOMDPAgent
+from interpomdp.eval.runner import episode_for, load_grid
+from interpomdp.knowledge.commonsense import CommonsenseModel
+from interpomdp.knowledge.household import FLOOR
+from interpomdp.maps.semantic import SemanticMap, floor_tiles
+from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
+
+HOUSES = Path(__file__).resolve().parents[1].parent / "shared" / "procthor" / "houses"
+TRAIN_1 = HOUSES / "procthor10k_train_1.json"
+
+pytestmark = pytest.mark.skipif(not TRAIN_1.exists(), reason=f"{HOUSES} not found")
+
+
+@pytest.fixture(scope="module")
+def grid():
+    return load_grid(TRAIN_1)
+
+
+def test_floor_tiles_partition_the_floor_without_slivers():
+    room = np.argwhere(np.ones((23, 17), bool))
+    tiles = floor_tiles(room, 6)
+    cells = np.concatenate(tiles)
+    assert len(cells) == len(room) and len({tuple(c) for c in cells}) == len(room)
+    assert min(len(t) for t in tiles) >= 12 and max(len(t) for t in tiles) <= 6 * 6 + 2 * 6 * 5
+    assert len(floor_tiles(room, None)) == 1
+    assert len(floor_tiles(np.argwhere(np.ones((1, 40), bool)), 6)) == 1  # a 1-cell-wide corridor
+
+
+def test_tiling_keeps_each_rooms_floor_prior(grid):
+    known = robot_for(Simulator(episode_for(grid, 0), SimConfig(), np.random.default_rng(0))).known
+    model = CommonsenseModel()
+    targets = ["Plunger", "Spoon"]
+    whole, tiled = SemanticMap(known), SemanticMap(known, floor_tile=6)
+    assert len(tiled) > len(whole)
+    p_whole, p_tiled = whole.prior(model, targets), tiled.prior(model, targets)
+    for room in range(len(known.rooms)):
+        a = [loc.index for loc in whole.locations if loc.type == FLOOR and loc.room == room]
+        b = [loc.index for loc in tiled.locations if loc.type == FLOOR and loc.room == room]
+        np.testing.assert_allclose(p_whole[:, a].sum(1), p_tiled[:, b].sum(1))
+    # the floor weighs what the relation model says of each type: plungers live there, spoons do not
+    floor = np.array([loc.type == FLOOR for loc in whole.locations])
+    share = p_whole[:, floor].sum(1) / p_whole.sum(1)
+    assert share[0] > 5 * share[1]
+
+
+def test_a_location_with_one_unseen_cell_is_still_offered(grid):
+    """A one-cell side table, or the last unseen cell of a toilet, is often where the target is."""
+    sim = Simulator(episode_for(grid, 0), SimConfig(), np.random.default_rng(0))
+    robot = robot_for(sim)
+    agent = InterPOMDPAgent()
+    m = agent._start(robot, np.random.default_rng(0))
+    here = robot.pose.row * robot.known.shape[1] + robot.pose.col
+    graph = agent._nav_graph(m)
+    dist = graph.cell_distances(np.array([here]))[0]
+    codes = robot.known.plan.visibility_codes(np.where(m.occ.obstacle, 0, -1),
+                                              len(robot.known.furniture))
+    small = next(loc for loc in m.sem.locations
+                 if loc.type != FLOOR and len(loc.cells) >= 3
+                 and agent._viewpoint_mask(m, loc.index, codes).reshape(-1)[np.isfinite(dist)].any())
+    m.sem.seen[small.cells[1:, 0], small.cells[1:, 1]] = True
+    m.sem.unseen[small.index] = 1.0
+    m.beliefs.prior[:, small.index] *= 1e6  # every target is almost surely on its last cell
+    action, _ = agent._plan_high(m, list(range(len(m.targets))))
+    assert action == ("navigate", small.index)
