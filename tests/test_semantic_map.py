@@ -70,4 +70,6 @@ def test_a_location_with_one_unseen_cell_is_still_offered(grid):
     m.sem.unseen[small.index] = 1.0
     m.beliefs.prior[:, small.index] *= 1e6  # every target is almost surely on its last cell
     action, _ = agent._plan_high(m, list(range(len(m.targets))))
-    assert action == ("navigate", small.index)
+    kind, (where, vantage) = action
+    assert (kind, where) == ("navigate", small.index)
+    assert agent._viewpoint_mask(m, small.index, codes).reshape(-1)[vantage]  # it sees that cell

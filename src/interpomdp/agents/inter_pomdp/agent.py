@@ -23,7 +23,7 @@ from interpomdp.knowledge.relations import make_relation_model
 from interpomdp.maps.navigation import NavGraph
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.maps.semantic import SemanticMap
-from interpomdp.maps.viewpoints import viewpoints
+from interpomdp.maps.viewpoints import facing, viewpoints
 from interpomdp.planning.model import SearchHooks
 from interpomdp.planning.options import PlannerOptions
 from interpomdp.planning.pouct import POMCP, POUCT
@@ -69,7 +69,7 @@ class _Mission:
     landmark_types: list[str] = field(default_factory=list)
     landmarks_used: int = 0  # landmarks of the semantic map already folded into b'
     searched: set[int] = field(default_factory=set)  # flat cells a Search was made from
-    vp_cache: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    vp_cache: dict[int, tuple[float, np.ndarray, np.ndarray]] = field(default_factory=dict)
     graph: NavGraph | None = None
     graph_key: tuple = ()
     risk: np.ndarray | None = None  # expected obstacles ahead of each pose
@@ -208,26 +208,33 @@ class InterPOMDPAgent(Agent):
         return self._viewpoints(m, loc, codes)[0] & ~m.occ.blocked
 
     def _viewpoints(self, m: _Mission, loc: int, codes: np.ndarray):
-        """(mask, share): where the location can be seen from, and what share of it each cell sees."""
-        if loc not in m.vp_cache:
-            cells = m.sem.locations[loc].cells
+        """(mask, share): where the unseen part of a location can be seen from, and what share of it
+        each cell sees; recomputed when more of the location has been seen."""
+        unseen = float(m.sem.unseen[loc])
+        cached = m.vp_cache.get(loc)
+        if cached is None or cached[0] != unseen:
+            cells = m.sem.unseen_cells(loc)
             mask, coverage = viewpoints(codes, cells, ~m.occ.static_blocked,
                                         m.robot.known.depth_cells, max_targets=MAX_VIEW_TARGETS)
-            m.vp_cache[loc] = (mask, coverage / min(len(cells), MAX_VIEW_TARGETS))
-        return m.vp_cache[loc]
+            cached = m.vp_cache[loc] = (unseen, mask, coverage / min(len(cells), MAX_VIEW_TARGETS))
+        return cached[1], cached[2]
 
     def _shortlist(self, m: _Mission, mass: np.ndarray, from_robot: np.ndarray,
                    codes: np.ndarray) -> tuple[list[int], list[int]]:
         """The Navigate branching: half the most likely locations under b', half the most likely per
-        step of the way, each with its nearest reachable viewpoint cell."""
+        step of the way, each with its vantage point: the reachable viewpoint that sees the most of
+        what is left of it per step of the way (the low level then drives to that very cell, so the
+        cost the high level plans with is the cost it pays)."""
         k = self.options.candidates
         reach: dict[int, tuple[int, float]] = {}
         for loc in np.argsort(-mass, kind="stable")[: 4 * k]:
             if mass[loc] <= 1e-9:
                 break
-            vp = np.flatnonzero(self._viewpoint_mask(m, int(loc), codes).reshape(-1))
-            if vp.size and np.isfinite(from_robot[vp]).any():
-                best = int(vp[np.argmin(from_robot[vp])])
+            mask, share = self._viewpoints(m, int(loc), codes)
+            vp = np.flatnonzero((mask & ~m.occ.blocked).reshape(-1))
+            vp = vp[np.isfinite(from_robot[vp])]
+            if vp.size:
+                best = int(vp[np.argmax(share.reshape(-1)[vp] / (1.0 + from_robot[vp] / 10.0))])
                 reach[int(loc)] = (best, float(from_robot[best]))
         by_mass = sorted(reach, key=lambda loc: -mass[loc])
         by_rate = sorted(reach, key=lambda loc: -mass[loc] / (1.0 + reach[loc][1] / 10.0))
@@ -296,7 +303,7 @@ class InterPOMDPAgent(Agent):
             values.pop(model.declare, None)
             action = max(values, key=values.__getitem__)
         if action < k:
-            return ("navigate", candidates[action]), costs
+            return ("navigate", (candidates[action], reps[action])), costs
         return ("sense" if action == model.sense else "search", None), costs
 
     # -- execution ----------------------------------------------------------------------------------
@@ -317,7 +324,8 @@ class InterPOMDPAgent(Agent):
                     return
                 self._observe(m, robot.sense())
         else:
-            reached = self._navigate(m, loc)
+            loc, vantage = loc
+            reached = self._navigate(m, loc, vantage)
             if reached and not robot.done:
                 unseen = m.sem.unseen[loc]
                 self._observe(m, robot.sense())
@@ -328,13 +336,15 @@ class InterPOMDPAgent(Agent):
                 m.beliefs.penalise(loc)
                 m.vp_cache.pop(loc, None)
 
-    def _navigate(self, m: _Mission, loc: int) -> bool:
+    def _navigate(self, m: _Mission, loc: int, vantage: int) -> bool:
+        """Drive to the vantage cell the high level planned with, facing what is left of ``loc``;
+        if clutter turns up on it, to any of the location's best viewpoints instead."""
         robot, occ, opts = m.robot, m.occ, self.options
         codes = robot.known.plan.visibility_codes(np.where(occ.obstacle, 0, -1),
                                                   len(robot.known.furniture))
-        goal = m.sem.goal(loc, codes, ~occ.blocked)
-        if not goal.any():
-            return False
+        goal = np.zeros((*robot.known.shape, 8), bool)
+        r, c = divmod(vantage, robot.known.shape[1])
+        goal[r, c, facing((r, c), m.sem.unseen_cells(loc))] = True
         field_key, field = None, None
         budget = None
         while not robot.done:
@@ -345,8 +355,10 @@ class InterPOMDPAgent(Agent):
             graph = self._nav_graph(m)
             if field is None or key != field_key:
                 goal &= ~occ.blocked[:, :, None]
-                if not goal.any():
-                    return False
+                if not goal.any():  # clutter on the vantage point: any good viewpoint will do
+                    goal = m.sem.goal(loc, codes, ~occ.blocked)
+                    if not goal.any():
+                        return False
                 field, field_key = GoalField(graph, goal), key
             s = field.state(p.row, p.col, p.heading)
             if not field.reachable(s):
@@ -376,10 +388,10 @@ class InterPOMDPAgent(Agent):
             p = np.where(m.occ.unknown, m.obstacles.probability(), 0.0)
             m.risk, m.risk_key = risk_ahead(p, m.occ.blocked, depth), m.graph_key
         model = LowLevelModel(field, layouts, depth, m.risk)
-        planner = POMCP(model, self.options.low,
-                        SearchHooks(rollout_policy=model.rollout, leaf_value=model.leaf_value))
-        root = _LowRoot(s, m.obstacles)
-        return planner.plan(root, m.rng)
+        hooks = SearchHooks(q_init=model.q_init, rollout_policy=model.rollout,
+                            leaf_value=model.leaf_value)
+        planner = POMCP(model, self.options.low, hooks)
+        return planner.plan(_LowRoot(s, m.obstacles), m.rng, context=self.options.low)
 
 
 class _LowRoot:

@@ -31,6 +31,7 @@ class GoalField:
         r2, c2 = np.clip(r + dr, 0, rows - 1), np.clip(c + dc, 0, cols - 1)
         self.ahead = (r2 * cols + c2) * 8 + head
         move_cost = self._edge(graph, idx, self.ahead)
+        self.move_cost = move_cost
         self.can_move = np.isfinite(move_cost)  # the known map allows this move_ahead
         options = np.stack([
             move_cost + self.dist[self.ahead],
@@ -64,13 +65,15 @@ class LowLevelModel:
 
     def __init__(self, field: GoalField, layouts: np.ndarray, depth_cells: int,
                  risk_ahead: np.ndarray, goal_reward: float = 20.0, sense_cost: float = 2.0,
-                 min_risk: float = 0.15):
+                 min_risk: float = 0.15, n_init: float = 10.0):
         self.f = field
         self.layouts = layouts.reshape(len(layouts), -1)
         self.depth = depth_cells
         self.goal_reward = goal_reward
         self.sense_cost = sense_cost
-        self.worth_sensing = risk_ahead.reshape(-1) >= min_risk  # per pose state
+        self.n_init = n_init
+        self.risk = risk_ahead.reshape(-1)  # expected obstacles straight ahead, per pose state
+        self.worth_sensing = self.risk >= min_risk
         self._legal = {}
 
     def legal_actions(self, state):
@@ -109,6 +112,29 @@ class LowLevelModel:
         if a == MOVE_AHEAD and (int(self.f.ahead[s]) // 8) in bumped:
             return TURN_LEFT if rng.random() < 0.5 else TURN_RIGHT
         return a
+
+    def q_init(self, state, depth, actions, context):
+        """Q_init from the A* field: each primitive's cost plus the cost-to-goal after it (the goal's
+        reward where it lies within the horizon; for a Sense, less the expected collisions ahead that
+        it avoids), so that a few noisy simulations do not turn the robot off the shortest path."""
+        s = state[0]
+        f = self.f
+        left = context.max_depth - depth if context is not None else 12
+        values = []
+        for a in actions:
+            if a == MOVE_AHEAD:
+                nxt, cost = int(f.ahead[s]), float(f.move_cost[s])
+            elif a == SENSE:  # what it saves: the expected collisions on the cells ahead
+                nxt, cost = s, self.sense_cost - COLLISION * float(self.risk[s])
+            else:
+                head = s % 8
+                nxt, cost = s - head + (head + (1 if a == TURN_LEFT else -1)) % 8, 1.0
+            d = float(f.dist[nxt])
+            if not np.isfinite(d):
+                values.append(-100.0)
+                continue
+            values.append(-cost - d + (self.goal_reward if 1 + d <= left else 0.0))
+        return values, self.n_init
 
     def leaf_value(self, state, depth, context) -> float:
         d = self.f.dist[state[0]]
