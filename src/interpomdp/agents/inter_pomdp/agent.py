@@ -32,6 +32,7 @@ from interpomdp.sim.robot import TURN_LEFT, Observation, Robot
 log = logging.getLogger(__name__)
 
 MAX_VIEW_TARGETS = 24  # cells of a location sampled to find its viewpoints
+REACHED, FAILED, INTERRUPTED = "reached", "failed", "interrupted"  # how a Navigate ends
 
 
 @dataclass(frozen=True)
@@ -322,23 +323,28 @@ class InterPOMDPAgent(Agent):
                     step(robot, TURN_LEFT, m.occ)
                 if robot.done:
                     return
-                self._observe(m, robot.sense())
+                obs = robot.sense()
+                self._observe(m, obs)
+                if obs.newly_found:  # the high level replans with what is left
+                    return
         else:
             loc, vantage = loc
-            reached = self._navigate(m, loc, vantage)
-            if reached and not robot.done:
+            outcome = self._navigate(m, loc, vantage)
+            if outcome == REACHED and not robot.done:
                 unseen = m.sem.unseen[loc]
                 self._observe(m, robot.sense())
                 if m.sem.unseen[loc] == unseen:  # clutter hides what is left of it from there
                     m.beliefs.penalise(loc)
-            elif not reached:
+            elif outcome == FAILED:
                 # no way to see it from here and now: stop proposing it until the map changes
                 m.beliefs.penalise(loc)
                 m.vp_cache.pop(loc, None)
 
-    def _navigate(self, m: _Mission, loc: int, vantage: int) -> bool:
+    def _navigate(self, m: _Mission, loc: int, vantage: int) -> str:
         """Drive to the vantage cell the high level planned with, facing what is left of ``loc``;
-        if clutter turns up on it, to any of the location's best viewpoints instead."""
+        if clutter turns up on it, to any of the location's best viewpoints instead. Returns
+        ``REACHED``, ``FAILED`` (no way there, or the budget ran out) or ``INTERRUPTED`` (a Sense on
+        the way found a target, so the high level replans)."""
         robot, occ, opts = m.robot, m.occ, self.options
         codes = robot.known.plan.visibility_codes(np.where(occ.obstacle, 0, -1),
                                                   len(robot.known.furniture))
@@ -350,7 +356,7 @@ class InterPOMDPAgent(Agent):
         while not robot.done:
             p = robot.pose
             if goal[p.row, p.col, p.heading]:
-                return True
+                return REACHED
             key = (occ.version, m.graph_key)
             graph = self._nav_graph(m)
             if field is None or key != field_key:
@@ -358,28 +364,31 @@ class InterPOMDPAgent(Agent):
                 if not goal.any():  # clutter on the vantage point: any good viewpoint will do
                     goal = m.sem.goal(loc, codes, ~occ.blocked)
                     if not goal.any():
-                        return False
+                        return FAILED
                 field, field_key = GoalField(graph, goal), key
             s = field.state(p.row, p.col, p.heading)
             if not field.reachable(s):
-                return False
+                return FAILED
             if budget is None:
                 budget = int(3 * field.dist[s]) + 20
             budget -= 1
             if budget < 0:
-                return False
+                return FAILED
             if opts.low_level_pomcp:
                 with self.stats.timed("low"):
                     action = self._plan_low(m, field, s)
             else:
                 action = int(field.policy[s])
             if action == SENSE:
-                self._observe(m, robot.sense())
+                obs = robot.sense()
+                self._observe(m, obs)
+                if obs.newly_found:
+                    return INTERRUPTED
             else:
                 result = step(robot, action, occ)
                 if result.collided:
                     m.obstacles.update()
-        return False
+        return FAILED
 
     def _plan_low(self, m: _Mission, field: GoalField, s: int) -> int:
         layouts = m.obstacles.belief.states
