@@ -93,3 +93,26 @@ def test_render_rejects_unknown_format(grid, tmp_path):
     outcome = run_episode(grid, "greedy", seed=1)
     with pytest.raises(ConfigError, match=r"\.png, \.gif or \.mp4"):
         render_episode(outcome, tmp_path / "episode.jpg")
+
+
+def test_low_level_q_init_follows_the_shortest_path_and_credits_a_sense_with_the_risk_ahead():
+    import numpy as np
+
+    from interpomdp.agents.inter_pomdp.low_level import SENSE, GoalField, LowLevelModel
+    from interpomdp.maps.navigation import NavGraph
+    from interpomdp.sim.robot import MOVE_AHEAD, TURN_LEFT, TURN_RIGHT
+
+    blocked = np.zeros((6, 10), bool)
+    goal = np.zeros((6, 10, 8), bool)
+    goal[3, 8, :] = True
+    field = GoalField(NavGraph(blocked), goal)
+    heading_to_goal = next(h for h in range(8) if field.policy[field.state(3, 1, h)] == MOVE_AHEAD)
+    s = field.state(3, 1, heading_to_goal)
+    layouts = np.zeros((4, 6, 10), bool)
+    actions = [MOVE_AHEAD, TURN_LEFT, TURN_RIGHT, SENSE]
+    safe = LowLevelModel(field, layouts, 8, np.zeros((6, 10, 8)))
+    q, n = safe.q_init((s, 0, 0, ()), 0, actions, None)
+    assert int(np.argmax(q)) == 0 and n > 0  # straight on towards the goal
+    risky = LowLevelModel(field, layouts, 8, np.full((6, 10, 8), 1.0))  # one obstacle expected ahead
+    q, _ = risky.q_init((s, 0, 0, ()), 0, actions, None)
+    assert int(np.argmax(q)) == 3  # a look first: it saves an expected collision for one Sense
