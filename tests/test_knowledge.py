@@ -49,7 +49,7 @@ def small_house() -> House:
 class Uninformed(RelationModel):
     name = "uninformed"
 
-    def relations(self, targets, furniture, landmarks=(), rooms=ROOM_TYPES):
+    def _relations(self, targets, furniture, landmarks, rooms):
         return CommonsenseModel().relations(targets, furniture, landmarks, rooms)
 
     def attributes(self, object_type):

@@ -10,7 +10,6 @@ and repeated queries come from a small cache (microseconds either way).
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
 
 import numpy as np
 
@@ -23,7 +22,7 @@ from interpomdp.knowledge.household import (
     ObjectAttributes,
     TypeKnowledge,
 )
-from interpomdp.knowledge.relations import RelationModel, Relations, dedupe, profile_overlap
+from interpomdp.knowledge.relations import RelationModel, Relations, profile_overlap
 
 log = logging.getLogger(__name__)
 
@@ -90,20 +89,12 @@ class CommonsenseModel(RelationModel):
             return UNKNOWN_ATTRIBUTES
         return attributes
 
-    def relations(
-        self,
-        targets: Sequence[str],
-        furniture: Sequence[str],
-        landmarks: Sequence[str] = (),
-        rooms: Sequence[str] = ROOM_TYPES,
-    ) -> Relations:
-        key = (tuple(targets), tuple(furniture), tuple(landmarks), tuple(rooms))
+    def _relations(self, t: tuple[str, ...], f: tuple[str, ...], lm: tuple[str, ...],
+                   r: tuple[str, ...]) -> Relations:
+        key = (t, f, lm, r)
         cached = self._cache.get(key)
         if cached is not None:
             return cached
-        t = dedupe(targets, "targets")
-        f, lm = dedupe(furniture, "furniture"), dedupe(landmarks, "landmarks")
-        r = dedupe(rooms, "rooms")
         rows = self._index(t, self._row, "target")
         rel = Relations(
             targets=t, furniture=f, landmarks=lm, rooms=r,

@@ -172,21 +172,8 @@ class LearnedRelationModel(RelationModel):
             scores = scores * room_p[:, [index.get(f.room, len(index)) for f in house.furniture]]
         return scores
 
-    def room_scores(self, house: House, targets: Sequence[str]) -> np.ndarray:
-        """Link probability of each target with each room of ``house`` (``(T, n_rooms)``)."""
-        tokens = self._target_tokens(dedupe(targets, "targets"))
-        graph = scene_graph(house, self.vocabulary)
-        return _gatv2().link_probabilities(self.net, graph, tokens, graph.rooms)
-
-    def relations(
-        self,
-        targets: Sequence[str],
-        furniture: Sequence[str],
-        landmarks: Sequence[str] = (),
-        rooms: Sequence[str] = ROOM_TYPES,
-    ) -> Relations:
-        t, f = dedupe(targets, "targets"), dedupe(furniture, "furniture")
-        lm, r = dedupe(landmarks, "landmarks"), dedupe(rooms, "rooms")
+    def _relations(self, t: tuple[str, ...], f: tuple[str, ...], lm: tuple[str, ...],
+                   r: tuple[str, ...]) -> Relations:
         rows = self._index(t, self._row, "target")
         lm_rows = self._index(lm, self._row, "landmark")
         profiles = self.c_of_table

@@ -29,8 +29,8 @@ import numpy as np
 
 from interpomdp.errors import ConfigError, InterPOMDPError
 from interpomdp.knowledge.commonsense import CommonsenseModel
-from interpomdp.knowledge.household import ROOM_TYPES, ObjectAttributes
-from interpomdp.knowledge.relations import RelationModel, Relations, dedupe
+from interpomdp.knowledge.household import ObjectAttributes
+from interpomdp.knowledge.relations import RelationModel, Relations
 
 log = logging.getLogger(__name__)
 
@@ -298,15 +298,8 @@ class LLMRelationModel(RelationModel):
     def attributes(self, object_type: str) -> ObjectAttributes:
         return self._attributes.attributes(object_type)
 
-    def relations(
-        self,
-        targets: Sequence[str],
-        furniture: Sequence[str],
-        landmarks: Sequence[str] = (),
-        rooms: Sequence[str] = ROOM_TYPES,
-    ) -> Relations:
-        t, f = dedupe(targets, "targets"), dedupe(furniture, "furniture")
-        lm, r = dedupe(landmarks, "landmarks"), dedupe(rooms, "rooms")
+    def _relations(self, t: tuple[str, ...], f: tuple[str, ...], lm: tuple[str, ...],
+                   r: tuple[str, ...]) -> Relations:
         names = {kind: _sanitized(values, kind) for kind, values in
                  (("targets", t), ("furniture", f), ("landmarks", lm), ("rooms", r))}
         messages = build_messages(

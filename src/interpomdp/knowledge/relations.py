@@ -60,7 +60,6 @@ class RelationModel(ABC):
 
     name: str = "relation-model"
 
-    @abstractmethod
     def relations(
         self,
         targets: Sequence[str],
@@ -68,7 +67,18 @@ class RelationModel(ABC):
         landmarks: Sequence[str] = (),
         rooms: Sequence[str] = ROOM_TYPES,
     ) -> Relations:
-        """C_of (targets x furniture), C_oo (targets x landmarks) and C_room (targets x rooms)."""
+        """C_of (targets x furniture), C_oo (targets x landmarks) and C_room (targets x rooms).
+
+        The names are checked here (non-empty strings, none twice: a duplicate would misalign the
+        columns); backends implement :meth:`_relations` on the checked tuples.
+        """
+        return self._relations(dedupe(targets, "targets"), dedupe(furniture, "furniture"),
+                               dedupe(landmarks, "landmarks"), dedupe(rooms, "rooms"))
+
+    @abstractmethod
+    def _relations(self, targets: tuple[str, ...], furniture: tuple[str, ...],
+                   landmarks: tuple[str, ...], rooms: tuple[str, ...]) -> Relations:
+        """:meth:`relations` of checked, duplicate-free names."""
 
     @abstractmethod
     def attributes(self, object_type: str) -> ObjectAttributes:
