@@ -5,12 +5,12 @@ correlation and belief models."""
 from __future__ import annotations
 
 from dataclasses import replace
-from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
+from house_fixtures import HOUSES_DIR
 from interpomdp.agents.cos_pomdp import CorrelationalBelief
 from interpomdp.agents.csg_tl import CSGTLAgent, known_house
 from interpomdp.eval.runner import RunConfig, episode_for, load_grid, run_episode
@@ -18,10 +18,9 @@ from interpomdp.knowledge.correlations import CorrelationModel
 from interpomdp.sim.robot import Detection, Observation
 from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
 
-HOUSES = Path(__file__).resolve().parents[1].parent / "shared" / "procthor" / "houses"
-SMALL = HOUSES / "zgao_houses_20_house_1.json"
+SMALL = HOUSES_DIR / "zgao_houses_20_house_1.json"
 
-pytestmark = pytest.mark.skipif(not SMALL.exists(), reason=f"{HOUSES} not found")
+pytestmark = pytest.mark.skipif(not SMALL.exists(), reason=f"{HOUSES_DIR} not found")
 
 NO_CORRELATIONS = CorrelationModel({}, {})
 FAST_COS = {"correlations": NO_CORRELATIONS, "num_sims": 40}

@@ -9,14 +9,14 @@ from pathlib import Path
 
 import pytest
 
+from house_fixtures import HOUSES_DIR
 from interpomdp.cli import main
 from interpomdp.errors import ConfigError
 from interpomdp.eval.bench import BenchConfig, house_refs, parse_rooms, run_bench
 
-HOUSES = Path(__file__).resolve().parents[1].parent / "shared" / "procthor" / "houses"
-SMALL = HOUSES / "zgao_houses_20_house_1.json"
+SMALL = HOUSES_DIR / "zgao_houses_20_house_1.json"
 
-pytestmark = pytest.mark.skipif(not SMALL.exists(), reason=f"{HOUSES} not found")
+pytestmark = pytest.mark.skipif(not SMALL.exists(), reason=f"{HOUSES_DIR} not found")
 
 ARGS = ["--houses", str(SMALL), "--trials", "2", "--methods", "oracle,random,greedy",
         "--step-limit", "300", "--no-progress"]

@@ -3,17 +3,16 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import pytest
 
+from house_fixtures import HOUSES_DIR
 from interpomdp.cli import main
 from interpomdp.eval.runner import RunConfig, load_grid, run_episode
 
-HOUSES = Path(__file__).resolve().parents[1].parent / "shared" / "procthor" / "houses"
-SMALL = HOUSES / "zgao_houses_20_house_12.json"
+SMALL = HOUSES_DIR / "zgao_houses_20_house_12.json"
 
-pytestmark = pytest.mark.skipif(not SMALL.exists(), reason=f"{HOUSES} not found")
+pytestmark = pytest.mark.skipif(not SMALL.exists(), reason=f"{HOUSES_DIR} not found")
 
 
 @pytest.fixture(scope="module")

@@ -2,21 +2,17 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 from PIL import Image
 
+from house_fixtures import TRAIN_1
 from interpomdp.errors import InterPOMDPError
 from interpomdp.viz.house import ZORDER, draw_house, house_figure, render_house
 from interpomdp.world.generator import generated_house
 from interpomdp.world.grid import HouseGrid
 from interpomdp.world.procthor import load_house
-
-TRAIN_1 = Path(__file__).resolve().parents[2] / "shared" / "procthor" / "houses" / \
-    "procthor10k_train_1.json"
 
 
 @pytest.fixture(scope="module")

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
+from house_fixtures import TRAIN_1, requires_real_houses
 from interpomdp.agents.inter_pomdp import InterPOMDPAgent
 from interpomdp.eval.runner import episode_for, load_grid
 from interpomdp.knowledge.commonsense import CommonsenseModel
@@ -14,10 +13,7 @@ from interpomdp.knowledge.household import FLOOR
 from interpomdp.maps.semantic import SemanticMap, floor_tiles
 from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
 
-HOUSES = Path(__file__).resolve().parents[1].parent / "shared" / "procthor" / "houses"
-TRAIN_1 = HOUSES / "procthor10k_train_1.json"
-
-pytestmark = pytest.mark.skipif(not TRAIN_1.exists(), reason=f"{HOUSES} not found")
+pytestmark = requires_real_houses
 
 
 @pytest.fixture(scope="module")
