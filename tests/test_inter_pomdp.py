@@ -97,6 +97,7 @@ def test_render_rejects_unknown_format(grid, tmp_path):
 def test_low_level_q_init_follows_the_shortest_path_and_credits_a_sense_with_the_risk_ahead():
     import numpy as np
 
+    from interpomdp.agents.inter_pomdp.agent import InterPOMDPOptions
     from interpomdp.agents.inter_pomdp.low_level import SENSE, GoalField, LowLevelModel
     from interpomdp.maps.navigation import NavGraph
     from interpomdp.sim.robot import MOVE_AHEAD, TURN_LEFT, TURN_RIGHT
@@ -110,8 +111,9 @@ def test_low_level_q_init_follows_the_shortest_path_and_credits_a_sense_with_the
     layouts = np.zeros((4, 6, 10), bool)
     actions = [MOVE_AHEAD, TURN_LEFT, TURN_RIGHT, SENSE]
     safe = LowLevelModel(field, layouts, 8, np.zeros((6, 10, 8)))
-    q, n = safe.q_init((s, 0, 0, ()), 0, actions, None)
+    low = InterPOMDPOptions().low
+    q, n = safe.q_init((s, 0, 0, ()), 0, actions, low)
     assert int(np.argmax(q)) == 0 and n > 0  # straight on towards the goal
     risky = LowLevelModel(field, layouts, 8, np.full((6, 10, 8), 1.0))  # one obstacle expected ahead
-    q, _ = risky.q_init((s, 0, 0, ()), 0, actions, None)
+    q, _ = risky.q_init((s, 0, 0, ()), 0, actions, low)
     assert int(np.argmax(q)) == 3  # a look first: it saves an expected collision for one Sense

@@ -57,8 +57,7 @@ def test_a_location_with_one_unseen_cell_is_still_offered(grid):
     here = robot.pose.row * robot.known.shape[1] + robot.pose.col
     graph = agent._nav_graph(m)
     dist = graph.cell_distances(np.array([here]))[0]
-    codes = robot.known.plan.visibility_codes(np.where(m.occ.obstacle, 0, -1),
-                                              len(robot.known.furniture))
+    codes = m.occ.visibility_codes()
     small = next(loc for loc in m.sem.locations
                  if loc.type != FLOOR and len(loc.cells) >= 3
                  and agent._viewpoint_mask(m, loc.index, codes).reshape(-1)[np.isfinite(dist)].any())

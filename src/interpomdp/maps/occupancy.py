@@ -16,6 +16,7 @@ class OccupancyMap:
         self.obstacle = np.zeros(known.shape, bool)  # discovered floor obstacles
         self.seen = np.zeros(known.shape, bool)  # cells ever inside a Sense's visible set
         self.version = 0  # bumps whenever ``blocked`` changes
+        self._codes: tuple[int, np.ndarray] | None = None
 
     @property
     def blocked(self) -> np.ndarray:
@@ -25,6 +26,14 @@ class OccupancyMap:
     def unknown(self) -> np.ndarray:
         """Free on the static map but never seen: an unknown obstacle may stand there."""
         return ~self.blocked & ~self.seen
+
+    def visibility_codes(self) -> np.ndarray:
+        """The camera's occlusion codes of the known map with the obstacles found so far."""
+        if self._codes is None or self._codes[0] != self.version:
+            codes = self.known.plan.visibility_codes(np.where(self.obstacle, 0, -1),
+                                                     len(self.known.furniture))
+            self._codes = (self.version, codes)
+        return self._codes[1]
 
     def update_sense(self, obs: Observation) -> None:
         seen = self.seen.reshape(-1)

@@ -259,8 +259,7 @@ class InterPOMDPAgent(Agent):
         graph = self._nav_graph(m)
         here = robot.pose.row * known.shape[1] + robot.pose.col
         from_robot = graph.cell_distances(np.array([here]))[0]
-        codes = known.plan.visibility_codes(np.where(m.occ.obstacle, 0, -1),
-                                            len(known.furniture))
+        codes = m.occ.visibility_codes()
         # a location is open while any of it is unseen: b' already weighs what is left of it
         mass = refined[remaining].sum(0) * (m.sem.unseen >= 1)
         candidates, reps = self._shortlist(m, mass, from_robot, codes)
@@ -346,8 +345,7 @@ class InterPOMDPAgent(Agent):
         ``REACHED``, ``FAILED`` (no way there, or the budget ran out) or ``INTERRUPTED`` (a Sense on
         the way found a target, so the high level replans)."""
         robot, occ, opts = m.robot, m.occ, self.options
-        codes = robot.known.plan.visibility_codes(np.where(occ.obstacle, 0, -1),
-                                                  len(robot.known.furniture))
+        codes = occ.visibility_codes()
         goal = np.zeros((*robot.known.shape, 8), bool)
         r, c = divmod(vantage, robot.known.shape[1])
         goal[r, c, facing((r, c), m.sem.unseen_cells(loc))] = True

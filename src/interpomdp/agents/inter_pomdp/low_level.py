@@ -100,9 +100,7 @@ class LowLevelModel:
                 return (s, k, credit, (*bumped, cell)), 2, -1.0 - COLLISION, False
             s, credit = nxt, max(credit - 1, 0)
         else:
-            head = s % 8
-            turn = 1 if action == TURN_LEFT else -1
-            s = s - head + (head + turn) % 8
+            s = turned(s, action)
         done = bool(self.f.goal[s])
         return (s, k, credit, bumped), 0, -1.0 + (self.goal_reward if done else 0.0), done
 
@@ -119,7 +117,7 @@ class LowLevelModel:
         it avoids), so that a few noisy simulations do not turn the robot off the shortest path."""
         s = state[0]
         f = self.f
-        left = context.max_depth - depth if context is not None else 12
+        left = context.max_depth - depth  # context: the low level's PlannerOptions
         values = []
         for a in actions:
             if a == MOVE_AHEAD:
@@ -127,8 +125,7 @@ class LowLevelModel:
             elif a == SENSE:  # what it saves: the expected collisions on the cells ahead
                 nxt, cost = s, self.sense_cost - COLLISION * float(self.risk[s])
             else:
-                head = s % 8
-                nxt, cost = s - head + (head + (1 if a == TURN_LEFT else -1)) % 8, 1.0
+                nxt, cost = turned(s, a), 1.0
             d = float(f.dist[nxt])
             if not np.isfinite(d):
                 values.append(-100.0)
@@ -139,6 +136,12 @@ class LowLevelModel:
     def leaf_value(self, state, depth, context) -> float:
         d = self.f.dist[state[0]]
         return -float(d) if np.isfinite(d) else -100.0
+
+
+def turned(s: int, action: int) -> int:
+    """The pose state after ``turn_left`` or ``turn_right`` in pose state ``s`` (``cell * 8 + heading``)."""
+    head = s % 8
+    return s - head + (head + (1 if action == TURN_LEFT else -1)) % 8
 
 
 def risk_ahead(p_obstacle: np.ndarray, blocked: np.ndarray, depth: int) -> np.ndarray:
