@@ -75,6 +75,7 @@ class _Mission:
     graph_key: tuple = ()
     risk: np.ndarray | None = None  # expected obstacles ahead of each pose
     risk_key: tuple | None = None
+    moves: int = 0  # motion primitives a Navigate has executed so far
 
 
 class InterPOMDPAgent(Agent):
@@ -93,6 +94,8 @@ class InterPOMDPAgent(Agent):
         self.options = replace(options, **overrides)
         self.relation_model = make_relation_model(self.options.relations)
         self._mission: _Mission | None = None
+        # per Navigate of the last mission: (location, cost the high level planned with, primitives)
+        self.navigations: list[tuple[int, float, int]] = []
 
     # -- the mission ------------------------------------------------------------------------------
 
@@ -111,6 +114,7 @@ class InterPOMDPAgent(Agent):
 
     def run(self, robot: Robot, rng: np.random.Generator) -> None:
         m = self._mission = self._start(robot, rng)
+        self.navigations = []
         self._observe(m, robot.sense())
         while not robot.done:
             remaining = [i for i, t in enumerate(m.targets) if t not in robot.found]
@@ -328,7 +332,10 @@ class InterPOMDPAgent(Agent):
                     return
         else:
             loc, vantage = loc
+            start = m.moves
             outcome = self._navigate(m, loc, vantage)
+            planned = float(costs.cost[-1, list(costs.candidates).index(loc)])
+            self.navigations.append((loc, planned, m.moves - start))
             if outcome == REACHED and not robot.done:
                 unseen = m.sem.unseen[loc]
                 self._observe(m, robot.sense())
@@ -384,6 +391,7 @@ class InterPOMDPAgent(Agent):
                     return INTERRUPTED
             else:
                 result = step(robot, action, occ)
+                m.moves += 1
                 if result.collided:
                     m.obstacles.update()
         return FAILED
