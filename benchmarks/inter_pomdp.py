@@ -33,6 +33,7 @@ ABLATIONS = {
     "no-informed-rollout": {"use_informed_rollout": False},
     "histogram-obstacles": {"use_particles": False},
     "no-low-level-pomcp": {"low_level_pomcp": False},
+    "no-low-level-q-init": {"low_q_init": False},
 }
 
 

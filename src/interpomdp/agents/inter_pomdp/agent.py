@@ -50,6 +50,7 @@ class InterPOMDPOptions:
     use_informed_rollout: bool = True  # high-level rollouts follow b' and the costs
     use_particles: bool = True  # particle obstacle belief (False: the per-cell histogram)
     low_level_pomcp: bool = True  # POMCP over primitives (False: follow the A* field)
+    low_q_init: bool = True  # the low-level POMCP's action nodes start from the A* field's values
     n_particles: int = 64
     clutter_density: float = 0.03  # prior share of unseen floor cells holding an obstacle
     floor_weight: float = 1.0  # scales the relation model's C_of(target | Floor) for a room's floor
@@ -403,8 +404,8 @@ class InterPOMDPAgent(Agent):
             p = np.where(m.occ.unknown, m.obstacles.probability(), 0.0)
             m.risk, m.risk_key = risk_ahead(p, m.occ.blocked, depth), m.graph_key
         model = LowLevelModel(field, layouts, depth, m.risk)
-        hooks = SearchHooks(q_init=model.q_init, rollout_policy=model.rollout,
-                            leaf_value=model.leaf_value)
+        hooks = SearchHooks(q_init=model.q_init if self.options.low_q_init else None,
+                            rollout_policy=model.rollout, leaf_value=model.leaf_value)
         planner = POMCP(model, self.options.low, hooks)
         return planner.plan(_LowRoot(s, m.obstacles), m.rng, context=self.options.low)
 
