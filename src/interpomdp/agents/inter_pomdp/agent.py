@@ -285,8 +285,8 @@ class InterPOMDPAgent(Agent):
         cost[k, :k] = from_robot[nodes[:k]]
         cost[:k, k] = dist[:, here]
         cost = np.where(np.isfinite(cost), cost + 2.0, 1e3)  # + a turn or two to face it
-        near = np.array([[self._viewpoint_mask(m, c, codes).reshape(-1)[n] for c in candidates]
-                         for n in nodes])
+        masks = np.stack([self._viewpoint_mask(m, c, codes).reshape(-1) for c in candidates])
+        near = masks[:, nodes].T  # (node, candidate): a Search from the node looks over it
         if here in m.searched:
             near[k] = False  # a second Search from the same spot shows nothing new
         found_bits = sum(1 << i for i, t in enumerate(m.targets) if t in robot.found)
