@@ -1,48 +1,112 @@
-"""COS-POMDP (Zheng et al., ICRA 2022), run target by target as the Inter-POMDP paper adapts it.
+"""COS-POMDP (Zheng et al., ICRA 2022), its hierarchical planner, run target by target as the
+Inter-POMDP paper adapts it.
+
+As the original (``cospomdp_complete``):
 
 - State: the robot's pose and the current target's cell; correlated objects stay out of the state.
-- Belief: an exact histogram over the cells an object can be in (floor and furniture tops), uniform
-  at the start and conditioned on everything already observed (the earlier targets' Senses too).
-- Observation: the target (perfect detector: seen cells lose their mass) and, for each correlated
-  class ``i``, a detected cell or null, with ``Pr(z_i | s) = sum_{s_i} Pr(z_i | s_i) Pr(s_i | s)``
-  where ``Pr(s_i | s)`` is uniform over the cells within the training mean distance ``d`` of ``s``
-  for a "close" pair (``d < 2 m``), else over the cells at least ``d`` away.
-- Planner: a high-level POUCT over a topological graph of about 20 places sampled from the belief
-  (at least 1 m apart, always the robot's cell), each joined to its 4 nearest by shortest paths on
-  the known map; actions MoveTopo (cost: path length; arrives facing the place's sample), Stay (a
-  local POUCT over the primitives picks one) and Done. The graph is resampled when the belief mass
-  it covers drops below 0.5; the tree is rebuilt at every decision. Rollouts and new nodes prefer
-  Done when it would succeed, moves closer to the sampled target and moves after which it would be
-  seen (``n_init`` 10, ``v_init`` 100). Depth 20, 150 simulations, discount 0.95, exploration 100,
-  at most 100 decisions per target.
+- Belief: an exact histogram over the cells an object can be in (floor and furniture tops), uniform,
+  conditioned on every observation (the earlier targets' too).
+- Observation: the target and each correlated class, a detected footprint or null, with
+  ``Pr(z_i | s) = sum_{s_i} Pr(z_i | s_i) Pr(s_i | s)``; ``Pr(s_i | s)`` is uniform over the cells
+  within the training mean distance ``d`` of ``s`` for a close pair (``d < 2 m``), over the cells
+  at least ``d`` away for a far one (:mod:`interpomdp.knowledge.correlations`: the few classes of the
+  target's scene type).
+- High level: POUCT over a topological graph. Places are sampled from the belief mapped to the
+  nearest reachable cell (20 samples, at least 1 m apart, the robot's cell always a place) by a sampler
+  reseeded at every resampling, so the same belief gives the same graph; each place is linked to its
+  nearest 3 (at most 5 links) by shortest paths on the known map. The graph is resampled when the
+  belief mass it covers drops below 0.5. Actions MoveTopo (cost: path length, arriving facing the
+  target), Stay (cost 1; a MoveTopo to the same place, so it too turns to face the target), Done (+100 when the target is in view, else -100). Rollouts and new nodes
+  prefer Done when it would succeed, the first move that brings the robot closer to the target on the
+  graph, and Stay when the target would be seen (``n_init`` 10, ``v_init`` 100). Depth 20,
+  150 simulations, discount 0.95, exploration 100.
+- The tree is rebuilt and the high level replanned after every primitive; the subgoal it picks is
+  kept while it picks the same one. A MoveTopo drives the shortest path on the agent's map, replanning
+  after a collision; Stay hands each primitive to a local POUCT over the primitives with the same belief;
+  a detection of the target or of a correlated class ends the subgoal.
 
-Every executed high-level action ends with one Sense (the observation of that step).
+Deviations, each because our setting differs (also in ``docs/baselines.md``):
+
+- Observations: the original's detector runs on every camera frame; here a look is a Sense, which
+  costs a step and counts as a detection for every method alike. COS-POMDP senses on arriving at a
+  place (facing where its belief is densest), for a Done (the detector confirms or refutes it) and
+  on the way whenever the view holds at least ``sense_share`` of the belief mass that the best view
+  from a place holds (an informative frame); the alternatives measured are in ``docs/baselines.md``.
+- Detector: ours is perfect (TP 1, no false positives), so a seen cell loses all its mass; each
+  correlated likelihood keeps ``false_rate`` of an uninformative one, as the original's detector
+  (false positives) keeps one misleading reading from zeroing cells.
+- Multi-object: one target after another in mission order, each with at most its share of the steps
+  left (``steps_per_target``; the original caps a search at 100 steps in one room); a target given up is
+  searched again, with what is left, once the others are done.
+- Coverage of the graph: the belief mass within camera range of some place (the original's node
+  "covers" only the cells mapped to its own cell, so it resampled at almost every step).
+- Components of the graph that the nearest-neighbour links leave apart are joined by their shortest
+  link (in a many-room house the original's graph is often split between rooms).
+- The high level's observation is the target's alone (the original's planner also samples the
+  correlated classes' observations; they change its tree's branching, not its model of the target).
+
+The high level is planned by the compiled POUCT (:class:`~interpomdp.planning.compiled.TabularPOUCT`)
+on an exact lumping of the topological POMDP: target cells seen from the same places, with the same
+nearest place, are one target state (the model cannot tell them apart).
 """
 
 from __future__ import annotations
 
-import functools
 import logging
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
+from scipy import ndimage
 from scipy.signal import fftconvolve
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components, shortest_path
 
 from interpomdp.agents.base import Agent, step
 from interpomdp.agents.visiting import Driver
 from interpomdp.belief.histogram import HistogramBelief
+from interpomdp.errors import ConfigError
 from interpomdp.knowledge.correlations import CLOSE_M, CorrelationModel, default_correlations
 from interpomdp.maps.occupancy import OccupancyMap
-from interpomdp.maps.viewpoints import facing, viewpoints
-from interpomdp.planning import POUCT, PlannerOptions, SearchHooks
-from interpomdp.sim.robot import MOVE_AHEAD, TURN_LEFT, TURN_RIGHT, Observation, Pose, Robot
+from interpomdp.planning import POUCT, PlannerOptions
+from interpomdp.planning.compiled import TabularHooks, TabularPOUCT
+from interpomdp.planning.tabular import TabularPOMDP
+from interpomdp.sim.robot import MOVE_AHEAD, TURN_LEFT, TURN_RIGHT, Observation, Robot
 from interpomdp.world.grid import HEADINGS
 from interpomdp.world.visibility import FanSensor
 
 log = logging.getLogger(__name__)
 
+DONE_REWARD = 100.0  # COS-POMDP's Done: +100 when the target is in view, else -100
+STEP_COST = 1.0
+
+
+@dataclass(frozen=True)
+class COSPOMDPOptions:
+    """COS-POMDP's settings; the defaults are the original's AI2-THOR runs."""
+
+    num_sims: int = 150
+    max_depth: int = 20
+    discount: float = 0.95
+    exploration: float = 100.0
+    n_init: float = 10.0  # pseudo-count of a preferred action
+    v_init: float = 100.0  # initial value of a preferred action
+    num_places: int = 20  # place samples per topological graph
+    place_sep_m: float = 1.0  # least distance between two places
+    degree: tuple[int, int] = (3, 5)  # links per place: at least, at most
+    cover_threshold: float = 0.5  # resample the graph when it covers less belief mass
+    steps_per_target: int | None = None  # None: the steps left shared evenly by the targets left
+    replan_every_primitive: bool = False  # False: after every primitive that brought an observation
+    sense_share: float | None = 0.5  # Sense on the way when the view holds this share of the
+    # belief mass the best place's view holds (None: only at places and for a Done; 0: always)
+    false_rate: float = 0.1  # uninformative share of each correlated likelihood
+    training_houses: str | None = None  # real houses for the correlation model ($INTERPOMDP_HOUSES)
+
+    @property
+    def planner(self) -> PlannerOptions:
+        return PlannerOptions(num_sims=self.num_sims, max_depth=self.max_depth,
+                              discount=self.discount, exploration=self.exploration)
 
 
 # -- belief -------------------------------------------------------------------------------------
@@ -57,50 +121,57 @@ def _disk(radius: float) -> np.ndarray:
 class CorrelationalBelief:
     """The histogram over object cells of one target, with COS-POMDP's observation model.
 
-    The distance model makes ``Pr(s_i | s)`` exactly 0 beyond (or within) ``d``; COS-POMDP's own
-    detector has false positives that keep a correlated reading from ruling a cell out, so each
-    correlated likelihood is mixed with ``false_rate`` of an uninformative one.
+    Args:
+        space: (rows, cols) bool, the cells an object can be in.
+        correlated: ``(class, mean distance m)`` pairs (close below ``CLOSE_M``).
+        cell_m: cell size.
+        false_rate: uninformative share mixed into each correlated likelihood.
+        known: footprints (bool masks) of classes on the known map (furniture): observed at once.
     """
 
     def __init__(self, space: np.ndarray, correlated: Sequence[tuple[str, float]], cell_m: float,
                  false_rate: float = 0.1, known: dict[str, np.ndarray] | None = None):
-        self.space = space  # (rows, cols) bool: cells an object can be in
+        self.space = space
         self.false_rate = false_rate
         self.flat = np.flatnonzero(space)
         self.index = np.full(space.size, -1)
         self.index[self.flat] = np.arange(self.flat.size)
         self.coords = np.stack(np.unravel_index(self.flat, space.shape), axis=1)
         self.belief = HistogramBelief.uniform(self.flat.size)
+        self.version = 0  # bumps with every update
         mask = space.astype(float)
         self.classes = []
         for cls_type, d_m in correlated:
             radius = d_m / cell_m
             dist = _disk(radius)
             close = d_m < CLOSE_M
-            kernel = (dist <= radius) if close else (dist < radius)
-            count = np.rint(fftconvolve(mask, kernel.astype(float), mode="same"))
+            kernel = ((dist <= radius) if close else (dist < radius)).astype(float)
+            count = np.rint(fftconvolve(mask, kernel, mode="same"))
             norm = count if close else mask.sum() - count
-            self.classes.append((cls_type, radius, close, kernel.astype(float),
+            self.classes.append((cls_type, radius, close, kernel,
                                  np.maximum(norm.reshape(-1)[self.flat], 1.0)))
-        # classes on the known map (furniture) were observed before the first step
-        self.known = {t: c for t, c in (known or {}).items() if len(c)}
+        self.known = {t: m for t, m in (known or {}).items() if m.any()}
         lik = np.ones(self.flat.size)
         for cls_type, radius, close, _, norm in self.classes:
             if cls_type in self.known:
                 lik *= self._detected(self.known[cls_type], radius, close, norm)
         self._apply(lik)
 
+    @property
+    def probs(self) -> np.ndarray:
+        return self.belief.probs
+
     def update(self, obs: Observation, target: str) -> None:
-        """Bayes' rule for one Sense: the target's null over the seen cells, then each class."""
+        """Bayes' rule for one Sense: the target's null over the seen cells (or its sighting), then
+        each correlated class's detection or null."""
         lik = np.ones(self.flat.size)
         seen_idx = self.index[obs.seen]
-        seen_idx = seen_idx[seen_idx >= 0]
-        lik[seen_idx] = 0.0
+        lik[seen_idx[seen_idx >= 0]] = 0.0
         sighted = [d.cell for d in (*obs.targets, *obs.landmarks) if d.type == target]
         if sighted:
             lik = np.zeros(self.flat.size)
-            for c in sighted:
-                i = self.index[c[0] * self.space.shape[1] + c[1]]
+            for r, c in sighted:
+                i = self.index[r * self.space.shape[1] + c]
                 if i >= 0:
                     lik[i] = 1.0
         seen = np.zeros(self.space.shape)
@@ -111,7 +182,9 @@ class CorrelationalBelief:
                 continue
             cells = [d.cell for d in obs.landmarks if d.type == cls_type]
             if cells:
-                lik *= self._detected(np.asarray(cells), radius, close, norm)
+                where = np.zeros(self.space.shape, bool)
+                where[tuple(np.asarray(cells).T)] = True
+                lik *= self._detected(where, radius, close, norm)
             else:
                 inside = np.rint(fftconvolve(seen, kernel, mode="same")).reshape(-1)[self.flat]
                 if not close:
@@ -120,15 +193,16 @@ class CorrelationalBelief:
                 lik *= (1 - self.false_rate) * p + self.false_rate
         self._apply(lik)
 
-    def _detected(self, cells: np.ndarray, radius: float, close: bool,
+    def _detected(self, footprint: np.ndarray, radius: float, close: bool,
                   norm: np.ndarray) -> np.ndarray:
-        """``Pr(z_i = cells | s)``: any instance may be the one that correlates."""
-        d = np.hypot(self.coords[:, None, 0] - cells[None, :, 0],
-                     self.coords[:, None, 1] - cells[None, :, 1])
+        """``Pr(z_i = footprint | s)``: the distance from ``s`` to the nearest detected footprint
+        cell is within (close) or beyond (far) the mean distance."""
+        d = ndimage.distance_transform_edt(~footprint).reshape(-1)[self.flat]
         hit = (d <= radius) if close else (d >= radius)
-        return (1 - self.false_rate) * hit.mean(axis=1) / norm + self.false_rate / self.flat.size
+        return (1 - self.false_rate) * hit / norm + self.false_rate / self.flat.size
 
     def _apply(self, lik: np.ndarray) -> None:
+        self.version += 1
         probs = self.belief.probs * lik
         if probs.sum() <= 0:
             log.debug("cos-pomdp: the observations contradict the belief; restarting it")
@@ -141,83 +215,153 @@ class CorrelationalBelief:
 
 @dataclass
 class TopoGraph:
-    cells: np.ndarray  # (M, 2) node cells; node 0 is the robot's
-    aims: np.ndarray  # (M, 2) the belief sample each node was drawn for (where to face)
+    cells: np.ndarray  # (M, 2) place cells; place 0 was the robot's
     neighbours: list[list[int]]
-    length: list[list[float]]  # path length between nodes, in cells
-    view: np.ndarray  # (M, n_space) bool: what the camera sees on arrival (facing the aim)
-    around: np.ndarray  # (M, n_space) bool: what it sees from the node turning around
-    covered: np.ndarray  # (n_space,) bool: in some node's arrival view
+    length: np.ndarray  # (M, M) path length between places, in cells
+    fans: np.ndarray  # (M, 8, n_space) bool: what the camera sees from a place per heading
+    around: np.ndarray  # (M, n_space) bool: within view of the place, any heading
+    covered: np.ndarray  # (n_space,) bool: within view of some place
 
 
-class TopoModel:
-    """COS-POMDP's high-level POMDP on a topological graph, for :class:`POUCT`.
+def sample_places(mass: np.ndarray, nearest: np.ndarray, robot_cell: tuple[int, int],
+                  num_samples: int, sep: float, seed: int) -> np.ndarray:
+    """The original's place sampler: the belief moved to the nearest reachable cell, ``num_samples``
+    draws from it by a generator reseeded with ``seed``, each kept when at least ``sep`` cells from
+    the places kept so far; the robot's cell first. ``mass``: per grid cell; ``nearest``: per grid
+    cell the flat index of its nearest reachable cell."""
+    rows, cols = nearest.shape
+    reach = np.bincount(nearest.reshape(-1), weights=mass.reshape(-1), minlength=rows * cols)
+    places = [np.array(robot_cell)]
+    if reach.sum() > 0:
+        cum = np.cumsum(reach) / reach.sum()
+        u = np.random.default_rng(seed).random(num_samples)
+        for flat in np.minimum(np.searchsorted(cum, u, side="right"), cum.size - 1):
+            cell = np.array(divmod(int(flat), cols))
+            if min(np.hypot(*(cell - p)) for p in places) >= sep:
+                places.append(cell)
+    return np.array(places)
 
-    State ``(node, target, looked)``: ``looked`` is what the camera covers now (0 nothing new, 1 the
-    arrival view, 2 all around after Stay). Actions ``0..M-1`` MoveTopo, ``M`` Stay, ``M + 1`` Done;
-    observation 1 when the target would be detected.
+
+def link_places(cells: np.ndarray, length: np.ndarray, degree: tuple[int, int]) -> list[list[int]]:
+    """The original's links: each place in turn to its Euclidean nearest until it has ``degree[0]``,
+    never past ``degree[1]`` on the other end, only where a path exists; then components joined by
+    their shortest path."""
+    m = len(cells)
+    adj = np.zeros((m, m), bool)
+    euclid = np.hypot(cells[:, None, 0] - cells[None, :, 0], cells[:, None, 1] - cells[None, :, 1])
+    lo, hi = degree
+    for i in range(m):
+        need = lo - adj[i].sum()
+        if need <= 0:
+            continue
+        order = [j for j in np.argsort(euclid[i], kind="stable") if j != i and not adj[i, j]]
+        for j in order[:need]:
+            if adj[j].sum() < hi and np.isfinite(length[i, j]):
+                adj[i, j] = adj[j, i] = True
+    while True:
+        n, labels = connected_components(csr_matrix(adj), directed=False)
+        if n <= 1:
+            break
+        home = labels == labels[0]
+        cross = np.where(home[:, None] & ~home[None, :], length, np.inf)
+        i, j = np.unravel_index(np.argmin(cross), cross.shape)
+        if not np.isfinite(cross[i, j]):
+            break  # the rest cannot be reached
+        adj[i, j] = adj[j, i] = True
+    return [list(map(int, np.flatnonzero(adj[i]))) for i in range(m)]
+
+
+class TopoPOMDP:
+    """COS-POMDP's high-level POMDP on a topological graph, as a :class:`TabularPOMDP`.
+
+    A state is (place, target class, in view): target cells that the same places see and that have
+    the same nearest place are one class (an exact lumping: the model treats them alike). Actions
+    ``0..M-1`` MoveTopo, ``M`` Stay, ``M + 1`` Done; observation 1 when the target is detected. One
+    absorbing terminal state follows Done.
     """
 
-    def __init__(self, graph: TopoGraph, coords: np.ndarray):
+    def __init__(self, graph: TopoGraph, coords: np.ndarray, n_init: float, v_init: float):
         self.g = graph
-        self.m = len(graph.cells)
-        self.stay, self.done = self.m, self.m + 1
-        self.coords = coords
-        self.legal = [[*nb, self.stay, self.done] for nb in graph.neighbours]
-        self.seen_by = (None, graph.view, graph.around)
-        node_xy = graph.cells.astype(float)
-        # distance from every node to every target cell, for the "closer" preference
-        self.dist = np.hypot(node_xy[:, None, 0] - coords[None, :, 0],
-                             node_xy[:, None, 1] - coords[None, :, 1])
+        m = self.m = len(graph.cells)
+        self.stay, self.done = m, m + 1
+        euclid = np.hypot(coords[:, None, 0] - graph.cells[None, :, 0],
+                          coords[:, None, 1] - graph.cells[None, :, 1])
+        closest = np.argmin(euclid, axis=1)
+        signature = np.concatenate([graph.around.T, closest[:, None]], axis=1)
+        classes, self.cell_class = np.unique(signature, axis=0, return_inverse=True)
+        self.cell_class = self.cell_class.reshape(-1)
+        c = self.c = len(classes)
+        sees = classes[:, :m].astype(bool)  # (C, M)
+        near = classes[:, m]  # (C,)
+        n_states = m * c * 2 + 1
+        self.terminal_state = n_states - 1
+        n_actions = m + 2
+        node, cls, view = np.unravel_index(np.arange(n_states - 1), (m, c, 2))
+        next_state = np.repeat(np.arange(n_states)[:, None], n_actions, axis=1)
+        reward = np.zeros((n_states, n_actions))
+        legal = np.zeros((n_states, n_actions), bool)
+        adj = np.zeros((m, m), bool)
+        for i, nb in enumerate(graph.neighbours):
+            adj[i, nb] = True
+        for j in range(m):
+            ok = adj[node, j]
+            legal[:-1, j] = ok
+            next_state[:-1, j] = np.where(ok, self.state(j, cls, sees[cls, j]), next_state[:-1, j])
+            reward[:-1, j] = -np.maximum(graph.length[node, j], STEP_COST)
+        legal[:-1, self.stay] = legal[:-1, self.done] = True
+        # Stay is the original's MoveTopo to the same place: the robot turns to face the target
+        next_state[:-1, self.stay] = self.state(node, cls, sees[cls, node])
+        reward[:-1, self.stay] = -STEP_COST
+        next_state[:-1, self.done] = self.terminal_state
+        reward[:-1, self.done] = np.where(view == 1, DONE_REWARD, -DONE_REWARD)
+        legal[-1, :] = True
+        reward = np.where(np.isfinite(reward), reward, -1e3)  # illegal moves only
+        observation = np.zeros((n_actions, n_states), np.int64)
+        observation[:m + 1, :-1] = view[None, :]
+        terminal = np.zeros(n_states, bool)
+        terminal[-1] = True
+        self.model = TabularPOMDP.deterministic(next_state, reward, observation, 2, terminal, legal)
+        # the original's action prior: Done if it would succeed, the first move closer to the
+        # target on the graph, Stay if the target would be seen
+        geodesic = shortest_path(csr_matrix(np.where(adj, graph.length, 0.0)), directed=False)
+        preferred = np.zeros((n_states, n_actions), bool)
+        preferred[:-1, self.done] = view == 1
+        preferred[:-1, self.stay] = sees[cls, node]
+        here = geodesic[node, near[cls]]
+        for i in range(m):
+            rows = np.flatnonzero(node == i)
+            closer = np.full(len(rows), -1)
+            for j in reversed(graph.neighbours[i]):  # the first closer neighbour wins
+                closer = np.where(geodesic[j, near[cls[rows]]] < here[rows], j, closer)
+            hit = closer >= 0
+            preferred[rows[hit], closer[hit]] = True
+        rollout = np.where(preferred.any(axis=1, keepdims=True), preferred, legal).astype(float)
+        self.hooks = TabularHooks(q_init_value=np.where(preferred, v_init, 0.0),
+                                  q_init_count=np.where(preferred, n_init, 0.0),
+                                  rollout_probs=rollout)
 
-    def legal_actions(self, state) -> list[int]:
-        return self.legal[state[0]]
+    def state(self, node, cls, view):
+        return (np.asarray(node) * self.c + cls) * 2 + np.asarray(view, np.int64)
 
-    def _in_view(self, node: int, target: int, looked: int) -> bool:
-        return bool(looked and self.seen_by[looked][node, target])
-
-    def step(self, state, action: int, rng: np.random.Generator):
-        node, target, looked = state
-        if action == self.done:
-            ok = self._in_view(node, target, looked)
-            return state, 0, 100.0 if ok else -100.0, True
-        if action == self.stay:
-            return (node, target, 2), int(self.g.around[node, target]), -1.0, False
-        seen = int(self.g.view[action, target])
-        return (action, target, 1), seen, -float(self.g.length[node][action]), False
-
-    def preferred(self, state) -> list[int]:
-        node, target, looked = state
-        out = []
-        if self._in_view(node, target, looked):
-            out.append(self.done)
-        here = self.dist[node, target]
-        for a in self.g.neighbours[node]:
-            if self.g.view[a, target] or self.dist[a, target] < here:
-                out.append(a)
-        if looked != 2 and self.g.around[node, target]:
-            out.append(self.stay)
-        return out
-
-    def q_init(self, state, depth, actions, context):
-        good = set(self.preferred(state))
-        mask = np.array([a in good for a in actions], float)
-        return 100.0 * mask, 10.0 * mask
-
-    def rollout(self, state, depth, context, rng):
-        options = self.preferred(state) or self.legal[state[0]]
-        return options[int(rng.random() * len(options))]
+    def root(self, node: int, probs: np.ndarray, in_view: np.ndarray) -> HistogramBelief:
+        """The belief over states at ``node``: the target belief per (class, in view now)."""
+        out = np.zeros(self.model.n_states)
+        idx = self.state(node, self.cell_class, in_view)
+        np.add.at(out, idx, probs)
+        return HistogramBelief(out)
 
 
 class LocalModel:
-    """The low level under Stay: primitives on the known map, the same target belief."""
+    """The low level under Stay: primitives on the agent's map, the same target belief, Done as at
+    the high level (the target within range and in the fan)."""
 
     def __init__(self, blocked: np.ndarray, coords: np.ndarray, depth: float, fov_deg: float):
         self.blocked = blocked
         self.coords = coords
         self.depth = depth
         self.half = math.radians(fov_deg) / 2
-        self.actions = [MOVE_AHEAD, TURN_LEFT, TURN_RIGHT, 3]  # 3: Done
+        self.done = 3
+        self.actions = [MOVE_AHEAD, TURN_LEFT, TURN_RIGHT, self.done]
 
     def legal_actions(self, state) -> list[int]:
         return self.actions
@@ -234,8 +378,9 @@ class LocalModel:
 
     def step(self, state, action: int, rng: np.random.Generator):
         r, c, h, target = state
-        if action == 3:
-            return state, 0, 100.0 if self._sees(r, c, h, target) else -100.0, True
+        if action == self.done:
+            ok = self._sees(r, c, h, target)
+            return state, 0, DONE_REWARD if ok else -DONE_REWARD, True
         if action == MOVE_AHEAD:
             dr, dc = HEADINGS[h]
             r2, c2 = r + int(dr), c + int(dc)
@@ -245,210 +390,282 @@ class LocalModel:
                 r, c = r2, c2
         else:
             h = (h + (1 if action == TURN_LEFT else -1)) % 8
-        return (r, c, h, target), int(self._sees(r, c, h, target)), -1.0, False
+        return (r, c, h, target), int(self._sees(r, c, h, target)), -STEP_COST, False
 
 
-class _Sampler:
-    """Root states: the robot's part fixed, the target's cell drawn from the belief."""
+class _LocalRoot:
+    """Root states of the local POUCT: the robot's pose, the target's cell drawn from the belief."""
 
-    def __init__(self, belief: HistogramBelief, make):
-        self.belief, self.make = belief, make
+    def __init__(self, belief: HistogramBelief, pose):
+        self.belief, self.pose = belief, pose
 
     def sample(self, rng):
-        return self.make(self.belief.sample(rng))
+        return self.pose.row, self.pose.col, self.pose.heading, self.belief.sample(rng)
 
 
-def _topo_root(node: int, facing_now: np.ndarray, target: int) -> tuple[int, int, int]:
-    return node, target, int(facing_now[target])
+# -- the agent -----------------------------------------------------------------------------------
+
+
+@dataclass
+class _Topo:
+    """The high level's current graph, its model and planner, and the robot's place on it."""
+
+    graph: TopoGraph | None = None
+    model: TopoPOMDP | None = None
+    planner: TabularPOUCT | None = None
+    node: int = 0
+    sampled_at: int = -1  # the belief's version the graph was sampled from
+
+
+@dataclass
+class _Subgoal:
+    key: tuple  # (place cell, is a Stay)
+    action: int  # its action on the graph it was chosen on
+    goal: np.ndarray | None = None  # (rows, cols, 8) arrival poses of a MoveTopo
+    path: list[int] | None = None  # primitives still to run
+
+
+@dataclass
+class _Mission:
+    robot: Robot
+    rng: np.random.Generator
+    driver: Driver
+    correlations: CorrelationModel
+    footprints: dict[str, np.ndarray]  # furniture classes on the known map
+    history: list[Observation] = field(default_factory=list)
+    graph_seed: int = 0
+    graphs: int = 0  # topological graphs sampled (all targets)
+    replans: int = 0  # high-level decisions (all targets)
 
 
 class COSPOMDPAgent(Agent):
-    """COS-POMDP in sequence over the mission's targets.
-
-    Args:
-        num_sims: simulations per decision (150 in the paper's runs).
-        max_depth: search depth (20).
-        discount: 0.95.
-        exploration: UCB constant (100).
-        num_places: places sampled for the topological graph (about 20).
-        max_decisions: decisions per target before giving it up (100).
-        correlations: the correlation model (default: fitted on the training houses).
-        training_houses: a folder of real house JSON files added to the generated training houses
-            (default ``$INTERPOMDP_HOUSES``); the house being searched is left out.
-    """
+    """COS-POMDP in sequence over the mission's targets (options: :class:`COSPOMDPOptions`; a
+    ``correlations`` model may be given instead of the fitted one)."""
 
     name = "cos-pomdp"
 
-    def __init__(self, num_sims: int = 150, max_depth: int = 20, discount: float = 0.95,
-                 exploration: float = 100.0, num_places: int = 20, max_decisions: int = 100,
-                 correlations: CorrelationModel | None = None,
-                 training_houses: str | None = None):
+    def __init__(self, options: COSPOMDPOptions | None = None,
+                 correlations: CorrelationModel | None = None, **overrides):
         super().__init__()
-        self.options = PlannerOptions(num_sims=num_sims, max_depth=max_depth, discount=discount,
-                                      exploration=exploration)
-        self.num_places = num_places
-        self.max_decisions = max_decisions
+        options = options or COSPOMDPOptions()
+        known = {f.name for f in fields(COSPOMDPOptions)}
+        bad = sorted(set(overrides) - known)
+        if bad:
+            raise ConfigError(f"unknown cos-pomdp option(s) {', '.join(bad)}; "
+                              f"known: {', '.join(sorted(known))}")
+        if "degree" in overrides:
+            overrides["degree"] = tuple(overrides["degree"])
+        self.options = replace(options, **overrides)
+        self.options.planner  # noqa: B018 - validates the planner settings now
         self.correlations = correlations
-        self.training_houses = training_houses
+        self._mission: _Mission | None = None
 
     def run(self, robot: Robot, rng: np.random.Generator) -> None:
-        known = robot.known
-        self.robot, self.rng = robot, rng
-        plan = known.plan
-        self.cell_m = plan.geometry.cell
-        self.depth = min(known.depth_cells, known.sensor.found_m / self.cell_m)
-        self.space = (plan.room >= 0) & ~plan.wall
-        self.codes = plan.visibility_codes()
-        self.fan = FanSensor.make(known.sensor.fov_deg, known.depth_cells)
-        self.driver = Driver(robot, OccupancyMap(known))
-        correlations = self.correlations or default_correlations(plan.name, self.training_houses)
-        centres: dict[str, list] = {}
-        for f in known.furniture:
-            if len(f.cells):
-                centres.setdefault(f.type, []).append(np.rint(f.cells.mean(axis=0)).astype(int))
-        self.furniture_cells = {t: np.array(c) for t, c in centres.items()}
-        history: list[Observation] = []
-        for target in known.target_types:
-            if robot.done or not self.driver.affordable(0):
+        m = self._mission = self._start(robot, rng)
+        targets = list(robot.known.target_types)
+        for i, target in enumerate(targets):
+            if robot.done or not m.driver.affordable(0):
                 break
             if target in robot.found:
                 continue
-            belief = CorrelationalBelief(self.space, correlations.correlated(target), self.cell_m,
-                                         known=self.furniture_cells)
-            for obs in history:  # what earlier targets' Senses showed holds for this one too
-                belief.update(obs, target)
-            self._search(target, belief, history)
+            left = sum(t not in robot.found for t in targets[i:])
+            limit = self.options.steps_per_target or robot.steps_left // max(left, 1)
+            self._search(m, target, limit)
+        for target in targets:  # the targets given up, with what is left
+            if robot.done or not m.driver.affordable(0):
+                break
+            if target not in robot.found:
+                self._search(m, target, robot.steps_left)
         if not robot.done:
             robot.declare()
 
-    # -- one target -------------------------------------------------------------------------------
+    def _start(self, robot: Robot, rng: np.random.Generator) -> _Mission:
+        known = robot.known
+        plan = known.plan
+        self.cell_m = plan.geometry.cell
+        self.depth = min(known.depth_cells, known.sensor.found_m / self.cell_m)
+        self.fan = FanSensor.make(known.sensor.fov_deg, known.depth_cells)
+        driver = Driver(robot, OccupancyMap(known))
+        self.space = self._search_region(known, driver)
+        correlations = self.correlations or default_correlations(plan.name,
+                                                                 self.options.training_houses)
+        footprints: dict[str, np.ndarray] = {}
+        for f in known.furniture:
+            if len(f.cells):
+                mask = footprints.setdefault(f.type, np.zeros(known.shape, bool))
+                mask[f.cells[:, 0], f.cells[:, 1]] = True
+        return _Mission(robot, rng, driver, correlations, footprints,
+                        graph_seed=int(rng.integers(2**31)))
 
-    def _search(self, target: str, belief: CorrelationalBelief, history: list[Observation]) -> None:
-        robot = self.robot
-        graph = None
-        for _ in range(self.max_decisions):
-            if target in robot.found or robot.done or not self.driver.affordable(1):
-                return
-            with self.stats.timed("high"):
-                here = None if graph is None else np.flatnonzero(
-                    (graph.cells == np.array(robot.pose.cell)).all(axis=1))
-                if graph is None or not len(here) or \
-                        belief.belief.probs[graph.covered].sum() < 0.5:
-                    graph, here = self._graph(belief), [0]
-                model = TopoModel(graph, belief.coords)
-                planner = POUCT(model, self.options, SearchHooks(model.q_init, model.rollout))
-                root = functools.partial(_topo_root, int(here[0]), self._facing_set(robot.pose))
-                action = planner.plan(_Sampler(belief.belief, root), self.rng)
-                self.stats.simulations.append(planner.last_stats.simulations)
-            if action == model.done:
-                # the robot cannot claim a target its detector has not reported (and a false Done
-                # would end the whole mission): take the best other action instead
-                values = planner.root_action_values()
-                values.pop(model.done)
-                action = max(values, key=values.__getitem__)
-            if action == model.stay:
-                self._local_step(belief)
-            else:
-                aim = graph.aims[action]
-                cell = tuple(graph.cells[action])
-                goal = np.zeros((*self.space.shape, 8), bool)
-                goal[cell[0], cell[1], facing(cell, aim[None])] = True
-                if not self.driver.drive(goal):
-                    if robot.done or not self.driver.affordable(1):
-                        return
-                    graph = None  # the place became unreachable: resample
+    def _search_region(self, known, driver: Driver) -> np.ndarray:
+        """The cells an object can be in (floor and furniture tops) that the camera can see from
+        somewhere the robot can reach (a target elsewhere could never be found)."""
+        plan = known.plan
+        codes = driver.occupancy.visibility_codes()
+        seen = np.zeros(plan.free.size, bool)
+        for r, c in np.argwhere(driver.stand):
+            for h in range(0, 8, 2):  # four 90 degree fans see all around
+                seen[self.fan.visible_cells(codes, int(r), int(c), h)] = True
+        return (plan.room >= 0) & ~plan.wall & seen.reshape(plan.free.shape)
+
+    # -- one target ---------------------------------------------------------------------------------
+
+    def _search(self, m: _Mission, target: str, limit: int) -> None:
+        robot, driver, opts = m.robot, m.driver, self.options
+        belief = CorrelationalBelief(self.space, m.correlations.correlated(target), self.cell_m,
+                                     opts.false_rate, m.footprints)
+        for obs in m.history:  # what the earlier targets' Senses showed holds for this one too
+            belief.update(obs, target)
+        start = robot.steps_left
+        top = _Topo()
+        subgoal: _Subgoal | None = None
+        planned_at = -1  # the belief's version at the last decision
+        while target not in robot.found and not robot.done and driver.affordable(0) \
+                and start - robot.steps_left < limit:
+            if subgoal is None or opts.replan_every_primitive or belief.version != planned_at:
+                planned_at = belief.version
+                with self.stats.timed("high"):
+                    action = self._decide(m, belief, top)
+                if action == top.model.done:  # the detector confirms the target or refutes it
+                    subgoal = None
+                    self._sense(m, target, belief)
                     continue
-            self._sense(target, belief, history)
+                # a subgoal is a place (its cell): it survives a resampled graph that keeps it
+                stay = action == top.model.stay
+                key = tuple(top.graph.cells[top.node if stay else action]), stay
+                if subgoal is None or subgoal.key != key:
+                    subgoal = _Subgoal(key, action)
+                    if not stay:
+                        subgoal.goal = self._arrival(top.graph, action, belief)
+            if subgoal.goal is None:  # Stay: the local POUCT's primitive
+                primitive = self._local_step(m, belief)
+                if primitive is None:  # its Done: look
+                    subgoal = None
+                    self._sense(m, target, belief)
+                    continue
+            else:
+                if not subgoal.path:
+                    subgoal.path = driver.nav.plan(robot.pose, subgoal.goal)
+                    if subgoal.path is None or not driver.affordable(len(subgoal.path)):
+                        top.graph = subgoal = None  # unreachable now: resample
+                        continue
+                    if not subgoal.path:  # already there
+                        top.node, subgoal = subgoal.action, None
+                        self._sense(m, target, belief)
+                        continue
+                primitive = subgoal.path.pop(0)
+            result = step(robot, primitive, driver.occupancy)
+            if result.collided:
+                subgoal.path = None  # replan around what it bumped into
+            if subgoal.goal is not None and \
+                    subgoal.goal[robot.pose.row, robot.pose.col, robot.pose.heading]:
+                top.node, subgoal = subgoal.action, None  # arrived: the place's view
+                self._sense(m, target, belief)
+            elif self._informative(top.graph, belief):
+                if self._sense(m, target, belief):
+                    subgoal = None  # a detection ends the subgoal
 
-    def _sense(self, target: str, belief: CorrelationalBelief,
-               history: list[Observation]) -> Observation | None:
-        if self.robot.done or self.robot.steps_left < 2:
-            return None
-        obs = self.driver.sense()
-        history.append(obs)
+    def _decide(self, m: _Mission, belief: CorrelationalBelief, top: _Topo) -> int:
+        """One high-level decision: resample the graph if it covers too little of the belief,
+        then a fresh POUCT tree from the robot's place."""
+        opts = self.options
+        # the reseeded sampler gives the same places for the same belief: resample only when the
+        # belief has changed since
+        if top.graph is None or (belief.version != top.sampled_at and belief.probs[
+                top.graph.covered].sum() < opts.cover_threshold):
+            top.graph, top.sampled_at = self._graph(m, belief), belief.version
+            top.model = TopoPOMDP(top.graph, belief.coords, opts.n_init, opts.v_init)
+            top.planner = TabularPOUCT(top.model.model, opts.planner, top.model.hooks)
+            top.node = 0  # the robot's cell
+        planner = top.planner
+        planner.reset()  # the original deletes its tree after every update
+        in_view = self._in_view(belief)
+        action = planner.plan(top.model.root(top.node, belief.probs, in_view), m.rng)
+        self.stats.simulations.append(planner.last_stats.simulations)
+        m.replans += 1
+        if action == top.model.done and not belief.probs[in_view].any():
+            # nothing the view holds could be the target: a Done would only give up
+            values = planner.root_action_values()
+            values.pop(top.model.done)
+            action = max(values, key=values.__getitem__)
+        return action
+
+    def _sense(self, m: _Mission, target: str, belief: CorrelationalBelief) -> bool:
+        """One Sense; True when it detected the target or a correlated class."""
+        if m.robot.done or m.robot.steps_left < 2:
+            return False
+        obs = m.driver.sense()
+        m.history.append(obs)
         belief.update(obs, target)
-        return obs
+        watched = {target, *(c for c, *_ in belief.classes)}
+        return any(d.type in watched for d in (*obs.targets, *obs.landmarks))
 
-    def _facing_set(self, pose: Pose) -> np.ndarray:
-        """Target cells the camera sees from ``pose`` (bool over the belief's cells)."""
-        seen = self.fan.visible_cells(self.codes, pose.row, pose.col, pose.heading)
-        out = np.zeros(self.space.size, bool)
-        out[seen] = True
-        return out[np.flatnonzero(self.space)]
+    def _in_view(self, belief: CorrelationalBelief) -> np.ndarray:
+        """(n_space,) bool: the belief's cells the camera sees from the robot's pose now."""
+        pose = self.robot_pose
+        seen = self.fan.visible_cells(self._codes(), pose.row, pose.col, pose.heading)
+        idx = belief.index[seen]
+        out = np.zeros(belief.flat.size, bool)
+        out[idx[idx >= 0]] = True
+        return out
 
-    def _local_step(self, belief: CorrelationalBelief) -> None:
-        pose = self.robot.pose
-        model = LocalModel(self.driver.occupancy.blocked, belief.coords, self.depth,
-                           self.robot.known.sensor.fov_deg)
+    def _informative(self, graph: TopoGraph, belief: CorrelationalBelief) -> bool:
+        """Whether the view now would be worth a Sense: it holds at least ``sense_share`` of the
+        belief mass that the best view from a place holds."""
+        share = self.options.sense_share
+        if share is None:
+            return False
+        best = float((graph.fans.reshape(-1, belief.flat.size) @ belief.probs).max())
+        here = float(belief.probs[self._in_view(belief)].sum())
+        return here > 0 and here >= share * best
+
+    @property
+    def robot_pose(self):
+        return self._mission.robot.pose
+
+    def _codes(self) -> np.ndarray:
+        return self._mission.driver.occupancy.visibility_codes()
+
+    def _arrival(self, graph: TopoGraph, place: int, belief: CorrelationalBelief) -> np.ndarray:
+        """Arrival poses of a MoveTopo: the place, facing the heading whose view holds most belief
+        (the original's MoveTopo arrives facing the target)."""
+        r, c = graph.cells[place]
+        heading = int(np.argmax(graph.fans[place].astype(float) @ belief.probs))
+        goal = np.zeros((*self.space.shape, 8), bool)
+        goal[r, c, heading] = True
+        return goal
+
+    def _local_step(self, m: _Mission, belief: CorrelationalBelief) -> int | None:
+        """One primitive of the local POUCT under Stay (None: it chose Done)."""
+        model = LocalModel(m.driver.occupancy.blocked, belief.coords, self.depth,
+                           m.robot.known.sensor.fov_deg)
         with self.stats.timed("low"):
-            planner = POUCT(model, self.options)
-            action = planner.plan(_Sampler(belief.belief, lambda t: (
-                pose.row, pose.col, pose.heading, t)), self.rng)
+            planner = POUCT(model, self.options.planner)
+            action = planner.plan(_LocalRoot(belief.belief, m.robot.pose), m.rng)
             self.stats.simulations.append(planner.last_stats.simulations)
-        if action == 3:
-            action = TURN_LEFT  # Done at the low level: look around instead (the Sense follows)
-        step(self.robot, action, self.driver.occupancy)
+        return None if action == model.done else action
 
-    def _graph(self, belief: CorrelationalBelief) -> TopoGraph:
-        """Places sampled from the belief, mapped to reachable cells, at least 1 m apart."""
-        stand = self.driver.stand
-        robot_cell = np.array(self.robot.pose.cell)
-        cells, aims = [robot_cell], [robot_cell]
-        min_sep = 1.0 / self.cell_m
-        draws = belief.belief.sample_many(self.rng, 20 * self.num_places)
-        for t in draws:
-            if len(cells) > self.num_places:
-                break
-            aim = belief.coords[t]
-            mask, _ = viewpoints(self.codes, aim[None], stand, self.depth)
-            views = np.argwhere(mask)
-            if not len(views):
-                continue
-            cell = views[np.argmin(np.hypot(*(views - aim).T))]  # the reachable cell that sees it
-            if min(np.hypot(*(cell - c)) for c in cells) >= min_sep:
-                cells.append(cell)
-                aims.append(aim)
-        cells, aims = np.array(cells), np.array(aims)
-        cols = self.space.shape[1]
-        dist = self.driver.nav.cell_distances(cells[:, 0] * cols + cells[:, 1])
-        length = dist[:, cells[:, 0] * cols + cells[:, 1]]
+    def _graph(self, m: _Mission, belief: CorrelationalBelief) -> TopoGraph:
+        """Places sampled from the belief (the reseeded sampler), linked, with their views."""
+        m.graphs += 1
+        driver = m.driver
+        stand = driver.stand
+        _, (nr, nc) = ndimage.distance_transform_edt(~stand, return_indices=True)
+        nearest = nr * stand.shape[1] + nc
+        mass = np.zeros(self.space.size)
+        mass[belief.flat] = belief.probs
+        cells = sample_places(mass.reshape(self.space.shape), nearest, m.robot.pose.cell,
+                              self.options.num_places, self.options.place_sep_m / self.cell_m,
+                              m.graph_seed)
+        flat = cells[:, 0] * self.space.shape[1] + cells[:, 1]
+        length = driver.nav.cell_distances(flat)[:, flat]
         length = np.minimum(length, length.T)
-        neighbours = _neighbours(length, k=4)
-        view = np.zeros((len(cells), belief.flat.size), bool)
-        around = np.zeros_like(view)
-        for m, (r, c) in enumerate(cells):
-            fans = [self.fan.visible_cells(self.codes, int(r), int(c), h) for h in range(8)]
-            h = self.robot.pose.heading if m == 0 else facing((r, c), aims[m][None])
-            for mask, seen in ((view[m], fans[h]), (around[m], np.concatenate(fans))):
-                idx = belief.index[seen]
-                mask[idx[idx >= 0]] = True
-        return TopoGraph(cells, aims, neighbours, length.tolist(), view, around, view.any(axis=0))
-
-
-def _neighbours(length: np.ndarray, k: int) -> list[list[int]]:
-    """Each node joined to its ``k`` nearest (both ways), then components joined by their
-    shortest links until the graph is connected (unreachable nodes stay isolated)."""
-    m = len(length)
-    adj = np.zeros((m, m), bool)
-    for i in range(m):
-        order = [j for j in np.argsort(length[i]) if j != i and np.isfinite(length[i, j])]
-        for j in order[:k]:
-            adj[i, j] = adj[j, i] = True
-    while True:
-        n, labels = _components(adj)
-        if n <= 1:
-            break
-        home = labels == labels[0]
-        cross = np.where(home[:, None] & ~home[None, :], length, np.inf)
-        i, j = np.unravel_index(np.argmin(cross), cross.shape)
-        if not np.isfinite(cross[i, j]):
-            break
-        adj[i, j] = adj[j, i] = True
-    return [list(np.flatnonzero(adj[i])) for i in range(m)]
-
-
-def _components(adj: np.ndarray) -> tuple[int, np.ndarray]:
-    from scipy.sparse import csr_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    return connected_components(csr_matrix(adj), directed=False)
+        neighbours = link_places(cells, length, self.options.degree)
+        codes = self._codes()
+        fans = np.zeros((len(cells), 8, belief.flat.size), bool)
+        for i, (r, c) in enumerate(cells):
+            for h in range(8):
+                idx = belief.index[self.fan.visible_cells(codes, int(r), int(c), h)]
+                fans[i, h, idx[idx >= 0]] = True
+        around = fans.any(axis=1)
+        return TopoGraph(cells, neighbours, length, fans, around, around.any(axis=0))

@@ -6,9 +6,17 @@ relation model (the learned GATv2 model, as the Inter-POMDP paper trains it; the
 table when no trained model is available, with a logged note). A candidate's score is its furniture
 link times its room link (CSG-TL's room-level hierarchy); a room's floor is a candidate too.
 Targets are searched one after another in mission order, sharing everything seen: for the current
-target the robot visits the candidates in descending score, one Sense at each, with shortest paths
-on the known map and replanning after collisions. Navigation cost never enters the choice: that is
-the method.
+target the robot visits the candidates in descending score and stays on a candidate, looking at it
+from vantage point after vantage point, until all its cells are seen (or a look shows nothing new of
+it), as the original searches a candidate's surroundings before the next; shortest paths on the known
+map, replanning after collisions. Navigation cost never enters the choice: that is the method.
+
+Deviations from the original (also in ``docs/baselines.md``): node features are a hashed bag of words
+of each type's name and attribute text, not a pretrained encoder's embedding of LLM descriptions
+(:mod:`interpomdp.knowledge.scene_graph` says why); relation phrases are one-hot (six fixed
+relations, so a learned embedding of each phrase); the graph has no wall or corner nodes (our known
+map has rooms and furniture only); a room's floor is searched as 1.5 m tiles, scored from the
+commonsense table (the scene graph has no floor node).
 """
 
 from __future__ import annotations
@@ -123,18 +131,11 @@ class CSGTLAgent(LocationVisitor):
         model = scene_graph_model(self.relations, self.model_path)
         self.targets = list(known.target_types)
         self.scores = link_scores(self.semantic, known, model, self.targets)
-        self.visited: set[int] = set()  # candidates sensed in this pass for the current target
-        self.current: str | None = None
+        self.candidate: int | None = None  # the candidate being searched
 
     def choose(self, open_locations: np.ndarray) -> int | None:
-        target = self.remaining[0]
-        if target != self.current:
-            self.current, self.visited = target, set()
-        fresh = [i for i in open_locations if i not in self.visited]
-        if not fresh:  # every candidate sensed once: another pass over what is still unseen
-            self.visited.clear()
-            fresh = list(open_locations)
-        scores = self.scores[self.targets.index(target), fresh]
-        choice = int(fresh[int(np.argmax(scores))])
-        self.visited.add(choice)
-        return choice
+        if self.candidate in open_locations:  # not finished: some of it is unseen still
+            return self.candidate
+        scores = self.scores[self.targets.index(self.remaining[0]), open_locations]
+        self.candidate = int(open_locations[int(np.argmax(scores))])
+        return self.candidate

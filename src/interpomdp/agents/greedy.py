@@ -1,40 +1,44 @@
-"""Greedy: go to the nearest of the most likely search locations, sense, repeat.
+"""Greedy: the location with the best chance of finding a target per step of travel, sense, repeat.
 
 The belief is a histogram per target over the search locations: the commonsense prior (C_of of the
-location's type times C_room of its room), conditioned on what the camera has seen (with a perfect
-detector, a location keeps the prior mass of its unseen share). Each decision takes the locations
-holding at least ``near_share`` of the largest remaining mass and drives to the nearest of them.
+location's type times C_room of its room, :meth:`SemanticMap.prior`, the prior Inter-POMDP starts
+from), conditioned on what the camera has seen (with a perfect detector, a location keeps the prior
+mass of its unseen share). Each decision scores every open location by the chance that one look from
+its vantage point finds a remaining target (its mass times the share of it that look takes in) over
+the steps to get there and look (path length, two turns, the Sense), drives to the best and senses.
+It is the strongest simple rule under the same prior and the same vantage points: no lookahead, no
+model of obstacles.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
 
 from interpomdp.agents.visiting import LocationVisitor
 from interpomdp.knowledge.relations import make_relation_model
 
+LOOK_COST = 3.0  # steps to look once on arrival: a turn or two and the Sense
+
 
 class GreedyAgent(LocationVisitor):
-    """Nearest most-likely location first, on the known map plus the obstacles discovered.
+    """Best probability per step of travel, on the known map plus the obstacles discovered.
 
     Args:
         relations: relation backend of the prior (``commonsense`` by default).
-        near_share: a location is "most likely" when its mass is at least this share of the best.
     """
 
     name = "greedy"
 
-    def __init__(self, relations: str = "commonsense", near_share: float = 0.5):
+    def __init__(self, relations: str = "commonsense"):
         super().__init__()
         self.relations = relations
-        self.near_share = near_share
 
     def setup(self, known) -> None:
         options = {"strict": False} if self.relations == "commonsense" else {}
         model = make_relation_model(self.relations, **options)
         self.targets = list(known.target_types)
         self.prior = self.semantic.prior(model, self.targets)
+        self._pick: tuple[int, int] | None = None
 
     def belief(self) -> np.ndarray:
         """(T_remaining, L) location belief of each target still to find."""
@@ -44,13 +48,23 @@ class GreedyAgent(LocationVisitor):
         return b / np.maximum(b.sum(axis=1, keepdims=True), 1e-300)
 
     def choose(self, open_locations: np.ndarray) -> int | None:
-        mass = self.belief().sum(axis=0)[open_locations]
-        if mass.max() <= 0:
-            return None
-        likely = open_locations[mass >= self.near_share * mass.max()]
-        # furniture cells cannot be entered: measure to the free cells around a location
-        reach = ndimage.minimum_filter(self.driver.cell_distances(), size=3, mode="nearest")
-        locations = self.semantic.locations
-        dist = np.array([reach[locations[i].cells[:, 0], locations[i].cells[:, 1]].min()
-                         for i in likely])
-        return int(likely[np.argmin(dist)])
+        mass = self.belief().sum(axis=0)
+        from_robot = self.from_robot()
+        best, best_rate = None, 0.0
+        for loc in open_locations[np.argsort(-mass[open_locations], kind="stable")]:
+            if mass[loc] <= best_rate * LOOK_COST:  # even a look from here could not beat it
+                break
+            vantage = self.vantage.best(int(loc), from_robot)
+            if vantage is None:
+                continue
+            cell, share, steps = vantage
+            rate = mass[loc] * share / (steps + LOOK_COST)
+            if rate > best_rate:
+                best, best_rate = (int(loc), cell), rate
+        self._pick = best
+        return None if best is None else best[0]
+
+    def goal(self, loc: int) -> np.ndarray | None:
+        if self._pick is not None and self._pick[0] == loc:
+            return self.vantage.goal(loc, self._pick[1])
+        return super().goal(loc)

@@ -7,9 +7,10 @@ spends the steps the mission needs to end cleanly: a path longer than the remain
 one Sense and a margin) is refused, so the agent can still declare.
 
 :class:`LocationVisitor` is the skeleton of Greedy, Random and CSG-TL: each decision picks one
-search location (a furniture item or a room's floor), drives to a viewpoint that sees its unseen
-part and senses once. A target seen beyond the found distance (the camera reports it as a landmark)
-is walked up to and sensed again first.
+search location (a furniture item or a 1.5 m tile of a room's floor, as Inter-POMDP's), drives to its
+vantage point (:mod:`interpomdp.maps.vantage`, Inter-POMDP's rule) facing its unseen part and senses
+once. A location whose Sense showed nothing new of it is dropped. A target seen beyond the found
+distance (the camera reports it as a landmark) is walked up to and sensed again first.
 """
 
 from __future__ import annotations
@@ -24,7 +25,8 @@ from scipy import ndimage
 from interpomdp.agents.base import Agent, execute
 from interpomdp.maps.navigation import NavGraph
 from interpomdp.maps.occupancy import OccupancyMap
-from interpomdp.maps.semantic import SemanticMap
+from interpomdp.maps.semantic import FLOOR_TILE, SemanticMap
+from interpomdp.maps.vantage import VantagePoints
 from interpomdp.maps.viewpoints import facing, viewpoints
 from interpomdp.sim.robot import Observation, Robot
 
@@ -112,9 +114,9 @@ class LocationVisitor(Agent):
         known = robot.known
         self.robot = robot
         self.rng = rng
-        self.semantic = SemanticMap(known)
+        self.semantic = SemanticMap(known, FLOOR_TILE)
         self.driver = Driver(robot, OccupancyMap(known))
-        self.codes = known.plan.visibility_codes()
+        self.vantage = VantagePoints(self.semantic, self.driver.occupancy)
         self.dead = np.zeros(len(self.semantic), bool)  # nothing more to see there, or unreachable
         self.sightings: dict[str, list[tuple[int, int]]] = {}  # targets seen beyond found range
         self.approached: Counter[tuple[int, int]] = Counter()  # walks up to each sighting
@@ -154,11 +156,10 @@ class LocationVisitor(Agent):
         with self.stats.timed("high"):
             open_ = self.open_locations()
             choice = self.choose(open_) if len(open_) else None
-            goal = None if choice is None else self.semantic.goal(choice, self.codes,
-                                                                 self.driver.stand)
+            goal = None if choice is None else self.goal(choice)
         if choice is None:
             return False
-        if not goal.any():
+        if goal is None:
             self.dead[choice] = True
             return True
         if not self.driver.drive(goal):
@@ -170,12 +171,26 @@ class LocationVisitor(Agent):
             self.dead[choice] = True
         return True
 
+    def from_robot(self) -> np.ndarray:
+        """Path length from the robot to every cell (flat), on the agent's map."""
+        return self.driver.cell_distances().reshape(-1)
+
+    def goal(self, loc: int) -> np.ndarray | None:
+        """The pose to look at ``loc`` from: its vantage point (or, with clutter on every vantage
+        point, any viewpoint), facing its unseen part; None if there is none."""
+        best = self.vantage.best(loc, self.from_robot())
+        if best is not None:
+            return self.vantage.goal(loc, best[0])
+        goal = self.semantic.goal(loc, self.driver.occupancy.visibility_codes(), self.driver.stand)
+        return goal if goal.any() else None
+
     def _cells_goal(self, cells: np.ndarray) -> np.ndarray:
         """Poses within found range that see one of ``cells``, facing them."""
         known = self.robot.known
         found_cells = known.sensor.found_m / known.plan.geometry.cell
         depth = min(known.depth_cells, found_cells)
-        mask, _ = viewpoints(self.codes, cells, self.driver.stand, depth)
+        mask, _ = viewpoints(self.driver.occupancy.visibility_codes(), cells, self.driver.stand,
+                             depth)
         goal = np.zeros((*known.shape, 8), bool)
         for r, c in np.argwhere(mask):
             goal[r, c, facing((r, c), cells)] = True

@@ -1,8 +1,10 @@
 """The GATv2 link-prediction network behind the learned relation model (needs torch and pyg).
 
 A query (a target type) is scored against graph nodes (furniture items, rooms): the graph is encoded
-by GATv2Conv layers over type and kind embeddings, with the relation of each edge (one-hot) as its
-attribute; the query is an embedding of the target type; an MLP of both gives the link logit.
+by GATv2Conv layers over each node's text features (the hashed words of its type's name and attribute
+text, :func:`~interpomdp.knowledge.scene_graph.text_features`) plus a node-kind embedding, with the
+relation of each edge (one-hot: a learned embedding of each relation phrase) as its attribute; the
+query is the target type's text features through an MLP; an MLP of both gives the link logit.
 Only :mod:`interpomdp.knowledge.learned` imports this module.
 """
 
@@ -33,12 +35,20 @@ def torch_threads(n: int) -> Iterator[None]:
 
 
 class RelationNet(nn.Module):
-    """GATv2 encoder of a scene graph and an MLP link scorer for (target type, node) pairs."""
+    """GATv2 encoder of a scene graph and an MLP link scorer for (target type, node) pairs.
 
-    def __init__(self, num_types: int, dim: int = 64, heads: int = 4, layers: int = 2):
+    Args:
+        features: (num_types, text_dim) text features of every type token (kept in the checkpoint).
+    """
+
+    def __init__(self, features: np.ndarray | torch.Tensor, dim: int = 64, heads: int = 4,
+                 layers: int = 2):
         super().__init__()
-        self.num_types, self.dim, self.heads, self.layers = num_types, dim, heads, layers
-        self.type_embedding = nn.Embedding(num_types, dim)
+        features = torch.as_tensor(np.asarray(features, np.float32))
+        self.num_types, text_dim = features.shape
+        self.dim, self.heads, self.layers = dim, heads, layers
+        self.register_buffer("features", features)
+        self.type_projection = nn.Linear(text_dim, dim)
         self.kind_embedding = nn.Embedding(3, dim)
         self.register_buffer("relation_one_hot", torch.eye(NUM_RELATIONS), persistent=False)
         self.convs = nn.ModuleList(
@@ -50,18 +60,20 @@ class RelationNet(nn.Module):
         self.scorer = nn.Sequential(nn.Linear(3 * dim, dim), nn.ReLU(), nn.Linear(dim, 1))
 
     def hyperparameters(self) -> dict:
-        return {"num_types": self.num_types, "dim": self.dim, "heads": self.heads,
-                "layers": self.layers}
+        return {"dim": self.dim, "heads": self.heads, "layers": self.layers}
+
+    def type_vectors(self, types: torch.Tensor) -> torch.Tensor:
+        return self.type_projection(self.features[types])
 
     def encode(self, graph: TorchGraph) -> torch.Tensor:
-        h = self.type_embedding(graph.node_type) + self.kind_embedding(graph.node_kind)
+        h = self.type_vectors(graph.node_type) + self.kind_embedding(graph.node_kind)
         edge_attr = self.relation_one_hot[graph.edge_type]
         for conv, norm in zip(self.convs, self.norms, strict=True):
             h = norm(h + torch.nn.functional.elu(conv(h, graph.edge_index, edge_attr)))
         return h
 
     def link_logits(self, target_type: torch.Tensor, node_h: torch.Tensor) -> torch.Tensor:
-        q = self.query(self.type_embedding(target_type))
+        q = self.query(self.type_vectors(target_type))
         return self.scorer(torch.cat([q, node_h, q * node_h], dim=1)).squeeze(1)
 
 
@@ -167,7 +179,8 @@ def save(path, net: RelationNet, extra: dict) -> None:
 
 def load(path) -> tuple[RelationNet, dict]:
     payload = torch.load(path, map_location="cpu", weights_only=True)
-    net = RelationNet(**payload.pop("hyperparameters"))
-    net.load_state_dict(payload.pop("state_dict"))
+    state = payload.pop("state_dict")
+    net = RelationNet(state["features"], **payload.pop("hyperparameters"))
+    net.load_state_dict(state)
     net.eval()
     return net, payload

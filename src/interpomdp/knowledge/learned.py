@@ -34,13 +34,14 @@ from interpomdp.knowledge.scene_graph import (
     FURNITURE,
     default_vocabulary,
     scene_graph,
+    text_features,
     token_ids,
 )
 from interpomdp.world.house import House
 
 log = logging.getLogger(__name__)
 
-CHECKPOINT_FORMAT = "interpomdp-relations-gatv2/1"
+CHECKPOINT_FORMAT = "interpomdp-relations-gatv2/2"  # /2: text node features
 
 
 def _gatv2():
@@ -296,7 +297,7 @@ def train_relation_model(
     with gatv2.torch_threads(config.threads):
         start, cpu_start = time.perf_counter(), time.process_time()
         samples = _samples(houses, vocabulary, config, rng)
-        net = gatv2.RelationNet(len(vocabulary), config.dim, config.heads, config.layers)
+        net = gatv2.RelationNet(text_features(vocabulary), config.dim, config.heads, config.layers)
         history = gatv2.train(net, samples, config.epochs, config.batch_size, config.lr, rng)
         c_of, c_room = _type_tables(net, houses, vocabulary)
         seconds, cpu_seconds = time.perf_counter() - start, time.process_time() - cpu_start

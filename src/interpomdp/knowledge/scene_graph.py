@@ -4,17 +4,26 @@ Nodes are rooms, then furniture items, then small objects, each with a type toke
 Edges carry a relation id and come in both directions: room *contains* furniture / object (and the
 reverse *in*), object *on* furniture (reverse *under*), objects *near* each other (closer than
 ``NEAR_M``), rooms *adjacent* through a door or opening.
+
+A node's features come from text, as CSG-TL's do: the words of its type's name and of the type's
+attribute text (category, location, usage from :mod:`interpomdp.knowledge.household`), hashed into a
+fixed-size vector (:func:`text_features`). CSG-TL embeds LLM-written descriptions with a pretrained
+text encoder; no such encoder ships its weights inside a PyPI package light enough for this project's
+CI, so the features are a deterministic bag of words instead. A type never seen in training still
+gets features that share words with the places it belongs (a Faucet is "mounted on a sink").
 """
 
 from __future__ import annotations
 
+import re
+import zlib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from functools import cache
 
 import numpy as np
 
-from interpomdp.knowledge.household import ROOM_TYPES
+from interpomdp.knowledge.household import HOUSEHOLD, ROOM_TYPES
 from interpomdp.world.assets import default_assets
 from interpomdp.world.house import House, SmallObject
 
@@ -23,12 +32,64 @@ CONTAINS, IN, ON, UNDER, NEAR, ADJACENT = range(6)  # relation ids
 NUM_RELATIONS = 6
 NEAR_M = 1.0
 UNKNOWN = "<unknown>"
+TEXT_DIM = 256  # width of the hashed bag-of-words node features
+NAME_WEIGHT = 2.0  # a word of the type's own name counts this much more than one of its attributes
+_STOP = frozenset("a an and are as at by for from in into is it of on or the to with its their "
+                  "such as used".split())
 
 
 @cache
 def default_vocabulary() -> tuple[str, ...]:
     """Type tokens: the unknown token, the room types, then every ProcTHOR object type (sorted)."""
     return (UNKNOWN, *ROOM_TYPES, *sorted(default_assets().types))
+
+
+def _words(text: str) -> list[str]:
+    """Lower-case words of ``text`` (CamelCase split), stop words dropped, a plural ``s`` cut."""
+    spaced = re.sub(r"(?<=[a-z0-9])(?=[A-Z])|(?<=[A-Z])(?=[A-Z][a-z])", " ", text)
+    out = []
+    for w in re.findall(r"[a-z0-9]+", spaced.lower()):
+        if w in _STOP or len(w) < 2:
+            continue
+        out.append(w[:-1] if len(w) > 3 and w.endswith("s") and not w.endswith("ss") else w)
+    return out
+
+
+def type_text(name: str) -> tuple[list[str], list[str]]:
+    """(name words, attribute words) of a type: the words of its name (and the name as one word),
+    and those of its category, location and usage where the knowledge layer describes it."""
+    name_words = _words(name)
+    joined = name.lower()
+    if len(name_words) > 1 and joined not in name_words:
+        name_words.append(joined)
+    known = HOUSEHOLD.get(name)
+    if known is None:
+        return name_words, []
+    a = known.attributes
+    return name_words, _words(f"{a.category} {a.location} {a.usage}")
+
+
+def _bucket(word: str, dim: int) -> tuple[int, float]:
+    h = zlib.crc32(word.encode())
+    return h % dim, 1.0 if (h >> 31) & 1 else -1.0
+
+
+def text_features(names: Sequence[str], dim: int = TEXT_DIM) -> np.ndarray:
+    """(len(names), dim) float32: each name's hashed bag of words (:func:`type_text`), name words
+    weighted ``NAME_WEIGHT``, L2-normalised; the unknown token's row is zero."""
+    out = np.zeros((len(names), dim), np.float32)
+    for i, name in enumerate(names):
+        if name == UNKNOWN:
+            continue
+        name_words, attribute_words = type_text(name)
+        for words, weight in ((name_words, NAME_WEIGHT), (attribute_words, 1.0)):
+            for w in words:
+                j, sign = _bucket(w, dim)
+                out[i, j] += sign * weight
+        norm = np.linalg.norm(out[i])
+        if norm > 0:
+            out[i] /= norm
+    return out
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,8 @@ from interpomdp.knowledge.relations import RelationModel
 from interpomdp.maps.viewpoints import facing, viewpoints
 from interpomdp.sim.robot import Detection, KnownMap
 
+FLOOR_TILE = 6  # cells a side of the squares every method searches a room's floor as (1.5 m)
+
 
 @dataclass(frozen=True)
 class Location:
