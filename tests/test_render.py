@@ -72,3 +72,31 @@ def test_unwritable_output_is_a_clear_error(house, tmp_path):
     blocker.write_text("not a folder")
     with pytest.raises(InterPOMDPError, match="cannot write"):
         render_house(house, blocker / "house.png")
+
+
+def test_episode_pictures_explain_every_mark_and_videos_play_at_their_frame_rate(tmp_path):
+    from interpomdp.eval.runner import load_grid, run_episode
+    from interpomdp.eval.trace import TraceRecorder
+    from interpomdp.viz.episode import _belief_at, _beliefs, _legend, render_episode
+
+    outcome = run_episode(load_grid(), "inter-pomdp", 0, trace=TraceRecorder())
+    house = outcome.simulator.episode.grid.house
+    labels = [h.get_label() for h in _legend(house, "inter-pomdp", outcome.trace.beliefs[-1])]
+    for mark in ("start", "robot", "trajectory", "Sense that found nothing", "Sense that found a target",
+                 "inter-pomdp's belief", "wall", "door", "furniture", "floor obstacle"):
+        assert any(label.startswith(mark) for label in labels), mark
+    assert "agent start in the house file" not in labels  # the episode starts elsewhere
+
+    gif = render_episode(outcome, tmp_path / "episode.gif", frames=4, fps=5)
+    with Image.open(gif) as im:
+        assert im.n_frames == 4
+        durations = []
+        for i in range(im.n_frames):
+            im.seek(i)
+            durations.append(im.info["duration"])
+    assert durations[:-1] == [200, 200, 200] and durations[-1] == 2000  # milliseconds
+    # every frame draws the belief of its moment, not the last one
+    beliefs = _beliefs(outcome)
+    shown = [_belief_at(beliefs, t) for t in np.linspace(0, len(outcome.simulator.trajectory) - 1, 4)]
+    assert all(b is not None for b in shown)
+    assert len({b.step for b in shown}) == 4

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import time
 from abc import ABC, abstractmethod
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
@@ -21,10 +21,14 @@ class AgentStats:
     planning_time_s: float = 0.0
     latencies: dict[str, list[float]] = field(default_factory=dict)  # per planning level, seconds
     simulations: list[int] = field(default_factory=list)  # per decision, where a planner reports it
+    # called with the level as each decision starts, before its planning (e.g. to record the belief)
+    on_decision: Callable[[str], None] | None = field(default=None, repr=False, compare=False)
 
     @contextmanager
     def timed(self, level: str):
         """Time one planning decision at ``level`` (e.g. "high", "low")."""
+        if self.on_decision is not None:
+            self.on_decision(level)
         t0 = time.perf_counter()
         try:
             yield
@@ -48,6 +52,11 @@ class Agent(ABC):
 
     @abstractmethod
     def run(self, robot: Robot, rng: np.random.Generator) -> None: ...
+
+    def belief_heatmap(self) -> np.ndarray | None:
+        """Per grid cell, the agent's current belief that a target still missing is there (any
+        non-negative scale), or None for an agent that keeps no such belief."""
+        return None
 
 
 def step(robot: Robot, primitive: int, occupancy: OccupancyMap | None = None) -> MoveResult:

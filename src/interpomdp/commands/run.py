@@ -10,6 +10,7 @@ from dataclasses import replace
 from interpomdp.agents import AGENTS
 from interpomdp.errors import ConfigError
 from interpomdp.eval.runner import RunConfig, load_grid, run_episode
+from interpomdp.eval.trace import TraceRecorder
 from interpomdp.world.episode import EpisodeConfig
 
 
@@ -30,6 +31,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="relation backend for inter-pomdp: commonsense | llm | learned")
     p.add_argument("--seed", type=int, default=0, help="episode seed (clutter, targets, start)")
     p.add_argument("--render", metavar="FILE", help="write FILE.png, FILE.gif or FILE.mp4")
+    p.add_argument("--trace", metavar="FILE.jsonl",
+                   help="write every step and the belief at each high-level decision to FILE.jsonl "
+                        "(play it with `interpomdp replay FILE.jsonl --html out.html`)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.set_defaults(func=run)
 
@@ -44,11 +48,13 @@ def run(args: argparse.Namespace) -> int:
     options = {"relations": args.relations} if args.method == "inter-pomdp" else {}
     config = replace(RunConfig(), episode=episode, agent_options=options)
     grid = load_grid(args.house, args.generate)
-    outcome = run_episode(grid, args.method, args.seed, config)
+    # a picture draws the beliefs the trace records; without --trace it is kept in memory only
+    trace = TraceRecorder(args.trace) if args.trace or args.render else None
+    outcome = run_episode(grid, args.method, args.seed, config, trace=trace)
     if args.render:
         from interpomdp.viz.episode import render_episode
 
-        render_episode(outcome, args.render)
+        render_episode(outcome, args.render, progress=True)
     r = outcome.result
     if args.json:
         json.dump(r, sys.stdout)
@@ -66,4 +72,6 @@ def run(args: argparse.Namespace) -> int:
           f"{r['decisions']} decisions")
     if args.render:
         print(f"picture: {args.render}")
+    if args.trace:
+        print(f"trace: {args.trace}")
     return 0

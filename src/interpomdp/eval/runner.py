@@ -15,6 +15,7 @@ import numpy as np
 
 from interpomdp.agents import agent_class
 from interpomdp.errors import ConfigError
+from interpomdp.eval.trace import TraceRecorder
 from interpomdp.sim.robot import SensorSpec
 from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
 from interpomdp.world.episode import Episode, EpisodeConfig, make_episode
@@ -39,6 +40,7 @@ class EpisodeOutcome:
     result: dict  # the JSON record of ``interpomdp run --json``
     simulator: Simulator
     agent: object
+    trace: TraceRecorder | None = None  # what was recorded, when a trace was asked for
 
 
 def load_grid(house: str | Path | None = None, generate: int | None = None,
@@ -63,8 +65,10 @@ def episode_for(grid: HouseGrid, seed: int, config: RunConfig = RunConfig()) -> 
 
 
 def run_episode(grid: HouseGrid, method: str, seed: int = 0, config: RunConfig = RunConfig(),
-                episode: Episode | None = None) -> EpisodeOutcome:
-    """Run ``method`` on one seeded episode of ``grid``'s house until it declares or runs out."""
+                episode: Episode | None = None,
+                trace: str | Path | TraceRecorder | None = None) -> EpisodeOutcome:
+    """Run ``method`` on one seeded episode of ``grid``'s house until it declares or runs out;
+    with ``trace`` (a file, or a recorder), record the episode's trace (:mod:`interpomdp.eval.trace`)."""
     cls = agent_class(method)
     episode = episode if episode is not None else episode_for(grid, seed, config)
     sim = Simulator(episode, config.sim, np.random.default_rng([seed, 2]))
@@ -73,11 +77,21 @@ def run_episode(grid: HouseGrid, method: str, seed: int = 0, config: RunConfig =
         options["episode"] = episode
     agent = cls(**options)
     robot = robot_for(sim)
+    recorder = trace if isinstance(trace, TraceRecorder) or trace is None else TraceRecorder(trace)
+    if recorder is not None:
+        recorder.start(sim, method, seed)
+        robot = recorder.wrap(robot)
+        recorder.watch(agent)
     t0 = time.perf_counter()
-    agent.run(robot, np.random.default_rng([seed, 1]))
-    if not sim.done:
-        log.warning("%s returned without declaring; declaring for it", method)
-        sim.declare()
+    try:
+        agent.run(robot, np.random.default_rng([seed, 1]))
+        if not sim.done:
+            log.warning("%s returned without declaring; declaring for it", method)
+            robot.declare()
+    except BaseException:
+        if recorder is not None:
+            recorder.close()
+        raise
     wall = time.perf_counter() - t0
     m = sim.metrics.as_dict()
     stats = agent.stats
@@ -94,7 +108,9 @@ def run_episode(grid: HouseGrid, method: str, seed: int = 0, config: RunConfig =
         "decisions": stats.decisions,
         "median_latency_s": {k: round(v, 5) for k, v in stats.median_latency().items()},
     }
-    return EpisodeOutcome(result, sim, agent)
+    if recorder is not None:
+        recorder.finish(result)
+    return EpisodeOutcome(result, sim, agent, recorder)
 
 
 def sensor_config(fov_deg: float = 90.0, depth_m: float = 2.0) -> SimConfig:

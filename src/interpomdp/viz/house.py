@@ -17,9 +17,13 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib import patheffects
+from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection, PolyCollection
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 from scipy import ndimage
 
 from interpomdp.errors import InterPOMDPError
@@ -82,7 +86,7 @@ def draw_house(ax: Axes, house: House, grid=None, *, show_obstacles: bool = True
         ax.scatter(pts[:, 0], pts[:, 1], s=9, c=OBJECT_COLOUR, edgecolors="white",
                    linewidths=0.4, zorder=ZORDER["objects"])
     if show_labels:
-        _label_rooms(ax, house, grid)
+        _label_rooms(ax, house, grid, avoid=house.agent_start if show_agent else None)
         _label_furniture(ax, house)
     if show_agent and house.agent_start is not None:
         x, z, yaw = house.agent_start
@@ -100,12 +104,46 @@ def draw_house(ax: Axes, house: House, grid=None, *, show_obstacles: bool = True
     return ax
 
 
+def legend_handles(house: House, *, show_obstacles: bool = True, show_objects: bool = True,
+                   show_agent: bool = True, **_other_layers) -> list[Artist]:
+    """Legend entries for what :func:`draw_house` draws of ``house`` with these switches."""
+    types = [t for t in ROOM_COLOURS if any(r.type == t for r in house.rooms)]
+    types += sorted({r.type for r in house.rooms} - set(ROOM_COLOURS))
+    handles: list[Artist] = [Patch(fc=ROOM_COLOURS.get(t, "#eeeeee"), label=f"{ROOM_LABELS.get(t, t)} floor")
+                             for t in types]
+    handles.append(Line2D([], [], color=WALL_COLOUR, lw=2.2, label="wall"))
+    if any(c.kind == "door" for c in house.connections):
+        handles.append(Line2D([], [], color=DOOR_COLOUR, lw=4.0, label="door"))
+    if any(c.kind != "door" for c in house.connections):
+        handles.append(Line2D([], [], color="#7f7f7f", lw=1.0, ls=(0, (3, 3)), label="open passage"))
+    if house.furniture:
+        handles.append(Patch(fc=FURNITURE_COLOUR, ec="#5b4a36", label="furniture (labelled when large)"))
+    if show_obstacles and house.obstacles:
+        handles.append(Patch(fc=OBSTACLE_COLOUR, ec="#7a1f1c", hatch="////", alpha=0.75,
+                             label="floor obstacle"))
+    if show_objects and house.objects:
+        handles.append(Line2D([], [], ls="", marker="o", ms=4, mfc=OBJECT_COLOUR, mec="white",
+                              label="small object"))
+    if show_agent and house.agent_start is not None:
+        handles.append(Line2D([], [], ls="", marker=r"$\rightarrow$", ms=12, color="black",
+                              label="agent start in the house file"))
+    return handles
+
+
+def add_legend(fig: Figure, ax: Axes, handles: list[Artist]) -> None:
+    """The legend beside the map (right of it), where it covers nothing."""
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0,
+              fontsize=7.5, frameon=False, handlelength=1.8)
+
+
 def render_house(house: House, out_path: str | Path, grid=None, *, title: str | None = None,
                  dpi: int = 150, **layers) -> Path:
-    """Draw ``house`` (see :func:`draw_house` for the ``layers`` switches) and save a PNG."""
-    fig, ax = house_figure(house)
+    """Draw ``house`` (see :func:`draw_house` for the ``layers`` switches) with its legend and save
+    a PNG."""
+    fig, ax = house_figure(house, legend=True)
     draw_house(ax, house, grid, **layers)
-    ax.set_title(title if title is not None else _summary(house), fontsize=10)
+    add_legend(fig, ax, legend_handles(house, **layers))
+    ax.set_title(title if title is not None else _summary(house), fontsize=10, wrap=True)
     out = Path(out_path)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -118,12 +156,15 @@ def render_house(house: House, out_path: str | Path, grid=None, *, title: str | 
     return out
 
 
-def house_figure(house: House, scale: float = 0.55) -> tuple[Figure, Axes]:
-    """A figure sized to the house (``scale`` inches per metre, within sensible bounds)."""
+def house_figure(house: House, scale: float = 0.55, legend: bool = False,
+                 **figure) -> tuple[Figure, Axes]:
+    """A figure sized to the house (``scale`` inches per metre, within sensible bounds), with room
+    on the right for a legend when ``legend``; ``figure`` goes to :func:`matplotlib.pyplot.subplots`."""
     x0, z0, x1, z1 = house.bounds()
     w, h = max(x1 - x0, 1.0), max(z1 - z0, 1.0)
     k = min(scale, 14.0 / max(w, h))
-    fig, ax = plt.subplots(figsize=(max(4.0, w * k + 1.2), max(3.5, h * k + 1.0)))
+    width = max(4.0, w * k + 1.2) + (2.6 if legend else 0.0)
+    fig, ax = plt.subplots(figsize=(width, max(4.5 if legend else 3.5, h * k + 1.0)), **figure)
     return fig, ax
 
 
@@ -134,20 +175,27 @@ def _summary(house: House) -> str:
             f"{len(house.objects)} objects, {len(house.obstacles)} obstacles")
 
 
-def _label_rooms(ax: Axes, house: House, grid) -> None:
+def _label_rooms(ax: Axes, house: House, grid, avoid=None) -> None:
     for i, room in enumerate(house.rooms):
-        x, z = _open_point(i, room, grid)
+        x, z = _open_point(i, room, grid, avoid)
         text = ROOM_LABELS.get(room.type, room.type)
         ax.text(x, z, f"{text}\n{room.id}", ha="center", va="center", fontsize=6.5,
                 color="#333333", alpha=0.9, zorder=ZORDER["labels"],
                 bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.6})
 
 
-def _open_point(index: int, room, grid) -> tuple[float, float]:
-    """The room's free cell farthest from walls and furniture (the centroid without a grid)."""
+def _open_point(index: int, room, grid, avoid=None) -> tuple[float, float]:
+    """The room's free cell farthest from walls and furniture (the centroid without a grid), at
+    least a metre from the point ``avoid`` (x, z, ...) where the room allows."""
     if grid is None:
         return room.centroid
     mask = (grid.room == index) & grid.free
+    if avoid is not None:
+        r, c = grid.geometry.to_cell(avoid[0], avoid[1])
+        rows, cols = np.indices(grid.shape)
+        far = np.hypot(rows - r, cols - c) * grid.geometry.cell >= 1.0
+        if (mask & far).any():
+            mask &= far
     if not mask.any():
         return room.centroid
     dist = ndimage.distance_transform_edt(mask)
@@ -169,7 +217,8 @@ def _label_furniture(ax: Axes, house: House) -> None:
             continue
         rotate = 90 if (d if not vertical else w) > (w if not vertical else d) else 0
         ax.text(f.center[0], f.center[1], text, ha="center", va="center", fontsize=4.5,
-                rotation=rotate, color="white", zorder=ZORDER["labels"])
+                rotation=rotate, color="white", zorder=ZORDER["labels"],
+                path_effects=[patheffects.withStroke(linewidth=1.6, foreground="#4a3b28")])
 
 
 def _draw_cells(ax: Axes, grid) -> None:
