@@ -10,20 +10,14 @@ import numpy as np
 
 from interpomdp.agents.base import Agent, step
 from interpomdp.agents.inter_pomdp.beliefs import ObstacleBelief, TargetBeliefs
-from interpomdp.agents.inter_pomdp.high_level import HighLevelCosts, HighLevelModel, RootBelief
-from interpomdp.agents.inter_pomdp.low_level import (
-    COLLISION,
-    SENSE,
-    GoalField,
-    LowLevelModel,
-    risk_ahead,
-)
+from interpomdp.agents.inter_pomdp.high_level import HighLevelModel, RootBelief, high_level_costs
+from interpomdp.agents.inter_pomdp.low_level import SENSE, GoalField, LowLevelModel, LowState
+from interpomdp.agents.inter_pomdp.mission import Mission
 from interpomdp.errors import ConfigError
 from interpomdp.knowledge.relations import make_relation_model
-from interpomdp.maps.navigation import NavGraph
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.maps.semantic import SemanticMap
-from interpomdp.maps.viewpoints import facing, viewpoints
+from interpomdp.maps.viewpoints import facing
 from interpomdp.planning.model import SearchHooks
 from interpomdp.planning.options import PlannerOptions
 from interpomdp.planning.pouct import POMCP, POUCT
@@ -31,7 +25,6 @@ from interpomdp.sim.robot import TURN_LEFT, Observation, Robot
 
 log = logging.getLogger(__name__)
 
-MAX_VIEW_TARGETS = 24  # cells of a location sampled to find its viewpoints
 REACHED, FAILED, INTERRUPTED = "reached", "failed", "interrupted"  # how a Navigate ends
 
 
@@ -59,26 +52,6 @@ class InterPOMDPOptions:
     memory: str | None = None  # path of a memory map M_m biasing the prior in houses seen before
 
 
-@dataclass
-class _Mission:
-    robot: Robot
-    occ: OccupancyMap
-    sem: SemanticMap
-    beliefs: TargetBeliefs
-    obstacles: ObstacleBelief
-    rng: np.random.Generator
-    targets: tuple[str, ...]
-    landmark_types: list[str] = field(default_factory=list)
-    landmarks_used: int = 0  # landmarks of the semantic map already folded into b'
-    searched: set[int] = field(default_factory=set)  # flat cells a Search was made from
-    vp_cache: dict[int, tuple[float, np.ndarray, np.ndarray]] = field(default_factory=dict)
-    graph: NavGraph | None = None
-    graph_key: tuple = ()
-    risk: np.ndarray | None = None  # expected obstacles ahead of each pose
-    risk_key: tuple | None = None
-    moves: int = 0  # motion primitives a Navigate has executed so far
-
-
 class InterPOMDPAgent(Agent):
     """The interleaved two-level POMDP planner."""
 
@@ -94,7 +67,7 @@ class InterPOMDPAgent(Agent):
                               f"known: {', '.join(sorted(known))}")
         self.options = replace(options, **overrides)
         self.relation_model = make_relation_model(self.options.relations)
-        self._mission: _Mission | None = None
+        self._mission: Mission | None = None
         # per Navigate of the last mission: (location, cost the high level planned with, primitives)
         self.navigations: list[tuple[int, float, int]] = []
 
@@ -105,8 +78,7 @@ class InterPOMDPAgent(Agent):
         m = self._mission
         if m is None:
             return None
-        missing = [i for i, t in enumerate(m.targets) if t not in m.robot.found] or \
-            list(range(len(m.targets)))
+        missing = m.missing() or list(range(len(m.targets)))
         mass = m.beliefs.refined()[missing].sum(0) / m.sem.size
         heat = np.zeros(m.robot.known.shape)
         for loc in m.sem.locations:
@@ -118,7 +90,7 @@ class InterPOMDPAgent(Agent):
         self.navigations = []
         self._observe(m, robot.sense())
         while not robot.done:
-            remaining = [i for i, t in enumerate(m.targets) if t not in robot.found]
+            remaining = m.missing()
             if not remaining:
                 robot.declare()
                 break
@@ -130,7 +102,7 @@ class InterPOMDPAgent(Agent):
                 action, plan = self._plan_high(m, remaining)
             self._execute(m, action, plan)
 
-    def _start(self, robot: Robot, rng: np.random.Generator) -> _Mission:
+    def _start(self, robot: Robot, rng: np.random.Generator) -> Mission:
         known = robot.known
         occ = OccupancyMap(known)
         sem = SemanticMap(known, self.options.floor_tile)
@@ -140,7 +112,7 @@ class InterPOMDPAgent(Agent):
         beliefs = TargetBeliefs(prior, (), np.zeros((len(targets), 0)))
         obstacles = ObstacleBelief(occ, rng, self.options.n_particles, self.options.clutter_density,
                                    self.options.use_particles)
-        return _Mission(robot, occ, sem, beliefs, obstacles, rng, targets)
+        return Mission(robot, occ, sem, beliefs, obstacles, rng, targets)
 
     def _memory_weights(self, known, sem: SemanticMap, targets) -> np.ndarray:
         if not self.options.memory:
@@ -159,7 +131,7 @@ class InterPOMDPAgent(Agent):
 
     # -- bi-level belief update ---------------------------------------------------------------------
 
-    def _observe(self, m: _Mission, obs: Observation) -> None:
+    def _observe(self, m: Mission, obs: Observation) -> None:
         m.occ.update_sense(obs)
         share = m.sem.observe(obs.seen, obs.landmarks)
         m.beliefs.sense_update(share)
@@ -176,7 +148,7 @@ class InterPOMDPAgent(Agent):
         if obs.newly_found and self.options.memory:
             self._remember(m, obs)
 
-    def _add_landmark_types(self, m: _Mission, new_types: list[str]) -> None:
+    def _add_landmark_types(self, m: Mission, new_types: list[str]) -> None:
         m.landmark_types.extend(new_types)
         try:
             rel = self.relation_model.relations(m.targets, m.sem.furniture_types,
@@ -188,7 +160,7 @@ class InterPOMDPAgent(Agent):
         m.beliefs.landmark_index = {t: j for j, t in enumerate(m.landmark_types)}
         m.beliefs.c_oo = c_oo
 
-    def _remember(self, m: _Mission, obs: Observation) -> None:
+    def _remember(self, m: Mission, obs: Observation) -> None:
         from interpomdp.knowledge.memory import MemoryMap
 
         memory = MemoryMap(self.options.memory)
@@ -202,72 +174,16 @@ class InterPOMDPAgent(Agent):
 
     # -- low-level costs, propagated up -------------------------------------------------------------
 
-    def _nav_graph(self, m: _Mission) -> NavGraph:
-        key = (m.occ.version, m.obstacles.version)
-        if m.graph is None or key != m.graph_key:
-            extra = COLLISION * np.where(m.occ.unknown, m.obstacles.probability(), 0.0)
-            m.graph = NavGraph(m.occ.blocked, extra)
-            m.graph_key = key
-        return m.graph
-
-    def _viewpoint_mask(self, m: _Mission, loc: int, codes: np.ndarray) -> np.ndarray:
-        return self._viewpoints(m, loc, codes)[0] & ~m.occ.blocked
-
-    def _viewpoints(self, m: _Mission, loc: int, codes: np.ndarray):
-        """(mask, share): where the unseen part of a location can be seen from, and what share of it
-        each cell sees; recomputed when more of the location has been seen."""
-        unseen = float(m.sem.unseen[loc])
-        cached = m.vp_cache.get(loc)
-        if cached is None or cached[0] != unseen:
-            cells = m.sem.unseen_cells(loc)
-            mask, coverage = viewpoints(codes, cells, ~m.occ.static_blocked,
-                                        m.robot.known.depth_cells, max_targets=MAX_VIEW_TARGETS)
-            cached = m.vp_cache[loc] = (unseen, mask, coverage / min(len(cells), MAX_VIEW_TARGETS))
-        return cached[1], cached[2]
-
-    def _shortlist(self, m: _Mission, mass: np.ndarray, from_robot: np.ndarray,
-                   codes: np.ndarray) -> tuple[list[int], list[int]]:
-        """The Navigate branching: half the most likely locations under b', half the most likely per
-        step of the way, each with its vantage point: the reachable viewpoint that sees the most of
-        what is left of it per step of the way (the low level then drives to that very cell, so the
-        cost the high level plans with is the cost it pays)."""
-        k = self.options.candidates
-        reach: dict[int, tuple[int, float]] = {}
-        for loc in np.argsort(-mass, kind="stable")[: 4 * k]:
-            if mass[loc] <= 1e-9:
-                break
-            mask, share = self._viewpoints(m, int(loc), codes)
-            vp = np.flatnonzero((mask & ~m.occ.blocked).reshape(-1))
-            vp = vp[np.isfinite(from_robot[vp])]
-            if vp.size:
-                best = int(vp[np.argmax(share.reshape(-1)[vp] / (1.0 + from_robot[vp] / 10.0))])
-                reach[int(loc)] = (best, float(from_robot[best]))
-        by_mass = sorted(reach, key=lambda loc: -mass[loc])
-        by_rate = sorted(reach, key=lambda loc: -mass[loc] / (1.0 + reach[loc][1] / 10.0))
-        chosen: list[int] = []
-        for loc in [*by_mass[: k // 2], *by_rate, *by_mass]:
-            if len(chosen) == k:
-                break
-            if loc not in chosen:
-                chosen.append(loc)
-        return chosen, [reach[loc][0] for loc in chosen]
-
-    def _view_share(self, m: _Mission, loc: int, cell: int, codes: np.ndarray) -> float:
-        """The share of a location one look from its viewpoint ``cell`` takes in (at most the fan)."""
-        share = float(self._viewpoints(m, loc, codes)[1].reshape(-1)[cell])
-        return min(1.0, share)
-
-    def _plan_high(self, m: _Mission, remaining: list[int]):
+    def _plan_high(self, m: Mission, remaining: list[int]):
         opts = self.options
-        robot, known = m.robot, m.robot.known
         refined = m.beliefs.refined()
-        graph = self._nav_graph(m)
-        here = robot.pose.row * known.shape[1] + robot.pose.col
+        graph = m.nav_graph()
+        here = m.here
         from_robot = graph.cell_distances(np.array([here]))[0]
         codes = m.occ.visibility_codes()
         # a location is open while any of it is unseen: b' already weighs what is left of it
         mass = refined[remaining].sum(0) * (m.sem.unseen >= 1)
-        candidates, reps = self._shortlist(m, mass, from_robot, codes)
+        candidates, reps = m.shortlist(mass, from_robot, codes, opts.candidates)
         if not candidates:
             # everything reachable has been looked at in vain: look again, the second time closer
             log.info("no unseen location left for %s; searching everything again",
@@ -277,23 +193,13 @@ class InterPOMDPAgent(Agent):
             m.beliefs.reset_seen(np.ones(len(m.sem)))
             m.searched.clear()
             return ("search", None), None
-        k = len(candidates)
-        nodes = np.array([*reps, here])
-        dist = graph.cell_distances(nodes[:k])
-        cost = np.zeros((k + 1, k + 1))
-        cost[:k, :k] = dist[:, nodes[:k]]
-        cost[k, :k] = from_robot[nodes[:k]]
-        cost[:k, k] = dist[:, here]
-        cost = np.where(np.isfinite(cost), cost + 2.0, 1e3)  # + a turn or two to face it
-        masks = np.stack([self._viewpoint_mask(m, c, codes).reshape(-1) for c in candidates])
-        near = masks[:, nodes].T  # (node, candidate): a Search from the node looks over it
-        if here in m.searched:
-            near[k] = False  # a second Search from the same spot shows nothing new
-        found_bits = sum(1 << i for i, t in enumerate(m.targets) if t in robot.found)
-        share = np.array([self._view_share(m, c, r, codes) for c, r in zip(candidates, reps,
-                                                                            strict=True)])
-        costs = HighLevelCosts(np.array(candidates), cost, near, refined[:, candidates],
-                               p_sense=np.clip(0.95 * share, 0.05, 0.95))
+        costs = high_level_costs(
+            graph, here, from_robot, candidates, reps,
+            view_masks=np.stack([m.viewpoint_mask(c, codes).reshape(-1) for c in candidates]),
+            view_share=np.array([m.view_share(c, r, codes) for c, r in zip(candidates, reps,
+                                                                          strict=True)]),
+            refined=refined, searched_here=here in m.searched)
+        found_bits = sum(1 << i for i, t in enumerate(m.targets) if t in m.robot.found)
         model = HighLevelModel(costs, len(m.targets), found_bits, find_reward=opts.find_reward)
         hooks = SearchHooks(
             q_init=model.q_init if opts.use_q_init else None,
@@ -307,19 +213,19 @@ class InterPOMDPAgent(Agent):
             values = dict(planner.last_stats.action_values)
             values.pop(model.declare, None)
             action = max(values, key=values.__getitem__)
-        if action < k:
+        if action < model.k:
             return ("navigate", (candidates[action], reps[action])), costs
         return ("sense" if action == model.sense else "search", None), costs
 
     # -- execution ----------------------------------------------------------------------------------
 
-    def _execute(self, m: _Mission, action, costs) -> None:
+    def _execute(self, m: Mission, action, costs) -> None:
         kind, loc = action
         robot = m.robot
         if kind == "sense":
             self._observe(m, robot.sense())
         elif kind == "search":
-            m.searched.add(robot.pose.row * robot.known.shape[1] + robot.pose.col)
+            m.searched.add(m.here)
             for _ in range(3):
                 for _ in range(2):
                     if robot.done:
@@ -347,7 +253,7 @@ class InterPOMDPAgent(Agent):
                 m.beliefs.penalise(loc)
                 m.vp_cache.pop(loc, None)
 
-    def _navigate(self, m: _Mission, loc: int, vantage: int) -> str:
+    def _navigate(self, m: Mission, loc: int, vantage: int) -> str:
         """Drive to the vantage cell the high level planned with, facing what is left of ``loc``;
         if clutter turns up on it, to any of the location's best viewpoints instead. Returns
         ``REACHED``, ``FAILED`` (no way there, or the budget ran out) or ``INTERRUPTED`` (a Sense on
@@ -364,7 +270,7 @@ class InterPOMDPAgent(Agent):
             if goal[p.row, p.col, p.heading]:
                 return REACHED
             key = (occ.version, m.graph_key)
-            graph = self._nav_graph(m)
+            graph = m.nav_graph()
             if field is None or key != field_key:
                 goal &= ~occ.blocked[:, :, None]
                 if not goal.any():  # clutter on the vantage point: any good viewpoint will do
@@ -397,13 +303,9 @@ class InterPOMDPAgent(Agent):
                     m.obstacles.update()
         return FAILED
 
-    def _plan_low(self, m: _Mission, field: GoalField, s: int) -> int:
-        layouts = m.obstacles.belief.states
+    def _plan_low(self, m: Mission, field: GoalField, s: int) -> int:
         depth = int(m.robot.known.depth_cells)
-        if m.risk_key != m.graph_key:
-            p = np.where(m.occ.unknown, m.obstacles.probability(), 0.0)
-            m.risk, m.risk_key = risk_ahead(p, m.occ.blocked, depth), m.graph_key
-        model = LowLevelModel(field, layouts, depth, m.risk)
+        model = LowLevelModel(field, m.obstacles.belief.states, depth, m.risk_ahead())
         hooks = SearchHooks(q_init=model.q_init if self.options.low_q_init else None,
                             rollout_policy=model.rollout, leaf_value=model.leaf_value)
         planner = POMCP(model, self.options.low, hooks)
@@ -418,4 +320,4 @@ class _LowRoot:
         self.obstacles = obstacles
 
     def sample(self, rng: np.random.Generator):
-        return (self.s, self.obstacles.sample(rng), 0, ())
+        return LowState(self.s, self.obstacles.sample(rng), 0, ())

@@ -1,18 +1,33 @@
 """The high-level POMDP: where the remaining targets are, over a shortlist of search locations.
 
-State ``(node, locs, found, sensed, visited)``: the robot's node (a candidate index, or ``K`` for where it
-stands now), each remaining target's location (a candidate index, or -1 for "elsewhere"), a bit mask of
-the targets found, and whether the robot has sensed at its node since arriving. Actions: Navigate(k) for
-the ``K`` candidates, then Sense, Search, Declare. Rewards are the paper's (+100 / -100 Declare, -1 per
-Navigate, -10 per collision) with the low-level navigation cost carried by each Navigate, plus
-``find_reward`` per target detected in simulation so a finite horizon sees progress.
+State :class:`HighState` ``(node, locs, found, sensed, visited)``: the robot's node (a candidate index,
+or ``K`` for where it stands now), each remaining target's location (a candidate index, or -1 for
+"elsewhere"), a bit mask of the targets found, whether the robot has sensed at its node since arriving,
+and the candidates visited in this simulation. Actions: Navigate(k) for the ``K`` candidates, then
+Sense, Search, Declare. Rewards are the paper's (+100 / -100 Declare, -1 per Navigate, -10 per
+collision) with the low-level navigation cost carried by each Navigate, plus ``find_reward`` per target
+detected in simulation so a finite horizon sees progress. :func:`high_level_costs` assembles what the
+low level hands up for one decision.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
+
+from interpomdp.maps.navigation import NavGraph
+
+
+class HighState(NamedTuple):
+    """A high-level model state."""
+
+    node: int  # a candidate index, or K: where the robot stands now
+    locs: tuple[tuple[int, int], ...]  # (target index, candidate index or -1) of each remaining target
+    found: int  # bit mask of the targets found
+    sensed: int  # 1 once the robot has sensed at its node since arriving
+    visited: int  # bit mask of the candidates navigated to in this simulation
 
 
 @dataclass(frozen=True)
@@ -25,6 +40,32 @@ class HighLevelCosts:
     mass: np.ndarray  # (T, K) refined belief b' of each target at each candidate
     p_sense: np.ndarray  # (K,) chance one Sense on arrival sees a target that is there
     search_cost: float = 12.0
+
+
+def high_level_costs(graph: NavGraph, here: int, from_robot: np.ndarray, candidates: list[int],
+                     vantage: list[int], view_masks: np.ndarray, view_share: np.ndarray,
+                     refined: np.ndarray, searched_here: bool) -> HighLevelCosts:
+    """The low level's costs for one high-level decision.
+
+    Nodes are the candidates' vantage cells and, last, the robot's cell ``here``; ``cost`` is the
+    navigation-graph distance between them plus a turn or two to face the location (1e3 where there is
+    no way). ``view_masks`` (K, cells) are the cells each candidate can be seen from: a Search from a
+    node looks over the candidates whose mask holds it, except from a cell already searched from.
+    ``view_share`` is the share of each candidate one look from its vantage cell takes in.
+    """
+    k = len(candidates)
+    nodes = np.array([*vantage, here])
+    dist = graph.cell_distances(nodes[:k])
+    cost = np.zeros((k + 1, k + 1))
+    cost[:k, :k] = dist[:, nodes[:k]]
+    cost[k, :k] = from_robot[nodes[:k]]
+    cost[:k, k] = dist[:, here]
+    cost = np.where(np.isfinite(cost), cost + 2.0, 1e3)  # + a turn or two to face it
+    near = view_masks[:, nodes].T  # (node, candidate): a Search from the node looks over it
+    if searched_here:
+        near[k] = False  # a second Search from the same spot shows nothing new
+    return HighLevelCosts(np.array(candidates), cost, near, refined[:, candidates],
+                          p_sense=np.clip(0.95 * view_share, 0.05, 0.95))
 
 
 class HighLevelModel:
@@ -60,7 +101,7 @@ class HighLevelModel:
         node, locs, found, _, visited = state
         if action < self.k:
             cost = float(self.c.cost[node, action]) if action != node else 0.0
-            return (action, locs, found, 0, visited | 1 << action), 0, -1.0 - cost, False
+            return HighState(action, locs, found, 0, visited | 1 << action), 0, -1.0 - cost, False
         if action == self.declare:
             return state, 0, (100.0 if found == self.all_found else -100.0), True
         if action == self.sense:
@@ -78,7 +119,7 @@ class HighLevelModel:
         if new:
             locs = tuple((i, loc) for i, loc in locs if not (new >> i) & 1)
             reward += self.find_reward * bin(new).count("1")
-        return (node, locs, found | new, 1, visited), new, reward, False
+        return HighState(node, locs, found | new, 1, visited), new, reward, False
 
     # -- domain knowledge from the low level ------------------------------------------------------
 
@@ -141,4 +182,4 @@ class RootBelief:
         locs = tuple(
             (i, int(self.slot[np.searchsorted(self.cum[j], u[j], side="right")]))
             for j, i in enumerate(self.remaining))
-        return (self.k, locs, self.found, 1, 0)  # the robot has just sensed where it stands
+        return HighState(self.k, locs, self.found, 1, 0)  # the robot has just sensed where it stands

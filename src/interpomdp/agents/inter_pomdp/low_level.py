@@ -3,6 +3,8 @@ particle belief over unknown obstacles, its rollouts guided by the shortest-path
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
@@ -12,6 +14,15 @@ from interpomdp.world.grid import HEADINGS
 
 SENSE = 3
 COLLISION = 10.0
+
+
+class LowState(NamedTuple):
+    """A low-level model state."""
+
+    pose: int  # pose state ``cell * 8 + heading``
+    particle: int  # index of the obstacle layout among the particles
+    credit: int  # cells ahead a recent Sense has shown
+    bumped: tuple[int, ...]  # flat cells this simulation has collided with
 
 
 class GoalField:
@@ -54,7 +65,7 @@ class GoalField:
 
 
 class LowLevelModel:
-    """State ``(pose state, particle, sense credit, bumped cells)`` against particle obstacle layouts.
+    """State :class:`LowState` ``(pose, particle, credit, bumped)`` against particle obstacle layouts.
 
     move_ahead into a particle's obstacle is a collision (-10, the robot stays, the cell becomes known in
     that simulation); a Sense (``-sense_cost``: detections are a metric too) reveals the cells ahead for
@@ -88,7 +99,7 @@ class LowLevelModel:
     def step(self, state, action, rng):
         s, k, credit, bumped = state
         if action == SENSE:
-            return (s, k, self.depth, bumped), 0, -self.sense_cost, False
+            return LowState(s, k, self.depth, bumped), 0, -self.sense_cost, False
         if action == MOVE_AHEAD:
             nxt = int(self.f.ahead[s])
             cell = nxt // 8
@@ -96,13 +107,13 @@ class LowLevelModel:
                 return state, 1, -1.0, False
             if self.layouts[k, cell]:
                 if credit > 0:
-                    return (s, k, credit, (*bumped, cell)), 1, -1.0, False
-                return (s, k, credit, (*bumped, cell)), 2, -1.0 - COLLISION, False
+                    return LowState(s, k, credit, (*bumped, cell)), 1, -1.0, False
+                return LowState(s, k, credit, (*bumped, cell)), 2, -1.0 - COLLISION, False
             s, credit = nxt, max(credit - 1, 0)
         else:
             s = turned(s, action)
         done = bool(self.f.goal[s])
-        return (s, k, credit, bumped), 0, -1.0 + (self.goal_reward if done else 0.0), done
+        return LowState(s, k, credit, bumped), 0, -1.0 + (self.goal_reward if done else 0.0), done
 
     def rollout(self, state, depth, context, rng):
         s, _, _, bumped = state
