@@ -263,15 +263,19 @@ def test_houses_do_not_depend_on_the_interpreter_hash_seed():
 
 def test_the_generator_plans_on_exactly_the_grid_the_loader_builds():
     """The guarantees rest on this: the generator's own raster is HouseGrid's, cell for cell."""
-    from interpomdp.world import generator
+    from interpomdp.world.generator.catalogue import catalogue
+    from interpomdp.world.generator.floor_plan import floor_plan
+    from interpomdp.world.generator.furnish import Furnisher
+    from interpomdp.world.generator.objects import place_objects
+    from interpomdp.world.generator.writer import house_json
 
-    catalogue = generator._catalogue(default_assets())
+    tables = catalogue(default_assets())
     for seed in (0, 12, 57):
         rng = np.random.default_rng(seed)
         config = GeneratorConfig()
-        furnisher = generator._Furnisher(generator._floor_plan(rng, config), catalogue, config,
-                                         rng)
-        grid = HouseGrid.from_house(house_from_json(furnisher.run()))
+        furnisher = Furnisher(floor_plan(rng, config), tables, config, rng)
+        furnisher.run()
+        grid = HouseGrid.from_house(house_from_json(house_json(furnisher, place_objects(furnisher))))
         for layer in ("room", "wall", "opening", "furniture", "obstacle"):
             mine, theirs = getattr(furnisher, layer), getattr(grid, layer)
             assert mine.shape == theirs.shape, layer

@@ -8,7 +8,6 @@ real houses other than the one searched), so it lives here, not in the agent.
 from __future__ import annotations
 
 import functools
-import hashlib
 import json
 import logging
 import os
@@ -106,8 +105,7 @@ def generated_correlations(n_houses: int = TRAINING_HOUSES) -> CorrelationModel:
     is refitted, never read stale)."""
     from interpomdp.world import generator
 
-    digest = hashlib.sha256(Path(generator.__file__).read_bytes()).hexdigest()[:12]
-    path = CACHE_DIR / f"cos-correlations-{n_houses}-{digest}.json"
+    path = CACHE_DIR / f"cos-correlations-{n_houses}-{generator.source_digest()}.json"
     try:
         return CorrelationModel.from_json(path.read_text())
     except (OSError, ValueError, KeyError):

@@ -1,0 +1,82 @@
+"""The asset tables as the furnishing passes use them: furniture and clutter per room type from
+``placement-annotations.json``, small objects per receptacle from ``receptacles.json``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from interpomdp.world.assets import Asset, AssetDatabase
+
+ANNOTATION_KEY = {"Kitchen": "inKitchens", "LivingRoom": "inLivingRooms", "Bedroom": "inBedrooms",
+                  "Bathroom": "inBathrooms"}
+
+# Furniture the annotations leave out or rate too low for a room to make sense (ProcTHOR has the
+# same kind of required core), and the types that stand in the middle of a room, not at a wall.
+REQUIRED = {"Kitchen": ("Fridge", "CounterTop"), "LivingRoom": ("Sofa",), "Bedroom": ("Bed",),
+            "Bathroom": ("Toilet", "Sink")}
+COMPANION_ONLY = ("Chair",)  # chairs come with dining tables and desks (and as clutter)
+NOT_FURNITURE = ("Television", "Cart")
+FREQUENCY_P = {1: 0.35, 2: 0.7}  # annotation frequency -> probability of an optional piece
+EXTRA_CLUTTER = {"HousePlant": 1, "Chair": 1}  # on ProcTHOR floors though not flagged onFloor
+
+
+@dataclass(frozen=True, eq=False)
+class Catalogue:
+    assets: AssetDatabase
+    by_type: dict[str, list[Asset]]
+    doorways: list[Asset]
+    furniture: dict[str, list[tuple[str, float]]]  # room type -> [(furniture type, probability)]
+    clutter: dict[str, tuple[list[str], np.ndarray]]  # room type -> (types, probabilities)
+    receptacles: dict[str, dict[str, float]]  # receptacle type -> {pickupable type: p}
+    pickupable: list[str]
+
+    @lru_cache(maxsize=256)  # noqa: B019 (a catalogue lives as long as its asset database)
+    def fitting(self, obj_type: str, small: bool = False) -> list[Asset]:
+        """Assets of a type usable as furniture; ``small``: the smaller half (for a retry)."""
+        options = [a for a in self.by_type.get(obj_type, []) if _fits(a)]
+        if small and options:
+            areas = np.array([a.size[0] * a.size[2] for a in options])
+            options = [a for a, s in zip(options, areas, strict=True) if s <= np.median(areas)]
+        return options
+
+
+@lru_cache(maxsize=4)
+def catalogue(assets: AssetDatabase) -> Catalogue:
+    placement = assets.placement
+    types = sorted(assets.types)
+    by_type = {t: assets.assets_of_type(t) for t in types}
+    furniture, clutter = {}, {}
+    for room, key in ANNOTATION_KEY.items():
+        freq = placement[key]
+        on_floor = [t for t in types if placement["onFloor"].get(t) and (freq.get(t) or 0) > 0]
+        kinematic = [t for t in on_floor if placement["isKinematic"].get(t)
+                     and t not in COMPANION_ONLY + NOT_FURNITURE + REQUIRED[room]]
+        # big pieces first, so they find a wall before the small ones take it
+        kinematic.sort(key=lambda t: -np.median([a.size[0] * a.size[2] for a in by_type[t]]))
+        furniture[room] = [(t, FREQUENCY_P[int(freq[t])]) for t in kinematic]
+        loose = {t: float(freq[t]) for t in on_floor if not placement["isKinematic"].get(t)}
+        if room != "Bathroom":
+            loose.update({t: w for t, w in EXTRA_CLUTTER.items() if t not in loose})
+        names = sorted(loose)
+        weights = np.array([loose[t] for t in names])
+        clutter[room] = (names, weights / weights.sum())
+    pickupable = [t for t in types if by_type[t] and all(a.pickupable for a in by_type[t])]
+    receptacles = {
+        rtype: {t: float(v["p"]) for t, v in sorted(table.items()) if t in pickupable}
+        for rtype, table in assets.receptacles().items()
+    }
+    doorways = [a for a in by_type.get("Doorway", []) if a.size[0] < 1.2]
+    return Catalogue(assets, by_type, doorways, furniture, clutter, receptacles, pickupable)
+
+
+def _fits(asset: Asset) -> bool:
+    """Asset-level filters: straight counters, free-standing sinks, no giant pieces."""
+    w, h, d = asset.size
+    if asset.type == "CounterTop":
+        return d < 0.95 and w >= 1.2
+    if asset.type == "Sink":
+        return 0.6 <= h <= 1.2
+    return 0.05 < w <= 3.0 and 0.05 < d <= 2.6
