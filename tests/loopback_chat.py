@@ -1,9 +1,20 @@
-"""A real OpenAI-style chat-completions server on 127.0.0.1, scripted per request, for client tests.
+"""A real OpenAI-style chat-completions server on 127.0.0.1, scripted per request, for client tests:
+the fault injector of the LLM client's tests.
 
-Each request takes the next behaviour from the script (the last one repeats): ``("ok", content)``
-answers with ``content`` as the assistant message, ``("slow", seconds, content)`` waits first,
-``("status", code)`` answers an HTTP error, ``("raw", body)`` answers ``body`` as-is (not a
-completion). Every request is recorded (path, headers, parsed JSON body).
+Each request takes the next behaviour from the script (the last one repeats):
+
+- ``("ok", content)`` answers with ``content`` as the assistant message;
+- ``("slow", seconds, content)`` waits first;
+- ``("trickle", interval, content)`` sends the headers at once, then the body one byte per
+  ``interval`` seconds;
+- ``("status", code)`` or ``("status", code, {header: value})`` answers an HTTP error;
+- ``("raw", body)`` answers ``body`` as-is (not a completion);
+- ``("huge", nbytes, declared)`` answers a completion of ``nbytes`` bytes, with a
+  ``Content-Length`` when ``declared``, else ended by closing the connection;
+- ``("echo", template)`` answers ``template`` with ``{key}`` replaced by the request's bearer token
+  (a server that echoes the API key), and puts the key in a response header too.
+
+Every request is recorded (path, headers, parsed JSON body, arrival time on ``time.monotonic``).
 """
 
 from __future__ import annotations
@@ -12,6 +23,13 @@ import json
 import threading
 import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+
+def completion(content: str) -> bytes:
+    body = {"id": "cmpl-1", "object": "chat.completion", "model": "loopback",
+            "choices": [{"index": 0, "finish_reason": "stop",
+                         "message": {"role": "assistant", "content": content}}]}
+    return json.dumps(body).encode()
 
 
 class ChatServer:
@@ -27,30 +45,47 @@ class ChatServer:
                 raw = self.rfile.read(length)
                 with server._lock:
                     server.requests.append({"path": self.path, "headers": dict(self.headers),
-                                            "body": json.loads(raw or b"null")})
+                                            "body": json.loads(raw or b"null"),
+                                            "time": time.monotonic()})
                     step = server.script.pop(0) if len(server.script) > 1 else server.script[0]
                 kind = step[0]
                 if kind == "slow":
                     time.sleep(step[1])
                     step = ("ok", step[2])
                     kind = "ok"
+                key = self.headers.get("Authorization", "").removeprefix("Bearer ")
                 if kind == "status":
-                    self._send(step[1], b'{"error": {"message": "scripted failure"}}')
+                    self._send(step[1], b'{"error": {"message": "scripted failure"}}',
+                               step[2] if len(step) > 2 else {})
                 elif kind == "raw":
                     self._send(200, step[1].encode())
+                elif kind == "trickle":
+                    self._send(200, completion(step[2]), interval=step[1])
+                elif kind == "huge":
+                    filler = "x" * step[1]
+                    self._send(200, completion(filler), declare=step[2])
+                elif kind == "echo":
+                    self._send(200, completion(step[1].replace("{key}", key)), {"X-Echo": key})
                 else:
-                    body = {"id": "cmpl-1", "object": "chat.completion", "model": "loopback",
-                            "choices": [{"index": 0, "finish_reason": "stop",
-                                         "message": {"role": "assistant", "content": step[1]}}]}
-                    self._send(200, json.dumps(body).encode())
+                    self._send(200, completion(step[1]))
 
-            def _send(self, code: int, payload: bytes) -> None:
+            def _send(self, code: int, payload: bytes, headers: dict | None = None,
+                      interval: float = 0.0, declare: bool = True) -> None:
                 try:
                     self.send_response(code)
                     self.send_header("Content-Type", "application/json")
-                    self.send_header("Content-Length", str(len(payload)))
+                    for name, value in (headers or {}).items():
+                        self.send_header(name, value)
+                    if declare:
+                        self.send_header("Content-Length", str(len(payload)))
                     self.end_headers()
-                    self.wfile.write(payload)
+                    if not interval:
+                        self.wfile.write(payload)
+                        return
+                    for i in range(len(payload)):
+                        self.wfile.write(payload[i:i + 1])
+                        self.wfile.flush()
+                        time.sleep(interval)
                 except (BrokenPipeError, ConnectionResetError):
                     pass  # the client gave up (timeout test)
 

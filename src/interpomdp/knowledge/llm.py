@@ -4,11 +4,17 @@ endpoint.
 The paper's structured prompt (the known furniture, the landmarks found, the targets, each object
 with its location / category / usage attributes) goes to GPT-4o, or to a local vLLM, Ollama or
 llama.cpp server. The JSON answer is validated (known names only, probabilities in [0, 1]) and
-cached on disk in SQLite, keyed by model and prompt, so reruns are free and reproducible. Timeouts
-and server errors are retried a bounded number of times with exponential backoff; when the endpoint
-still fails, the query is answered by the fallback model (commonsense) and a warning says why. The
-API key travels only in the ``Authorization`` header: it never enters logs, the cache or error
-messages.
+cached on disk in SQLite, keyed by model and prompt, so reruns are free and reproducible.
+
+Every request has a whole-request deadline (``timeout_s``: connecting, waiting and reading the reply
+together, however slowly the server trickles it) and a reply-size cap. Timeouts and server errors
+are retried a bounded number of times with exponential backoff, or after the server's
+``Retry-After``; when the endpoint still fails, the query is answered by the fallback model
+(commonsense) and a warning says why. After ``breaker_failures`` failed requests in a row the
+endpoint is not asked again in this process (a circuit breaker, announced once). The API key
+travels only in the ``Authorization`` header: it never enters logs, the cache or error messages,
+even when a server echoes it back. An unusable cache is warned about once and the run goes on
+without it.
 """
 
 from __future__ import annotations
@@ -19,9 +25,11 @@ import logging
 import os
 import re
 import sqlite3
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from email.utils import parsedate_to_datetime
 from pathlib import Path
 
 import httpx
@@ -34,12 +42,42 @@ from interpomdp.knowledge.relations import RelationModel, Relations
 
 log = logging.getLogger(__name__)
 
+DEFAULT_BASE_URL = "https://api.openai.com/v1"
 DEFAULT_CACHE = Path.home() / ".cache" / "interpomdp" / "llm-relations.sqlite"
 SECTIONS = {"object_furniture": "furniture", "object_object": "landmarks", "object_room": "rooms"}
 _NAME_CHARS = re.compile(r"[^A-Za-z0-9 _-]+")
 _TEXT_CHARS = re.compile(r"[^A-Za-z0-9 ,.;:'()/_-]+")
 MAX_NAME = 64
 MAX_TEXT = 160
+
+
+class _KeyRedactor(logging.Filter):
+    """Blanks the API keys in use out of the HTTP libraries' own log records (their debug traces
+    print response headers, which a hostile server may fill with the key)."""
+
+    LOGGERS = ("httpx", "httpcore.connection", "httpcore.http11", "httpcore.http2",
+               "httpcore.proxy")
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.keys: set[str] = set()
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        message = record.getMessage()
+        for key in self.keys:
+            if key in message:
+                message = message.replace(key, "***")
+                record.msg, record.args = message, ()
+        return True
+
+    def watch(self, key: str) -> None:
+        if not self.keys:
+            for name in self.LOGGERS:
+                logging.getLogger(name).addFilter(self)
+        self.keys.add(key)
+
+
+_REDACTOR = _KeyRedactor()
 
 
 class LLMError(InterPOMDPError):
@@ -54,12 +92,15 @@ class LLMConfig:
     ``base_url`` includes the API version prefix, as OpenAI clients expect (``.../v1``).
     """
 
-    base_url: str = "https://api.openai.com/v1"
+    base_url: str = DEFAULT_BASE_URL
     model: str = "gpt-4o"
     api_key: str | None = field(default=None, repr=False)
-    timeout_s: float = 30.0
+    timeout_s: float = 30.0  # whole-request deadline: connect, wait and read the reply
     max_retries: int = 2
     backoff_s: float = 1.0
+    max_reply_bytes: int = 1_000_000  # a longer reply is refused (a relation answer is a few kB)
+    max_retry_after_s: float = 60.0  # a server asking to wait longer is not retried
+    breaker_failures: int = 5  # failed requests in a row after which the endpoint is not asked
     temperature: float = 0.0
     json_mode: bool = True  # ask for response_format json_object (OpenAI, vLLM, Ollama, llama.cpp)
     cache_path: Path | None = DEFAULT_CACHE
@@ -74,12 +115,17 @@ class LLMConfig:
             raise ConfigError(f"LLM timeout must be > 0 and retries / backoff >= 0 (timeout_s="
                               f"{self.timeout_s}, max_retries={self.max_retries}, "
                               f"backoff_s={self.backoff_s})")
+        if self.max_reply_bytes < 1 or self.breaker_failures < 1 or self.max_retry_after_s < 0:
+            raise ConfigError(f"LLM reply cap and breaker must be >= 1, Retry-After cap >= 0 "
+                              f"(max_reply_bytes={self.max_reply_bytes}, breaker_failures="
+                              f"{self.breaker_failures}, max_retry_after_s={self.max_retry_after_s})")
 
     @classmethod
     def from_env(cls, env: Mapping[str, str] | None = None, **overrides) -> LLMConfig:
         """Read ``INTERPOMDP_LLM_BASE_URL``, ``INTERPOMDP_LLM_MODEL``, ``INTERPOMDP_LLM_API_KEY``
-        (or ``OPENAI_API_KEY``), ``INTERPOMDP_LLM_TIMEOUT``, ``INTERPOMDP_LLM_RETRIES`` and
-        ``INTERPOMDP_LLM_CACHE`` (a path; empty disables the cache); ``overrides`` win."""
+        (or ``OPENAI_API_KEY``), ``INTERPOMDP_LLM_TIMEOUT``, ``INTERPOMDP_LLM_RETRIES``,
+        ``INTERPOMDP_LLM_BREAKER`` and ``INTERPOMDP_LLM_CACHE`` (a path; empty disables the cache);
+        ``overrides`` win."""
         env = os.environ if env is None else env
         values: dict = {}
         if env.get("INTERPOMDP_LLM_BASE_URL"):
@@ -90,7 +136,8 @@ class LLMConfig:
         if key:
             values["api_key"] = key
         for name, attr, kind in (("INTERPOMDP_LLM_TIMEOUT", "timeout_s", float),
-                                 ("INTERPOMDP_LLM_RETRIES", "max_retries", int)):
+                                 ("INTERPOMDP_LLM_RETRIES", "max_retries", int),
+                                 ("INTERPOMDP_LLM_BREAKER", "breaker_failures", int)):
             if env.get(name):
                 try:
                     values[attr] = kind(env[name])
@@ -130,18 +177,36 @@ def _without_query(url: str) -> str:
     return url.split("?", 1)[0]
 
 
+_warned_caches: set[str] = set()
+
+
+def _warn_cache_once(path: Path, problem: str) -> None:
+    if str(path) not in _warned_caches:
+        _warned_caches.add(str(path))
+        log.warning("LLM cache %s %s; going on without a cache", path, problem)
+
+
 class RelationCache:
-    """SQLite store of validated answers, keyed by a hash of the model and the prompt."""
+    """SQLite store of validated answers, keyed by a hash of the model and the prompt.
+
+    A cache that cannot be opened or written is warned about once (per path and process); the run
+    goes on without it (:meth:`open` returns ``None``, a failed write disables the cache)."""
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
+        self.writable = True
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        with self._connect() as db:
+            db.execute("CREATE TABLE IF NOT EXISTS answers (key TEXT PRIMARY KEY, model TEXT, "
+                       "answer TEXT NOT NULL, created REAL)")
+
+    @classmethod
+    def open(cls, path: str | Path) -> RelationCache | None:
         try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            with self._connect() as db:
-                db.execute("CREATE TABLE IF NOT EXISTS answers (key TEXT PRIMARY KEY, model TEXT, "
-                           "answer TEXT NOT NULL, created REAL)")
+            return cls(path)
         except (OSError, sqlite3.Error) as exc:
-            raise ConfigError(f"{self.path}: cannot open LLM cache ({exc})") from None
+            _warn_cache_once(Path(path), f"cannot be opened ({exc})")
+            return None
 
     def _connect(self) -> sqlite3.Connection:
         return sqlite3.connect(self.path, timeout=10.0)
@@ -150,18 +215,21 @@ class RelationCache:
         try:
             with self._connect() as db:
                 row = db.execute("SELECT answer FROM answers WHERE key = ?", (key,)).fetchone()
-        except sqlite3.Error as exc:
-            log.warning("LLM cache %s unreadable (%s); asking the endpoint", self.path, exc)
+        except (OSError, sqlite3.Error) as exc:
+            _warn_cache_once(self.path, f"cannot be read ({exc})")
             return None
         return row[0] if row else None
 
     def put(self, key: str, model: str, answer: str) -> None:
+        if not self.writable:
+            return
         try:
             with self._connect() as db:
                 db.execute("INSERT OR REPLACE INTO answers VALUES (?, ?, ?, ?)",
                            (key, model, answer, time.time()))
-        except sqlite3.Error as exc:
-            log.warning("LLM cache %s not written (%s)", self.path, exc)
+        except (OSError, sqlite3.Error) as exc:
+            self.writable = False
+            _warn_cache_once(self.path, f"cannot be written ({exc})")
 
 
 def build_messages(
@@ -209,13 +277,19 @@ class InvalidAnswer(ValueError):
 
 
 def parse_answer(
-    content: str, targets: Sequence[str], columns: Mapping[str, Sequence[str]]
+    content: str, targets: Sequence[str], columns: Mapping[str, Sequence[str]],
+    redact: Callable[[str], str] = str,
 ) -> dict[str, dict[str, dict[str, float]]]:
     """Validate a model's answer: one JSON object (a Markdown code fence is tolerated), sections of
     ``SECTIONS``, known targets and column names only, probabilities finite and in [0, 1].
 
     Names match exactly or up to case, spaces, ``_`` and ``-`` ("counter top" is "CounterTop");
-    the result uses the names as asked."""
+    the result uses the names as asked. An unknown name quoted in an error goes through ``redact``
+    first (whole, before it is shortened)."""
+
+    def shown(name: str) -> str:
+        return repr(redact(str(name))[:MAX_NAME])
+
     text = content.strip()
     fence = re.match(r"^```(?:json)?\s*(.*?)\s*```$", text, re.DOTALL)
     if fence:
@@ -224,11 +298,13 @@ def parse_answer(
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise InvalidAnswer(f"answer is not JSON ({exc.msg} at char {exc.pos})") from None
+    except RecursionError:
+        raise InvalidAnswer("answer is JSON nested too deeply") from None
     if not isinstance(data, dict):
         raise InvalidAnswer(f"answer is a JSON {type(data).__name__}, expected an object")
     unknown_sections = set(data) - set(SECTIONS)
     if unknown_sections:
-        raise InvalidAnswer(f"unknown answer fields {sorted(unknown_sections)}")
+        raise InvalidAnswer(f"unknown answer fields {', '.join(map(shown, sorted(unknown_sections)))}")
     target_of = _name_matcher(targets)
     out: dict[str, dict[str, dict[str, float]]] = {}
     for section, column_kind in SECTIONS.items():
@@ -240,7 +316,7 @@ def parse_answer(
         for answered_target, row in block.items():
             target = target_of(answered_target)
             if target is None:
-                raise InvalidAnswer(f"{section}: unknown target {answered_target[:MAX_NAME]!r}")
+                raise InvalidAnswer(f"{section}: unknown target {shown(answered_target)}")
             if not isinstance(row, dict):
                 raise InvalidAnswer(f"{section}.{target} must be an object")
             parsed = out[section].setdefault(target, {})
@@ -248,9 +324,9 @@ def parse_answer(
                 name = column_of(answered_name)
                 if name is None:
                     raise InvalidAnswer(f"{section}.{target}: unknown {column_kind} type "
-                                        f"{answered_name[:MAX_NAME]!r}")
+                                        f"{shown(answered_name)}")
                 if isinstance(p, bool) or not isinstance(p, (int, float)) or not 0.0 <= p <= 1.0:
-                    raise InvalidAnswer(f"{section}.{target}.{name}: probability {p!r:.20} "
+                    raise InvalidAnswer(f"{section}.{target}.{name}: probability {redact(repr(p))[:20]} "
                                         "not in [0, 1]")
                 parsed[name] = float(p)
     return out
@@ -289,9 +365,15 @@ class LLMRelationModel(RelationModel):
         client: httpx.Client | None = None,
     ):
         self.config = config or LLMConfig.from_env()
+        if not self.config.api_key and self.config.base_url == DEFAULT_BASE_URL:
+            raise ConfigError("the llm relation backend has no endpoint: set INTERPOMDP_LLM_API_KEY "
+                              "(or OPENAI_API_KEY) for the OpenAI API, or INTERPOMDP_LLM_BASE_URL "
+                              "for a local server")
+        if self.config.api_key:
+            _REDACTOR.watch(self.config.api_key)
         self.fallback = CommonsenseModel(strict=False) if fallback == "commonsense" else fallback
         self._attributes = CommonsenseModel(strict=False)
-        self.cache = RelationCache(self.config.cache_path) if self.config.cache_path else None
+        self.cache = RelationCache.open(self.config.cache_path) if self.config.cache_path else None
         self._client = client
         self.stats = LLMStats()
 
@@ -317,8 +399,11 @@ class LLMRelationModel(RelationModel):
             if self.fallback is None:
                 raise
             self.stats.fallbacks += 1
-            log.warning("LLM relations unavailable (%s); falling back to %s", exc,
-                        self.fallback.name)
+            if isinstance(exc, CircuitOpen):  # announced once, when it opened
+                log.debug("LLM endpoint skipped (%s); answered by %s", exc, self.fallback.name)
+            else:
+                log.warning("LLM relations unavailable (%s); falling back to %s", exc,
+                            self.fallback.name)
             return self.fallback.relations(t, f, lm, r)
         base = self.fallback.relations(t, f, lm, r) if self.fallback is not None else None
         arrays = {}
@@ -368,52 +453,108 @@ class LLMRelationModel(RelationModel):
                     return answer
                 except InvalidAnswer as exc:
                     log.warning("ignoring an invalid cached LLM answer (%s)", exc)
-        problem = "no attempt"
-        for attempt in range(self.config.max_retries + 1):
+        breaker = self._breaker()
+        if breaker.open:
+            raise CircuitOpen(f"{self.config.model} at {self._endpoint_for_logs()} failed "
+                              f"{breaker.failures} requests in a row")
+        problem, wait_asked = "no attempt", None
+        attempts = self.config.max_retries + 1
+        for attempt in range(attempts):
             if attempt:
+                wait = self.config.backoff_s * 2 ** (attempt - 1)
+                if wait_asked is not None:
+                    if wait_asked > self.config.max_retry_after_s:
+                        problem += f"; the server asks to retry after {wait_asked:g} s"
+                        break
+                    wait = max(wait, wait_asked)
                 self.stats.retries += 1
-                time.sleep(self.config.backoff_s * 2 ** (attempt - 1))
+                time.sleep(wait)
             try:
                 content = self._post(messages)
-                answer = parse_answer(content, targets, columns)
-            except _Retryable as exc:
-                problem = str(exc)
-                log.info("LLM attempt %d/%d failed: %s", attempt + 1, self.config.max_retries + 1,
-                         problem)
+                answer = parse_answer(content, targets, columns, redact=self._redact)
+            except (_Retryable, InvalidAnswer, LLMError) as exc:
+                invalid = "invalid answer: " if isinstance(exc, InvalidAnswer) else ""
+                problem = self._redact(f"{invalid}{exc}")
+                wait_asked = getattr(exc, "retry_after", None)
+                log.info("LLM attempt %d/%d failed: %s", attempt + 1, attempts, problem)
+                if self._failed(breaker) or isinstance(exc, LLMError):
+                    break
                 continue
-            except InvalidAnswer as exc:
-                problem = f"invalid answer: {exc}"
-                log.info("LLM attempt %d/%d: %s", attempt + 1, self.config.max_retries + 1, problem)
-                continue
-            if self.cache is not None:
-                self.cache.put(key, self.config.model, content)
+            breaker.failures = 0
+            if self.cache is not None:  # the answer as validated, never the raw reply
+                self.cache.put(key, self.config.model, json.dumps(answer, sort_keys=True))
             return answer
         raise LLMError(f"{self.config.model} at {self._endpoint_for_logs()}: {problem} "
-                       f"(after {self.config.max_retries + 1} attempts)")
+                       f"(after {attempt + 1} attempt{'s' if attempt else ''})")
+
+    def _breaker(self) -> _Breaker:
+        return _BREAKERS.setdefault((self.config.base_url, self.config.model), _Breaker())
+
+    def _failed(self, breaker: _Breaker) -> bool:
+        """Count a failed request; True when that opens the breaker (announced here, once)."""
+        breaker.failures += 1
+        if breaker.failures >= self.config.breaker_failures and not breaker.open:
+            breaker.open = True
+            log.warning("LLM endpoint %s failed %d requests in a row: not asking it again in this "
+                        "process; %s answers instead", self._endpoint_for_logs(), breaker.failures,
+                        self.fallback.name if self.fallback is not None else "nothing")
+        return breaker.open
 
     def _post(self, messages: list[dict[str, str]]) -> str:
+        """One request, given up at the whole-request deadline however the server behaves."""
+        deadline = self.config.timeout_s
+        self.stats.requests += 1
+        outcome: dict = {}
+        done = threading.Event()
+
+        def exchange() -> None:
+            try:
+                outcome["content"] = self._exchange(messages, time.monotonic() + deadline)
+            except BaseException as exc:  # handed to the caller's thread
+                outcome["error"] = exc
+            finally:
+                done.set()
+
+        # the worker thread stops by itself at its deadline check or its read timeout
+        threading.Thread(target=exchange, name="llm-request", daemon=True).start()
+        if not done.wait(deadline):
+            raise _Retryable(f"no answer within {deadline:g} s")
+        if "error" in outcome:
+            raise outcome["error"]
+        return outcome["content"]
+
+    def _exchange(self, messages: list[dict[str, str]], deadline: float) -> str:
         headers = {"Content-Type": "application/json"}
         if self.config.api_key:
             headers["Authorization"] = f"Bearer {self.config.api_key}"
         url = f"{self.config.base_url.rstrip('/')}/chat/completions"
-        self.stats.requests += 1
+        cap = self.config.max_reply_bytes
         try:
-            response = self._http().post(url, json=self._payload(messages), headers=headers,
-                                         timeout=self.config.timeout_s)
+            with self._http().stream("POST", url, json=self._payload(messages), headers=headers,
+                                     timeout=self.config.timeout_s) as response:
+                code = response.status_code
+                if code in (408, 429) or code >= 500:
+                    raise _Retryable(f"HTTP {code}", _retry_after(response.headers))
+                if code >= 400:
+                    raise LLMError(f"HTTP {code} (check the model name and API key)")
+                declared = response.headers.get("Content-Length", "")
+                if declared.isdigit() and int(declared) > cap:
+                    raise InvalidAnswer(f"reply of {int(declared)} bytes is over the {cap} byte cap")
+                body = bytearray()
+                for chunk in response.iter_bytes():
+                    body += chunk
+                    if len(body) > cap:
+                        raise InvalidAnswer(f"reply is over the {cap} byte cap")
+                    if time.monotonic() > deadline:
+                        raise _Retryable(f"no answer within {self.config.timeout_s:g} s")
         except httpx.TimeoutException:
             raise _Retryable(f"no answer within {self.config.timeout_s:g} s") from None
         except httpx.HTTPError as exc:
-            reason = f"connection failed ({type(exc).__name__}: {exc})"
-            raise _Retryable(self._redact(reason)) from None
-        if response.status_code in (408, 429) or response.status_code >= 500:
-            raise _Retryable(f"HTTP {response.status_code}")
-        if response.status_code >= 400:
-            raise LLMError(f"{self.config.model} at {self._endpoint_for_logs()}: HTTP "
-                           f"{response.status_code} (check the model name and API key)")
+            raise _Retryable(self._redact(f"connection failed ({type(exc).__name__}: {exc})")) \
+                from None
         try:
-            body = response.json()
-            content = body["choices"][0]["message"]["content"]
-        except (ValueError, KeyError, IndexError, TypeError):
+            content = json.loads(bytes(body))["choices"][0]["message"]["content"]
+        except (ValueError, KeyError, IndexError, TypeError, RecursionError):
             raise InvalidAnswer("response is not a chat completion") from None
         if not isinstance(content, str):
             raise InvalidAnswer("message content is not text")
@@ -445,6 +586,43 @@ class LLMRelationModel(RelationModel):
 
 class _Retryable(Exception):
     """A transient failure: timeout, connection error, HTTP 408 / 429 / 5xx."""
+
+    def __init__(self, message: str, retry_after: float | None = None):
+        super().__init__(message)
+        self.retry_after = retry_after
+
+
+class CircuitOpen(LLMError):
+    """The endpoint failed too often in a row: this process no longer asks it."""
+
+
+@dataclass
+class _Breaker:
+    failures: int = 0  # failed requests in a row
+    open: bool = False
+
+
+_BREAKERS: dict[tuple[str, str], _Breaker] = {}  # (base URL, model) -> its breaker, per process
+
+
+def reset_circuit_breakers() -> None:
+    """Close every breaker: the endpoints are asked again (a long-lived process, tests)."""
+    _BREAKERS.clear()
+
+
+def _retry_after(headers: httpx.Headers) -> float | None:
+    """Seconds a ``Retry-After`` header asks for (delta-seconds or an HTTP date), if any."""
+    value = headers.get("Retry-After", "").strip()
+    if not value:
+        return None
+    try:
+        return max(0.0, float(value))
+    except ValueError:
+        pass
+    try:
+        return max(0.0, parsedate_to_datetime(value).timestamp() - time.time())
+    except (TypeError, ValueError, IndexError, OverflowError):
+        return None
 
 
 def _sanitized(values: tuple[str, ...], kind: str) -> dict[str, str]:
