@@ -93,7 +93,7 @@ def test_bad_options_name_the_problem():
         house_refs(["/nonexistent/house.json"])
     with pytest.raises(ConfigError, match="unknown method 'nope'"):
         BenchConfig(methods=("oracle", "nope"))
-    assert house_refs(generate=2, rooms=(8, 9)) == ["generated:10000:8-9", "generated:10001:8-9"]
+    assert house_refs(generate=2, rooms=(8, 9)) == ["generated-10000:8-9", "generated-10001:8-9"]
 
 
 def test_dask_worker_that_dies_loses_only_its_running_episode(full_run, tmp_path, monkeypatch):

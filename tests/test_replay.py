@@ -161,3 +161,16 @@ def test_the_replay_page_plays_in_a_headless_chromium(page, traced):
         assert totals[2:] == [str(total["nav_steps"]), str(total["collisions"]), str(total["detections"])]
         shot = np.asarray(Image.open(io.BytesIO(browser.screenshot())).convert("RGB"))
         assert shot.std() > 20 and len(np.unique(shot.reshape(-1, 3), axis=0)) > 50
+
+
+def test_bench_writes_the_trace_of_every_episode_it_runs(tmp_path):
+    from interpomdp.eval.bench import BenchConfig, run_bench
+
+    config = BenchConfig(trials=1, methods=("greedy", "oracle"), trace_dir=str(tmp_path / "traces"))
+    result = run_bench(["generated-12"], config, tmp_path / "bench")
+    assert not result.failed
+    for method in ("greedy", "oracle"):
+        trace = read_trace(tmp_path / "traces" / f"generated-12_trial0_{method}.jsonl")
+        record = next(r for r in result.records if r["method"] == method)
+        assert trace["header"]["house"] == record["house"] == "generated-12"
+        assert trace["result"]["total"] == record["total"]

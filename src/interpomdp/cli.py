@@ -28,7 +28,30 @@ def build_parser() -> argparse.ArgumentParser:
                 continue  # a command group not built yet
             raise
         module.register(sub)
+    _tidy_help(parser)
     return parser
+
+
+def _tidy_help(parser: argparse.ArgumentParser) -> None:
+    """Help for a terminal: descriptions (often a module's docstring) without reStructuredText
+    literals, and every option's help ending with its default where it has one and does not say so."""
+    if parser.description:
+        parser.description = parser.description.replace("``", "")
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for child in action.choices.values():
+                _tidy_help(child)
+            continue
+        if action.help:
+            action.help = action.help.replace("``", "")
+        default = action.default
+        if not action.option_strings or default is None or default is False or \
+                default == argparse.SUPPRESS or \
+                "default" in (action.help or ""):
+            continue
+        if isinstance(default, (list, tuple)) and not default:
+            continue
+        action.help = f"{action.help} (default: %(default)s)" if action.help else "default: %(default)s"
 
 
 def main(argv: list[str] | None = None) -> int:

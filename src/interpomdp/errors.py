@@ -15,3 +15,16 @@ class ConfigError(InterPOMDPError):
 
 class BeliefError(InterPOMDPError):
     """A belief cannot be built or updated: invalid probabilities, or no mass left after an update."""
+
+
+def did_you_mean(name: str, choices) -> str:
+    """`` (did you mean 'x'?)`` naming the choices closest to a mistyped ``name``, or ``""``."""
+    import difflib
+
+    choices = [str(c) for c in choices]
+    folded = {c.lower(): c for c in choices}
+    close = [folded[name.lower()]] if name.lower() in folded else \
+        [folded[c] for c in difflib.get_close_matches(name.lower(), list(folded), n=3, cutoff=0.6)]
+    if not close:
+        return ""
+    return f" (did you mean {' or '.join(repr(c) for c in close)}?)"

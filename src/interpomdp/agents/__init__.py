@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import importlib
 
-from interpomdp.errors import ConfigError
+from interpomdp.errors import ConfigError, did_you_mean
 
 # name -> "module:Class"; imported lazily so optional dependencies stay optional
 AGENTS: dict[str, str] = {
@@ -22,7 +22,8 @@ AGENTS: dict[str, str] = {
 
 def agent_class(name: str):
     if name not in AGENTS:
-        raise ConfigError(f"unknown method {name!r}; choose from {', '.join(AGENTS)}")
+        raise ConfigError(f"unknown method {name!r}{did_you_mean(name, AGENTS)}; "
+                          f"choose from {', '.join(AGENTS)}")
     module, cls = AGENTS[name].split(":")
     try:
         return getattr(importlib.import_module(module), cls)

@@ -48,6 +48,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--agent-option", action="append", default=[], metavar="METHOD.KEY=VALUE",
                         help="constructor option of one method (VALUE as JSON, else a string), "
                              "e.g. csg-tl.model_path=relations.pt; repeatable")
+    parser.add_argument("--trace-dir", type=Path, metavar="DIR",
+                        help="also write each episode's trace to DIR/HOUSE_trialT_METHOD.jsonl "
+                             "(play one with: interpomdp replay FILE.jsonl); on a Dask cluster, "
+                             "a folder the workers can write to")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(func=run)
 
@@ -80,7 +84,8 @@ def run(args: argparse.Namespace) -> int:
     methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
     config = BenchConfig(trials=args.trials, num_targets=args.num_targets,
                          step_limit=args.step_limit, methods=methods,
-                         agent_options=parse_agent_options(args.agent_option, methods))
+                         agent_options=parse_agent_options(args.agent_option, methods),
+                         trace_dir=None if args.trace_dir is None else str(args.trace_dir))
     rooms = parse_rooms(args.rooms) if args.rooms else None
     refs = house_refs(args.houses or (), args.generate, rooms)
     t0 = time.perf_counter()
@@ -89,6 +94,8 @@ def run(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - t0
     print(f"{result.ran} episodes run, {result.skipped} already done, {len(result.failed)} failed "
           f"in {elapsed:.1f} s; outputs in {args.out}/ (table.md, summary.json, aggregate.png)")
+    if args.trace_dir is not None:
+        print(f"episode traces in {args.trace_dir}/ (interpomdp replay FILE.jsonl --html FILE.html)")
     for task, error in result.failed:
         print(f"failed: {task.house} trial {task.trial} {task.method}: {error}", file=sys.stderr)
     return 1 if result.failed else 0

@@ -56,9 +56,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _backend_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--backend", choices=BACKENDS, default="commonsense")
+    parser.add_argument("--backend", default="commonsense", metavar="NAME",
+                        help=f"relation backend: {', '.join(BACKENDS)}")
     parser.add_argument("--model", type=Path, metavar="FILE",
-                        help="checkpoint of the learned backend (from `relations train`)")
+                        help="checkpoint of the learned backend (from 'interpomdp relations train')")
 
 
 def _model(args: argparse.Namespace):

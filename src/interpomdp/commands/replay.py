@@ -10,8 +10,8 @@ from interpomdp.eval.trace import read_trace
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("replay", help="play an episode trace in the browser",
-                       description="Turn a trace written by `interpomdp run --trace FILE.jsonl` (or "
-                                   "`interpomdp bench --trace-dir DIR`) into one self-contained HTML "
+                       description="Turn a trace written by 'interpomdp run --trace FILE.jsonl' (or "
+                                   "'interpomdp bench --trace-dir DIR') into one self-contained HTML "
                                    "page: the map, the trajectory so far, detections, the belief heat "
                                    "map, a step slider, play/pause and the per-target metrics.")
     p.add_argument("trace", metavar="FILE.jsonl", help="the episode trace")

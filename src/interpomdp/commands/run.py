@@ -26,14 +26,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     what.add_argument("--targets", metavar="T1,T2,...", help="target object types")
     what.add_argument("--num-targets", metavar="N", type=int, default=3,
                       help="number of targets drawn from the house (default 3)")
-    p.add_argument("--method", default="inter-pomdp", choices=list(AGENTS))
+    p.add_argument("--method", default="inter-pomdp", metavar="NAME",
+                   help=f"search method: {', '.join(AGENTS)}")
     p.add_argument("--relations", default="commonsense", metavar="BACKEND",
                    help="relation backend for inter-pomdp: commonsense | llm | learned")
     p.add_argument("--seed", type=int, default=0, help="episode seed (clutter, targets, start)")
     p.add_argument("--render", metavar="FILE", help="write FILE.png, FILE.gif or FILE.mp4")
     p.add_argument("--trace", metavar="FILE.jsonl",
                    help="write every step and the belief at each high-level decision to FILE.jsonl "
-                        "(play it with `interpomdp replay FILE.jsonl --html out.html`)")
+                        "(play it with: interpomdp replay FILE.jsonl --html out.html)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.set_defaults(func=run)
 

@@ -15,12 +15,13 @@ import inspect
 import json
 import logging
 import os
+import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from interpomdp.agents import AGENTS, agent_class
-from interpomdp.errors import ConfigError
+from interpomdp.errors import ConfigError, did_you_mean
 from interpomdp.eval.executors import dask_client, run_dask, run_serial
 from interpomdp.eval.runner import RunConfig, load_grid, run_episode
 from interpomdp.sim.simulator import SimConfig
@@ -31,7 +32,8 @@ log = logging.getLogger(__name__)
 
 EPISODES = "episodes.jsonl"
 CONFIG = "bench.json"
-GENERATED_PREFIX = "generated:"
+GENERATED_PREFIX = "generated-"  # "generated-SEED[:MIN-MAX]", the generated house's own name
+LEGACY_PREFIX = "generated:"  # how benches written by earlier versions name them
 GENERATED_SEED_BASE = 10_000  # bench houses; the learned model trains on seeds from 0
 DEFAULT_METHODS = ("oracle", "csg-tl", "cos-pomdp", "inter-pomdp")
 
@@ -46,6 +48,7 @@ class BenchConfig:
     cell: float = 0.25
     methods: tuple[str, ...] = DEFAULT_METHODS
     agent_options: dict = field(default_factory=dict)  # method -> constructor options
+    trace_dir: str | None = None  # write each episode's trace here (see interpomdp.eval.trace)
 
     def __post_init__(self) -> None:
         if self.trials < 1:
@@ -56,7 +59,8 @@ class BenchConfig:
             raise ConfigError("no method to benchmark")
         for m in self.methods:
             if base_method(m) not in AGENTS:
-                raise ConfigError(f"unknown method {m!r} in --methods; choose from "
+                hint = did_you_mean(base_method(m), AGENTS)
+                raise ConfigError(f"unknown method {m!r} in --methods{hint}; choose from "
                                   f"{', '.join(AGENTS)} (a variant is NAME@LABEL)")
         if len(set(self.methods)) != len(self.methods):
             raise ConfigError(f"a method is listed twice in --methods: {', '.join(self.methods)}")
@@ -94,7 +98,7 @@ def _check_options(method: str, options: dict) -> None:
 
 @dataclass(frozen=True)
 class Task:
-    house: str  # a house JSON path, or "generated:SEED[:MIN-MAX]"
+    house: str  # a house JSON path, or "generated-SEED[:MIN-MAX]"
     trial: int
     method: str
 
@@ -148,9 +152,10 @@ def parse_rooms(text: str) -> tuple[int, int]:
 @functools.lru_cache(maxsize=8)
 def house_grid(ref: str, cell: float = 0.25) -> HouseGrid:
     """The rasterised house of a reference (cached per process: workers reuse it across trials)."""
-    if not ref.startswith(GENERATED_PREFIX):
+    prefix = next((p for p in (GENERATED_PREFIX, LEGACY_PREFIX) if ref.startswith(p)), None)
+    if prefix is None:
         return load_grid(ref, cell=cell)
-    parts = ref[len(GENERATED_PREFIX):].split(":")
+    parts = ref[len(prefix):].split(":")
     try:
         seed = int(parts[0])
     except ValueError:
@@ -169,11 +174,18 @@ def house_grid(ref: str, cell: float = 0.25) -> HouseGrid:
 # -- episodes -----------------------------------------------------------------------------------
 
 
+def trace_path(trace_dir: str | Path, house: str, task: Task) -> Path:
+    """Where ``--trace-dir`` puts one episode's trace: DIR/HOUSE_trialT_METHOD.jsonl."""
+    name = re.sub(r"[^A-Za-z0-9_.@-]+", "_", f"{house}_trial{task.trial}_{task.method}")
+    return Path(trace_dir) / f"{name}.jsonl"
+
+
 def run_task(task: Task, config: BenchConfig) -> dict:
     """Run one episode and return its JSON record (the worker function)."""
     grid = house_grid(task.house, config.cell)
+    trace = None if config.trace_dir is None else trace_path(config.trace_dir, grid.name, task)
     outcome = run_episode(grid, base_method(task.method), task.trial,
-                          config.run_config(task.method))
+                          config.run_config(task.method), trace=trace)
     record = dict(outcome.result)
     record.update(method=task.method, house_ref=task.house, trial=task.trial,
                   num_targets=config.num_targets)

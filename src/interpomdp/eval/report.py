@@ -154,7 +154,7 @@ def table_markdown(records: Sequence[dict], methods: Sequence[str], num_targets:
 def aggregate_figure(records: Sequence[dict], methods: Sequence[str], num_targets: int,
                      path: str | Path) -> Path:
     """Figure 3: one panel per metric, bars per object index (and all targets) and method, with
-    one-std error bars, over every house and trial."""
+    one-std error bars, over every house and trial; and a panel of each method's success rate."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -162,11 +162,12 @@ def aggregate_figure(records: Sequence[dict], methods: Sequence[str], num_target
 
     methods = _methods(records, methods)
     groups = [f"object_{i + 1}" for i in range(num_targets)] + ["all targets"]
-    fig, axes = plt.subplots(1, len(METRICS), figsize=(4.2 * len(METRICS), 3.6))
+    fig, axes = plt.subplots(1, len(METRICS) + 1, figsize=(4.2 * len(METRICS) + 2.6, 4.2),
+                             gridspec_kw={"width_ratios": [1.0] * len(METRICS) + [0.55]})
     width = 0.8 / max(len(methods), 1)
     x = np.arange(len(groups))
     colors = plt.get_cmap("tab10")
-    for ax, metric in zip(axes, METRICS, strict=True):
+    for ax, metric in zip(axes, METRICS, strict=False):
         for j, m in enumerate(methods):
             rs = [r for r in records if r["method"] == m]
             cols = [[r["targets"][i][metric] for r in rs if i < len(r["targets"])]
@@ -175,20 +176,49 @@ def aggregate_figure(records: Sequence[dict], methods: Sequence[str], num_target
             std = [np.std(c, ddof=1) if len(c) > 1 else 0.0 for c in cols]
             below = np.minimum(std, mean)  # counts are never negative
             ax.bar(x + (j - (len(methods) - 1) / 2) * width, mean, width, yerr=[below, std],
-                   capsize=2,
-                   label=display_name(m), color=colors(j))
-        ax.set_title(METRIC_NAMES[metric])
+                   capsize=2, label=display_name(m), color=colors(j))
+        ax.set_title(f"{METRIC_NAMES[metric]} per mission")
         ax.set_xticks(x, groups, fontsize=8)
         ax.grid(axis="y", alpha=0.3)
-    axes[0].legend(fontsize=8)
+    success = axes[-1]
+    for j, m in enumerate(methods):
+        outcomes = [bool(r["success"]) for r in records if r["method"] == m]
+        rate, lo, hi = _wilson(sum(outcomes), len(outcomes))
+        success.bar(j, 100 * rate, 0.7, yerr=[[100 * (rate - lo)], [100 * (hi - rate)]], capsize=3,
+                    color=colors(j))
+        success.text(j, 2, f"{100 * rate:.0f}%", ha="center", va="bottom", fontsize=7, color="white",
+                     weight="bold")
+    success.set_title("Success rate (%)")
+    success.set_ylim(0, 105)
+    success.set_xticks(range(len(methods)), [display_name(m) for m in methods], fontsize=7,
+                       rotation=30, ha="right")
+    success.grid(axis="y", alpha=0.3)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper right", ncol=min(len(methods), 6), fontsize=8, frameon=False)
     n_houses = len(_houses(records))
-    fig.suptitle(f"{n_houses} house(s), {len(records) // max(len(methods), 1)} episodes per method "
-                 "(mean ± std)", fontsize=10)
-    fig.tight_layout()
+    fig.suptitle(f"{n_houses} house(s), {len(records) // max(len(methods), 1)} episodes per method",
+                 fontsize=10, x=0.01, ha="left")
+    fig.text(0.01, 0.01,
+             "object_k: the k-th target in the order found, counted since the previous target was "
+             "found (the first target not found takes what the mission spent after the last find). "
+             "Bars: mean over episodes, failed ones included; error bars: one standard deviation. "
+             "Success: every target detected before Declare; error bars: 95% Wilson interval.",
+             fontsize=7, color="#444444", wrap=True)
+    fig.tight_layout(rect=(0, 0.06, 1, 0.93))
     path = Path(path)
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def _wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float, float]:
+    """The success rate and its Wilson score interval."""
+    if n == 0:
+        return 0.0, 0.0, 0.0
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return p, max(0.0, centre - half), min(1.0, centre + half)
 
 
 def write_outputs(records: Sequence[dict], config, out: str | Path) -> None:

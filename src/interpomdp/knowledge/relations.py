@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from interpomdp.errors import ConfigError
+from interpomdp.errors import ConfigError, did_you_mean
 from interpomdp.knowledge.household import ROOM_TYPES, ObjectAttributes
 from interpomdp.world.house import House
 
@@ -153,4 +153,5 @@ def make_relation_model(backend: str = "commonsense", **options) -> RelationMode
         from interpomdp.knowledge.learned import LearnedRelationModel
 
         return LearnedRelationModel.load(**options)
-    raise ConfigError(f"unknown relation backend {backend!r} (choose from {', '.join(BACKENDS)})")
+    raise ConfigError(f"unknown relation backend {backend!r}{did_you_mean(backend, BACKENDS)}; "
+                      f"choose from {', '.join(BACKENDS)}")

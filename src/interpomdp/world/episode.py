@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from interpomdp.errors import ConfigError
+from interpomdp.errors import ConfigError, did_you_mean
 from interpomdp.world.grid import HEADINGS, HouseGrid
 from interpomdp.world.house import Item
 from interpomdp.world.visibility import sees
@@ -116,8 +116,8 @@ def _choose_targets(house, by_type: dict[str, list[int]], config: EpisodeConfig,
         for t in config.target_types:
             if t not in present:
                 known = ", ".join(sorted(present))
-                raise ConfigError(f"target type {t!r} is not in house {house.name} "
-                                  f"(its object types: {known})")
+                raise ConfigError(f"target type {t!r} is not in house {house.name}"
+                                  f"{did_you_mean(t, present)}; its object types: {known}")
             if t not in by_type:
                 raise ConfigError(f"target type {t!r} cannot be seen from anywhere the robot can "
                                   f"reach in house {house.name}")
