@@ -19,7 +19,6 @@ out, real houses), so it lives here, not in the agent.
 from __future__ import annotations
 
 import functools
-import hashlib
 import json
 import logging
 import os
@@ -195,16 +194,6 @@ class CorrelationModel:
                    {r: int(v) for r, v in data["rooms"]}, pairs("homes", int))
 
 
-def _source_digest(module) -> str:
-    """A digest of a module's source, or of every module of a package."""
-    path = Path(module.__file__)
-    files = sorted(path.parent.rglob("*.py")) if path.name == "__init__.py" else [path]
-    h = hashlib.sha256()
-    for f in files:
-        h.update(f.read_bytes())
-    return h.hexdigest()[:12]
-
-
 @functools.lru_cache(maxsize=1)
 def generated_correlations(n_houses: int = TRAINING_HOUSES) -> CorrelationModel:
     """Fitted on the generator's training houses (seeds ``0..n-1``, never the benchmark's), once
@@ -212,7 +201,7 @@ def generated_correlations(n_houses: int = TRAINING_HOUSES) -> CorrelationModel:
     is refitted, never read stale)."""
     from interpomdp.world import generator
 
-    path = CACHE_DIR / f"cos-correlations-{n_houses}-{_source_digest(generator)}.json"
+    path = CACHE_DIR / f"cos-correlations-{n_houses}-{generator.source_digest()}.json"
     try:
         return CorrelationModel.from_json(path.read_text())
     except (OSError, ValueError, KeyError):
