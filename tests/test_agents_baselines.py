@@ -4,6 +4,7 @@ correlation and belief models."""
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import replace
 from types import SimpleNamespace
 
@@ -13,10 +14,12 @@ import pytest
 from house_fixtures import HOUSES_DIR
 from interpomdp.agents.cos_pomdp import CorrelationalBelief
 from interpomdp.agents.csg_tl import CSGTLAgent, known_house
+from interpomdp.agents.greedy import LOOK_COST, GreedyAgent
 from interpomdp.eval.runner import RunConfig, episode_for, load_grid, run_episode
 from interpomdp.knowledge.correlations import CorrelationModel
 from interpomdp.sim.robot import Detection, Observation
 from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
+from interpomdp.world.house import Item
 
 SMALL = HOUSES_DIR / "zgao_houses_20_house_1.json"
 
@@ -63,42 +66,94 @@ def test_same_seed_same_episode(grid, method):
     assert a["targets"] == b["targets"] and a["total"] == b["total"]
 
 
-def test_csg_tl_visits_the_best_scored_candidate_first(grid):
+def test_csg_tl_finishes_a_candidate_before_the_next_in_score_order(grid):
     choices = []
 
     class Recording(CSGTLAgent):
         def choose(self, open_locations):
+            previous = self.candidate
             choice = super().choose(open_locations)
             row = self.scores[self.targets.index(self.remaining[0])]
-            choices.append((choice, open_locations[np.argmax(row[open_locations])]))
+            choices.append((previous, previous in open_locations, choice,
+                            int(open_locations[np.argmax(row[open_locations])])))
             return choice
 
-    sim = Simulator(episode_for(grid, 0), SimConfig(step_limit=200))
+    sim = Simulator(episode_for(grid, 0), SimConfig(step_limit=300))
     Recording(relations="commonsense").run(robot_for(sim), np.random.default_rng(0))
-    assert sim.done and choices
-    first, best = choices[0]
-    assert first == best
-    picked = [c for c, _ in choices[:5]]
-    assert len(set(picked)) == len(picked)  # one Sense per candidate in a pass
+    assert sim.done and len(choices) > 3
+    for previous, still_open, choice, best in choices:
+        if still_open:
+            assert choice == previous  # some of it is unseen: stay on it
+        else:
+            assert choice == best  # finished (or given up): the best-scored open candidate
+    assert any(c == p for p, _, c, _ in choices)  # it does look at one candidate more than once
 
 
-def test_correlation_model_learns_mean_distances_and_keeps_close_pairs():
-    def house(points, furniture=()):
-        return SimpleNamespace(objects=[SimpleNamespace(type=t, position=p) for t, p in points],
-                               furniture=[SimpleNamespace(type=t, center=c) for t, c in furniture])
+def test_greedy_goes_where_a_look_finds_the_most_per_step_of_travel(grid):
+    picks = []
 
-    houses = [house([("Mug", (0, 0)), ("Coffee", (1, 0)), ("Book", (5, 0)), ("Coffee", (9, 0))],
-                    [("CounterTop", (0, 0.5))]),
-              house([("Mug", (0, 0)), ("Coffee", (0, 1.5)), ("Book", (0, 7))],
-                    [("CounterTop", (0.5, 0))])]
+    class Recording(GreedyAgent):
+        def choose(self, open_locations):
+            choice = super().choose(open_locations)
+            mass, from_robot = self.belief().sum(axis=0), self.from_robot()
+            rates = {}
+            for loc in open_locations:
+                best = self.vantage.best(int(loc), from_robot)
+                if best is not None:
+                    rates[int(loc)] = mass[loc] * best[1] / (best[2] + LOOK_COST)
+            picks.append((choice, max(rates, key=rates.get)))
+            return choice
+
+    sim = Simulator(episode_for(grid, 1), SimConfig(step_limit=300))
+    Recording().run(robot_for(sim), np.random.default_rng(0))
+    assert picks and all(choice == best for choice, best in picks)
+
+
+def test_the_location_visitors_look_from_the_vantage_points_inter_pomdp_uses(grid):
+    sim = Simulator(episode_for(grid, 0), SimConfig(step_limit=300))
+    agent = GreedyAgent()
+    goals = []
+    original = GreedyAgent.goal
+
+    def goal(self, loc):
+        g = original(self, loc)
+        best = self.vantage.best(loc, self.from_robot())
+        goals.append((np.flatnonzero(g.any(axis=2).reshape(-1)).tolist(), best[0]))
+        return g
+
+    agent.goal = goal.__get__(agent)
+    agent.run(robot_for(sim), np.random.default_rng(0))
+    assert goals and all(cells == [vantage] for cells, vantage in goals)
+    assert len(agent.semantic) > len(sim.known.furniture) + len(sim.known.rooms)  # floor tiles
+
+
+def test_correlation_model_measures_to_footprints_in_the_same_room_per_scene_type():
+    def house(objects, furniture=()):
+        rooms = [SimpleNamespace(id="k", type="Kitchen"), SimpleNamespace(id="b", type="Bedroom")]
+        return SimpleNamespace(
+            rooms=rooms,
+            objects=[SimpleNamespace(type=t, position=p, room=r) for t, p, r in objects],
+            furniture=[Item(f"{t}{i}", t, "", r, c, size) for i, (t, c, size, r)
+                       in enumerate(furniture)])
+
+    houses = [house([("Mug", (0, 0), "k"), ("Coffee", (1, 0), "k"), ("Coffee", (9, 0), "b"),
+                     ("Book", (5, 5), "b")],
+                    [("CounterTop", (0, 2), (2, 2), "k"), ("Bed", (5, 0), (2, 2), "b")]),
+              house([("Mug", (0, 0), "k"), ("Coffee", (0, 3), "k"), ("Book", (6, 1), "b")],
+                    [("CounterTop", (3, 0), (2, 2), "k"), ("Bed", (6, 0), (2, 2), "b")])]
     model = CorrelationModel.fit(houses)
-    assert model.distance[("Mug", "Coffee")] == pytest.approx(1.25)  # to the nearest Coffee
-    assert model.distance[("Mug", "Book")] == pytest.approx(6.0)
-    assert model.correlated("Mug") == [("CounterTop", pytest.approx(0.5)),
-                                       ("Coffee", pytest.approx(1.25))]
-    assert [c for c, _ in model.correlated("Mug", max_m=None)] == ["CounterTop", "Coffee", "Book"]
+    assert model.distance[("Mug", "CounterTop")] == pytest.approx(1.5)  # to the rectangle's edge
+    assert model.distance[("Mug", "Coffee")] == pytest.approx(2.0)  # the nearest, in its room
+    assert ("Mug", "Bed") not in model.distance  # never in the same room
+    assert model.scene_type("Mug") == "Kitchen" and model.scene_type("Book") == "Bedroom"
+    assert model.scene_classes("Kitchen") == ["Coffee", "CounterTop", "Mug"]  # in every kitchen
+    assert model.scene_classes("Bedroom", k=1) == ["Bed"]  # in both bedrooms, Coffee in one
+    # close (< 2 m) and far pairs alike, in the scene type's order
+    assert model.correlated("Mug") == [("Coffee", pytest.approx(2.0)),
+                                       ("CounterTop", pytest.approx(1.5))]
+    assert model.correlated("Mug", min_support=3) == []
     both = CorrelationModel.fit(houses[:1]).merged(CorrelationModel.fit(houses[1:]))
-    assert both.distance == pytest.approx(model.distance)
+    assert both.distance == pytest.approx(model.distance) and both.presence == model.presence
     assert CorrelationModel.from_json(model.to_json()) == model
 
 
@@ -137,3 +192,85 @@ def test_csg_tl_scene_graph_of_the_known_map_has_the_true_rooms_furniture_and_pa
     assert not house.objects  # the robot knows no small object at the start
     joined = {tuple(sorted(c.rooms)) for c in house.connections}
     assert joined == {tuple(sorted(c.rooms)) for c in grid.house.connections}
+
+
+def _cos_events(grid, monkeypatch, seed=0, step_limit=400, **options):
+    """Run COS-POMDP, logging its decisions, primitives and Senses (with whether they detected)."""
+    import interpomdp.agents.cos_pomdp as cos
+
+    events = []
+    agent = cos.COSPOMDPAgent(correlations=NO_CORRELATIONS, num_sims=40, **options)
+    decide, sense, primitive = agent._decide, agent._sense, cos.step
+
+    def logged_decide(*args):
+        events.append("decide")
+        return decide(*args)
+
+    def logged_sense(*args):
+        detected = sense(*args)
+        events.append(f"sense:{detected}")
+        return detected
+
+    def logged_step(*args):
+        events.append("step")
+        return primitive(*args)
+
+    agent._decide, agent._sense = logged_decide, logged_sense
+    monkeypatch.setattr(cos, "step", logged_step)
+    sim = Simulator(episode_for(grid, seed), SimConfig(step_limit=step_limit))
+    agent.run(robot_for(sim), np.random.default_rng(seed))
+    return events, sim
+
+
+def test_cos_pomdp_replans_after_every_primitive_with_an_observation(grid, monkeypatch):
+    events, sim = _cos_events(grid, monkeypatch, replan_every_primitive=True)
+    assert sim.done and events.count("step") > 20
+    for a, b in itertools.pairwise(events):
+        if a == "step":
+            assert b in ("decide", "sense:True", "sense:False")  # never two primitives unplanned
+    # by default a primitive that brought no observation keeps the subgoal: the same problem
+    events, _ = _cos_events(grid, monkeypatch)
+    assert events.count("decide") < events.count("step") / 2
+
+
+def test_cos_pomdp_a_detection_on_the_way_ends_the_subgoal(grid, monkeypatch):
+    events, _ = _cos_events(grid, monkeypatch, seed=1, step_limit=600)
+    detections = [i for i, e in enumerate(events) if e == "sense:True"]
+    assert detections
+    for i in detections:
+        assert events[i + 1:i + 2] in ([], ["decide"])  # the next thing is a new decision
+
+
+def test_cos_pomdp_topological_pomdp_lumps_cells_exactly_and_its_sampler_is_steady():
+    from interpomdp.agents.cos_pomdp import TopoGraph, TopoPOMDP, sample_places
+
+    cells = np.array([[0, 0], [0, 10], [10, 0]])
+    coords = np.array([[0, 1], [0, 2], [0, 9], [9, 0], [5, 5]])
+    around = np.array([[1, 1, 0, 0, 0], [0, 0, 1, 0, 0], [0, 0, 0, 1, 0]], bool)
+    length = np.array([[0, 10, 10], [10, 0, 14], [10, 14, 0]], float)
+    graph = TopoGraph(cells, [[1, 2], [0], [0]], length, around[:, None].repeat(8, 1),
+                      around, around.any(0))
+    topo = TopoPOMDP(graph, coords, n_init=10, v_init=100)
+    assert topo.cell_class[0] == topo.cell_class[1]  # seen from the same places, same nearest
+    assert len(set(topo.cell_class.tolist())) == 4
+    model = topo.model
+    s = int(topo.state(0, topo.cell_class[2], 0))
+    nxt, obs, reward, _ = model.step(s, 1, np.random.default_rng(0))  # MoveTopo to place 1
+    assert obs == 1 and reward == -10 and nxt == topo.state(1, topo.cell_class[2], 1)
+    rng = np.random.default_rng(0)
+    assert model.step(nxt, topo.done, rng)[2] == 100  # Done with it in view
+    assert model.step(s, topo.done, rng)[2] == -100
+    assert model.legal[s, 2] and not model.legal[nxt, 2]  # only along the graph's links
+    root = topo.root(0, np.full(5, 0.2), np.zeros(5, bool))
+    assert root.probs.sum() == pytest.approx(1.0)
+    # the reseeded sampler: the same belief gives the same places, the robot's cell first
+    mass = np.random.default_rng(1).random((20, 20))
+    nearest = np.arange(400).reshape(20, 20)
+    a = sample_places(mass, nearest, (3, 3), 20, 4.0, seed=7)
+    assert np.array_equal(a, sample_places(mass, nearest, (3, 3), 20, 4.0, seed=7))
+    assert tuple(a[0]) == (3, 3)
+    d = np.hypot(a[:, None, 0] - a[None, :, 0], a[:, None, 1] - a[None, :, 1])
+    assert d[~np.eye(len(a), dtype=bool)].min() >= 4.0
+    mass[15, 15] += 1e-3  # a small change of the belief moves few places
+    b = sample_places(mass, nearest, (3, 3), 20, 4.0, seed=7)
+    assert len({tuple(p) for p in a} & {tuple(p) for p in b}) >= len(a) - 2

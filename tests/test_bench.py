@@ -127,10 +127,10 @@ def test_agent_options_reach_the_agent_and_bad_ones_are_refused(tmp_path, capsys
         BenchConfig(methods=("cos-pomdp",), agent_options={"cos-pomdp": {"sims": 1}})
     out = tmp_path / "opts"
     assert main(["bench", "--houses", str(SMALL), "--trials", "1", "--methods", "greedy",
-                 "--agent-option", "greedy.near_share=1.0", "--step-limit", "100",
+                 "--agent-option", "greedy.relations=commonsense", "--step-limit", "100",
                  "--no-progress", "--out", str(out)]) == 0
     assert json.loads((out / "bench.json").read_text())["agent_options"] == {
-        "greedy": {"near_share": 1.0}}
+        "greedy": {"relations": "commonsense"}}
     assert main(["bench", "--houses", str(SMALL), "--methods", "greedy", "--agent-option",
                  "oracle.x=1", "--out", str(out), "--resume"]) == 1
     assert "not in --methods" in capsys.readouterr().err
@@ -138,7 +138,7 @@ def test_agent_options_reach_the_agent_and_bad_ones_are_refused(tmp_path, capsys
 
 def test_a_variant_label_runs_its_method_with_its_own_options(tmp_path):
     config = BenchConfig(trials=1, step_limit=120, methods=("greedy", "greedy@all-likely"),
-                         agent_options={"greedy@all-likely": {"near_share": 0.0}})
+                         agent_options={"greedy@all-likely": {"relations": "commonsense"}})
     result = run_bench([str(SMALL)], config, tmp_path / "variants")
     assert [r["method"] for r in result.records] == ["greedy", "greedy@all-likely"]
     table = (tmp_path / "variants" / "table.md").read_text()

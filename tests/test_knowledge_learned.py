@@ -25,9 +25,13 @@ from interpomdp.knowledge.scene_graph import (
     OBJECT,
     ON,
     ROOM,
+    TEXT_DIM,
     UNDER,
+    UNKNOWN,
     default_vocabulary,
     scene_graph,
+    text_features,
+    type_text,
 )
 from interpomdp.world.house import Connection, House, Item, Room, SmallObject
 
@@ -100,6 +104,17 @@ def test_learned_backend_without_torch_is_a_clear_error(monkeypatch, tmp_path):
         LearnedRelationModel.load(checkpoint)
 
 
+def test_text_features_of_a_type_share_words_with_where_it_is_kept():
+    names = ["Faucet", "Sink", "Bed", "CounterTop", UNKNOWN]
+    f = text_features(names)
+    assert f.shape == (5, TEXT_DIM) and not f[4].any()
+    assert np.allclose(np.linalg.norm(f[:4], axis=1), 1.0)
+    assert f[0] @ f[1] > f[0] @ f[2]  # a Faucet is "mounted on a sink"
+    name_words, attribute_words = type_text("CounterTop")
+    assert name_words == ["counter", "top", "countertop"] and "kitchen" in attribute_words
+    assert np.array_equal(text_features(names), f)  # deterministic
+
+
 def test_training_settings_are_validated():
     with pytest.raises(ConfigError, match="epochs"):
         train_relation_model([house(0)], TrainConfig(epochs=0))
@@ -107,7 +122,7 @@ def test_training_settings_are_validated():
         train_relation_model([house(0)], TrainConfig(dim=30, heads=4))
 
 
-TINY = TrainConfig(relations=40, epochs=40, batch_size=8, lr=3e-3, dim=16, heads=2, seed=3)
+TINY = TrainConfig(relations=40, epochs=60, batch_size=8, lr=3e-3, dim=16, heads=2, seed=3)
 
 
 @pytest.fixture(scope="module")
@@ -121,7 +136,7 @@ def trained():
 @needs_torch
 def test_tiny_training_learns_where_objects_are(trained):
     model, summary = trained
-    assert summary["relations"] == 40 and summary["epochs"] == 40
+    assert summary["relations"] == 40 and summary["epochs"] == 60
     assert summary["loss_history"][-1] < summary["loss_history"][0]
     h = house(5)
     scores = model.furniture_scores(h, ["Egg", "Pillow", "SoapBar"])

@@ -16,10 +16,11 @@ As the original (``cospomdp_complete``):
   reseeded at every resampling, so the same belief gives the same graph; each place is linked to its
   nearest 3 (at most 5 links) by shortest paths on the known map. The graph is resampled when the
   belief mass it covers drops below 0.5. Actions MoveTopo (cost: path length, arriving facing the
-  target), Stay (cost 1; a MoveTopo to the same place, so it too turns to face the target), Done (+100 when the target is in view, else -100). Rollouts and new nodes
-  prefer Done when it would succeed, the first move that brings the robot closer to the target on the
-  graph, and Stay when the target would be seen (``n_init`` 10, ``v_init`` 100). Depth 20,
-  150 simulations, discount 0.95, exploration 100.
+  target), Stay (cost 1; a MoveTopo to the same place, so it too turns to face the target), Done
+  (+100 when the target is in view, else -100). Rollouts and new nodes prefer Done when it would
+  succeed, the first move that brings the robot closer to the target on the graph, and Stay when the
+  target would be seen (``n_init`` 10, ``v_init`` 100). Depth 20, 150 simulations, discount 0.95,
+  exploration 100.
 - The tree is rebuilt and the high level replanned after every primitive; the subgoal it picks is
   kept while it picks the same one. A MoveTopo drives the shortest path on the agent's map, replanning
   after a collision; Stay hands each primitive to a local POUCT over the primitives with the same belief;
@@ -362,9 +363,22 @@ class LocalModel:
         self.half = math.radians(fov_deg) / 2
         self.done = 3
         self.actions = [MOVE_AHEAD, TURN_LEFT, TURN_RIGHT, self.done]
+        self._turns = [TURN_LEFT, TURN_RIGHT, self.done]
 
     def legal_actions(self, state) -> list[int]:
-        return self.actions
+        """As the original's: only the primitives that change the pose (and Done)."""
+        r, c, h, _ = state
+        return self.actions if self._ahead(r, c, h) is not None else self._turns
+
+    def _ahead(self, r: int, c: int, h: int) -> tuple[int, int] | None:
+        """The cell a move ahead reaches on the agent's map (None: blocked)."""
+        dr, dc = HEADINGS[h]
+        r2, c2 = r + int(dr), c + int(dc)
+        if 0 <= r2 < self.blocked.shape[0] and 0 <= c2 < self.blocked.shape[1] and \
+                not self.blocked[r2, c2] and not (dr and dc and (
+                    self.blocked[r, c2] or self.blocked[r2, c])):
+            return r2, c2
+        return None
 
     def _sees(self, r, c, h, target) -> bool:
         tr, tc = self.coords[target]
@@ -382,12 +396,7 @@ class LocalModel:
             ok = self._sees(r, c, h, target)
             return state, 0, DONE_REWARD if ok else -DONE_REWARD, True
         if action == MOVE_AHEAD:
-            dr, dc = HEADINGS[h]
-            r2, c2 = r + int(dr), c + int(dc)
-            if 0 <= r2 < self.blocked.shape[0] and 0 <= c2 < self.blocked.shape[1] and \
-                    not self.blocked[r2, c2] and not (dr and dc and (
-                        self.blocked[r, c2] or self.blocked[r2, c])):
-                r, c = r2, c2
+            r, c = self._ahead(r, c, h) or (r, c)
         else:
             h = (h + (1 if action == TURN_LEFT else -1)) % 8
         return (r, c, h, target), int(self._sees(r, c, h, target)), -STEP_COST, False
@@ -423,6 +432,7 @@ class _Subgoal:
     action: int  # its action on the graph it was chosen on
     goal: np.ndarray | None = None  # (rows, cols, 8) arrival poses of a MoveTopo
     path: list[int] | None = None  # primitives still to run
+    steps: int = 0  # primitives a Stay's local search has run
 
 
 @dataclass
@@ -443,6 +453,7 @@ class COSPOMDPAgent(Agent):
     ``correlations`` model may be given instead of the fitted one)."""
 
     name = "cos-pomdp"
+    OPTIONS = COSPOMDPOptions
 
     def __init__(self, options: COSPOMDPOptions | None = None,
                  correlations: CorrelationModel | None = None, **overrides):
@@ -539,10 +550,13 @@ class COSPOMDPAgent(Agent):
                         subgoal.goal = self._arrival(top.graph, action, belief)
             if subgoal.goal is None:  # Stay: the local POUCT's primitive
                 primitive = self._local_step(m, belief)
+                subgoal.steps += 1
                 if primitive is None:  # its Done: look
                     subgoal = None
                     self._sense(m, target, belief)
                     continue
+                if subgoal.steps >= opts.max_depth:  # a local search lasts its horizon at most
+                    subgoal = None
             else:
                 if not subgoal.path:
                     subgoal.path = driver.nav.plan(robot.pose, subgoal.goal)
@@ -555,6 +569,8 @@ class COSPOMDPAgent(Agent):
                         continue
                 primitive = subgoal.path.pop(0)
             result = step(robot, primitive, driver.occupancy)
+            if subgoal is None:
+                continue
             if result.collided:
                 subgoal.path = None  # replan around what it bumped into
             if subgoal.goal is not None and \

@@ -11,6 +11,7 @@ alone.
 from __future__ import annotations
 
 import functools
+import dataclasses
 import inspect
 import json
 import logging
@@ -87,9 +88,14 @@ def base_method(label: str) -> str:
 
 def _check_options(method: str, options: dict) -> None:
     """Reject an option the method's constructor does not take, before any episode runs."""
-    params = inspect.signature(agent_class(method).__init__).parameters
+    cls = agent_class(method)
+    params = dict(inspect.signature(cls.__init__).parameters)
     if any(p.kind is p.VAR_KEYWORD for p in params.values()):
-        return
+        if not hasattr(cls, "OPTIONS"):  # an options dataclass names what the overrides may be
+            return
+        params.update({f.name: None for f in dataclasses.fields(cls.OPTIONS)})
+    params = {k: p for k, p in params.items()
+              if p is None or p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL)}
     for key in options:
         if key not in params or key in ("self", "episode"):
             known = ", ".join(k for k in params if k not in ("self", "episode")) or "none"

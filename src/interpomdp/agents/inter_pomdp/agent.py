@@ -16,7 +16,7 @@ from interpomdp.agents.inter_pomdp.mission import Mission
 from interpomdp.errors import ConfigError
 from interpomdp.knowledge.relations import make_relation_model
 from interpomdp.maps.occupancy import OccupancyMap
-from interpomdp.maps.semantic import SemanticMap
+from interpomdp.maps.semantic import FLOOR_TILE, SemanticMap
 from interpomdp.maps.viewpoints import facing
 from interpomdp.planning.model import SearchHooks
 from interpomdp.planning.options import PlannerOptions
@@ -47,7 +47,7 @@ class InterPOMDPOptions:
     n_particles: int = 64
     clutter_density: float = 0.03  # prior share of unseen floor cells holding an obstacle
     floor_weight: float = 1.0  # scales the relation model's C_of(target | Floor) for a room's floor
-    floor_tile: int | None = 6  # a room's floor is searched as squares of this many cells a side
+    floor_tile: int | None = FLOOR_TILE  # a room's floor is searched as squares of this many cells a side
     find_reward: float = 100.0  # planning reward per target detected in simulation
     memory: str | None = None  # path of a memory map M_m biasing the prior in houses seen before
 
@@ -180,10 +180,9 @@ class InterPOMDPAgent(Agent):
         graph = m.nav_graph()
         here = m.here
         from_robot = graph.cell_distances(np.array([here]))[0]
-        codes = m.occ.visibility_codes()
         # a location is open while any of it is unseen: b' already weighs what is left of it
         mass = refined[remaining].sum(0) * (m.sem.unseen >= 1)
-        candidates, reps = m.shortlist(mass, from_robot, codes, opts.candidates)
+        candidates, reps = m.shortlist(mass, from_robot, opts.candidates)
         if not candidates:
             # everything reachable has been looked at in vain: look again, the second time closer
             log.info("no unseen location left for %s; searching everything again",
@@ -195,9 +194,9 @@ class InterPOMDPAgent(Agent):
             return ("search", None), None
         costs = high_level_costs(
             graph, here, from_robot, candidates, reps,
-            view_masks=np.stack([m.viewpoint_mask(c, codes).reshape(-1) for c in candidates]),
-            view_share=np.array([m.view_share(c, r, codes) for c, r in zip(candidates, reps,
-                                                                          strict=True)]),
+            view_masks=np.stack([m.viewpoint_mask(c).reshape(-1) for c in candidates]),
+            view_share=np.array([m.view_share(c, r) for c, r in zip(candidates, reps,
+                                                                    strict=True)]),
             refined=refined, searched_here=here in m.searched)
         found_bits = sum(1 << i for i, t in enumerate(m.targets) if t in m.robot.found)
         model = HighLevelModel(costs, len(m.targets), found_bits, find_reward=opts.find_reward)
@@ -251,7 +250,7 @@ class InterPOMDPAgent(Agent):
             elif outcome == FAILED:
                 # no way to see it from here and now: stop proposing it until the map changes
                 m.beliefs.penalise(loc)
-                m.vp_cache.pop(loc, None)
+                m.vantage.forget(loc)
 
     def _navigate(self, m: Mission, loc: int, vantage: int) -> str:
         """Drive to the vantage cell the high level planned with, facing what is left of ``loc``;

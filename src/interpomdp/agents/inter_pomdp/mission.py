@@ -13,10 +13,8 @@ from interpomdp.agents.inter_pomdp.low_level import COLLISION, risk_ahead
 from interpomdp.maps.navigation import NavGraph
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.maps.semantic import SemanticMap
-from interpomdp.maps.viewpoints import viewpoints
+from interpomdp.maps.vantage import TRAVEL_SCALE, VantagePoints
 from interpomdp.sim.robot import Robot
-
-MAX_VIEW_TARGETS = 24  # cells of a location sampled to find its viewpoints
 
 
 @dataclass
@@ -31,12 +29,15 @@ class Mission:
     landmark_types: list[str] = field(default_factory=list)
     landmarks_used: int = 0  # landmarks of the semantic map already folded into b'
     searched: set[int] = field(default_factory=set)  # flat cells a Search was made from
-    vp_cache: dict[int, tuple[float, np.ndarray, np.ndarray]] = field(default_factory=dict)
+    vantage: VantagePoints = field(init=False)
     graph: NavGraph | None = None
     graph_key: tuple = ()
     risk: np.ndarray | None = None  # expected obstacles ahead of each pose
     risk_key: tuple | None = None
     moves: int = 0  # motion primitives a Navigate has executed so far
+
+    def __post_init__(self) -> None:
+        self.vantage = VantagePoints(self.sem, self.occ)
 
     @property
     def here(self) -> int:
@@ -64,45 +65,29 @@ class Mission:
             self.risk_key = self.graph_key
         return self.risk
 
-    def viewpoints(self, loc: int, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(mask, share): where the unseen part of a location can be seen from, and what share of it
-        each cell sees; recomputed when more of the location has been seen."""
-        unseen = float(self.sem.unseen[loc])
-        cached = self.vp_cache.get(loc)
-        if cached is None or cached[0] != unseen:
-            cells = self.sem.unseen_cells(loc)
-            mask, coverage = viewpoints(codes, cells, ~self.occ.static_blocked,
-                                        self.robot.known.depth_cells, max_targets=MAX_VIEW_TARGETS)
-            cached = self.vp_cache[loc] = (unseen, mask,
-                                           coverage / min(len(cells), MAX_VIEW_TARGETS))
-        return cached[1], cached[2]
-
-    def viewpoint_mask(self, loc: int, codes: np.ndarray) -> np.ndarray:
+    def viewpoint_mask(self, loc: int) -> np.ndarray:
         """The free cells a location's unseen part can be seen from."""
-        return self.viewpoints(loc, codes)[0] & ~self.occ.blocked
+        return self.vantage.views(loc)[0] & ~self.occ.blocked
 
-    def view_share(self, loc: int, cell: int, codes: np.ndarray) -> float:
+    def view_share(self, loc: int, cell: int) -> float:
         """The share of a location one look from its viewpoint ``cell`` takes in (at most the fan)."""
-        return min(1.0, float(self.viewpoints(loc, codes)[1].reshape(-1)[cell]))
+        return min(1.0, float(self.vantage.views(loc)[1].reshape(-1)[cell]))
 
-    def shortlist(self, mass: np.ndarray, from_robot: np.ndarray, codes: np.ndarray,
+    def shortlist(self, mass: np.ndarray, from_robot: np.ndarray,
                   k: int) -> tuple[list[int], list[int]]:
         """The Navigate branching: half the ``k`` most likely locations under b', half the most likely
-        per step of the way, each with its vantage point: the reachable viewpoint that sees the most of
-        what is left of it per step of the way (the low level then drives to that very cell, so the
-        cost the high level plans with is the cost it pays)."""
+        per step of the way, each with its vantage point (:mod:`interpomdp.maps.vantage`: the low
+        level then drives to that very cell, so the cost the high level plans with is the cost it
+        pays)."""
         reach: dict[int, tuple[int, float]] = {}
         for loc in np.argsort(-mass, kind="stable")[: 4 * k]:
             if mass[loc] <= 1e-9:
                 break
-            mask, share = self.viewpoints(int(loc), codes)
-            vp = np.flatnonzero((mask & ~self.occ.blocked).reshape(-1))
-            vp = vp[np.isfinite(from_robot[vp])]
-            if vp.size:
-                best = int(vp[np.argmax(share.reshape(-1)[vp] / (1.0 + from_robot[vp] / 10.0))])
-                reach[int(loc)] = (best, float(from_robot[best]))
+            best = self.vantage.best(int(loc), from_robot)
+            if best is not None:
+                reach[int(loc)] = (best[0], best[2])
         by_mass = sorted(reach, key=lambda loc: -mass[loc])
-        by_rate = sorted(reach, key=lambda loc: -mass[loc] / (1.0 + reach[loc][1] / 10.0))
+        by_rate = sorted(reach, key=lambda loc: -mass[loc] / (1.0 + reach[loc][1] / TRAVEL_SCALE))
         chosen: list[int] = []
         for loc in [*by_mass[: k // 2], *by_rate, *by_mass]:
             if len(chosen) == k:
