@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+from collections import Counter
 
 import numpy as np
 import pytest
@@ -22,6 +23,8 @@ from interpomdp.world.grid import HouseGrid
 from interpomdp.world.procthor import house_from_json, load_house
 
 CAMERA_DEPTH_CELLS = 2.0 / 0.25
+SMALL_TYPES = {t for table in default_assets().receptacles().values() for t in table} \
+    | {"Television"}
 WALL_ID = re.compile(r"^wall\|(\w+)\|(-?\d+\.\d\d)\|(-?\d+\.\d\d)\|(-?\d+\.\d\d)\|(-?\d+\.\d\d)$")
 
 
@@ -169,7 +172,7 @@ def test_assets_are_real_and_furniture_is_kinematic_with_children_on_top(houses)
             if o["kinematic"]:
                 assert assets.flag("onFloor", asset.type)
             for child in o.get("children", []):
-                assert assets[child["assetId"]].pickupable
+                assert assets[child["assetId"]].type in SMALL_TYPES
                 assert child["position"]["y"] > 0.05
 
 
@@ -193,13 +196,36 @@ def test_small_objects_follow_receptacle_frequencies_except_the_misplaced(houses
             if o.parent is None:
                 continue
             total += 1
-            usual = o.type in table.get(parent_type[o.parent], {})
+            usual = o.type in table.get(parent_type[o.parent], {}) \
+                or (o.type, parent_type[o.parent]) == ("Television", "TVStand")
             if o.id in odd:
                 misplaced += 1
                 assert not usual, f"{o.id} is listed as misplaced but is usual there"
             else:
                 assert usual, f"{o.id} on {parent_type[o.parent]} is not in receptacles.json"
     assert 0.05 <= misplaced / total <= 0.15
+
+
+def test_small_objects_keep_procthor_room_rules(houses, loaded):
+    """A type the annotations never put in a room type is not sampled there, and a small object of
+    a type that is not ``multiplePerRoom`` appears at most once per room, as in ProcTHOR."""
+    placement = default_assets().placement
+    key = {"Kitchen": "inKitchens", "LivingRoom": "inLivingRooms", "Bedroom": "inBedrooms",
+           "Bathroom": "inBathrooms"}
+    for seed, h in houses.items():
+        house = loaded[seed]
+        room_type = {r.id: r.type for r in house.rooms}
+        odd = set(h["metadata"]["generator"]["misplaced"])
+        per_room = {}
+        for o in house.objects:
+            if o.parent is None or o.type == "Television":
+                continue
+            per_room.setdefault(o.room, []).append(o.type)
+            if o.id not in odd:
+                assert (placement[key[room_type[o.room]]].get(o.type) or 0) > 0, o.id
+        for room, types in per_room.items():
+            for t, n in Counter(types).items():
+                assert n == 1 or placement["multiplePerRoom"].get(t), f"{n} {t} in {room}"
 
 
 def test_misplaced_share_is_configurable():
@@ -280,3 +306,35 @@ def test_the_generator_plans_on_exactly_the_grid_the_loader_builds():
             mine, theirs = getattr(furnisher, layer), getattr(grid, layer)
             assert mine.shape == theirs.shape, layer
             assert np.array_equal(mine, theirs), f"seed {seed}: {layer} layers differ"
+
+
+def test_compare_finds_a_set_identical_to_itself_and_reports_the_split_half_noise(loaded):
+    from interpomdp.world.compare import compare, tv_distance
+
+    houses = list(loaded.values())[:6]
+    result = compare(houses, houses)
+    assert result["coverage"] == 1.0 and result["missing_types"] == []
+    assert result["type_tv_distance"] == 0.0 and result["objects_per_house_ratio"] == 1.0
+    assert result["real_split_half_tv"]["splits"] == 10  # the 3 + 3 splits of 6 houses
+    assert 0.0 < result["real_split_half_tv"]["mean"] < 1.0
+    assert tv_distance(Counter(a=1), Counter(b=1)) == 1.0
+    with pytest.raises(ConfigError, match="at least 2"):
+        compare(houses[:1], houses)
+
+
+def test_house_compare_prints_a_table_and_json(capsys, tmp_path):
+    from interpomdp.cli import main
+
+    for seed in (1, 2, 3):
+        (tmp_path / f"h{seed}.json").write_text(json.dumps(generate_house(100 + seed)))
+    assert main(["house", "compare", "--generate", "3", "--houses", str(tmp_path), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert {"coverage", "type_tv_distance", "real_split_half_tv", "receptacles",
+            "objects_per_house_ratio_by_room_type"} <= set(result)
+    assert result["generated"]["rooms_per_house"] == result["real"]["rooms_per_house"]
+    assert main(["house", "compare", "--generate", "3", "--houses", str(tmp_path),
+                 "--rooms", "default"]) == 0
+    out = capsys.readouterr().out
+    assert "coverage" in out and "Bedroom objects per room" in out
+    assert main(["house", "compare", "--generate", "0", "--houses", str(tmp_path)]) == 1
+    assert "--generate must be at least 1" in capsys.readouterr().err

@@ -1,4 +1,5 @@
-"""``interpomdp house``: look at a house (``info``), check it (``validate``), draw it (``render``).
+"""``interpomdp house``: look at a house (``info``), check it (``validate``), draw it (``render``),
+compare generated houses with real ones (``compare``).
 
 A house is a ProcTHOR JSON file or a generator seed (``--generate SEED``). Every problem with a
 house is reported on one line naming the file (or seed) and the problem.
@@ -53,6 +54,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     render.add_argument("--out", type=Path, required=True, metavar="FILE.png")
     render.add_argument("--cell", type=float, default=0.25, help="grid cell size, metres")
     render.set_defaults(func=render_command)
+
+    compare = sub.add_parser(
+        "compare", help="compare generated houses with a folder of real ones",
+        description="Generate houses and compare them with the real house JSON files of a folder: "
+                    "rooms, furniture and small objects per house and per room type, object-type "
+                    "coverage, the total-variation distance of the type distributions (with the "
+                    "distance between halves of the real houses for scale) and the receptacles "
+                    "that hold each object type.")
+    compare.add_argument("--generate", type=int, required=True, metavar="N",
+                         help="how many houses to generate (seeds FIRST_SEED .. FIRST_SEED+N-1)")
+    compare.add_argument("--houses", type=Path, required=True, metavar="DIR",
+                         help="folder of real ProcTHOR house JSON files")
+    compare.add_argument("--first-seed", type=int, default=0, metavar="SEED")
+    compare.add_argument("--rooms", choices=("real", "default"), default="real",
+                         help="real (default): generated house i has as many rooms as real house "
+                              "i mod M, so like is compared with like; default: the generator's "
+                              "own room counts (8-12)")
+    compare.add_argument("--json", action="store_true", help="print one JSON object")
+    compare.set_defaults(func=compare_command)
 
 
 def _add_source(parser: argparse.ArgumentParser) -> None:
@@ -225,3 +245,79 @@ def render_command(args: argparse.Namespace) -> int:
     out = render_house(house, args.out, grid)
     print(out)
     return 0
+
+
+# -- compare -------------------------------------------------------------------------------------
+
+
+def compare_command(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from interpomdp.world.compare import compare
+    from interpomdp.world.generator import GeneratorConfig, generated_house
+
+    if args.generate < 1:
+        raise ConfigError(f"--generate must be at least 1, got {args.generate}")
+    if args.first_seed < 0:
+        raise ConfigError(f"--first-seed must be non-negative, got {args.first_seed}")
+    if not args.houses.is_dir():
+        raise ConfigError(f"--houses {args.houses}: not a folder")
+    paths = sorted(args.houses.glob("*.json"))
+    if len(paths) < 2:
+        raise ConfigError(f"--houses {args.houses}: need at least 2 house JSON files, "
+                          f"found {len(paths)}")
+    real = [load_house(p) for p in paths]
+    generated = []
+    for i in tqdm(range(args.generate), desc="generate", unit="house", dynamic_ncols=True,
+                  disable=not sys.stderr.isatty()):
+        config = GeneratorConfig()
+        if args.rooms == "real":
+            n = len(real[i % len(real)].rooms)
+            config = GeneratorConfig(min_rooms=n, max_rooms=n)
+        generated.append(generated_house(args.first_seed + i, config))
+    result = compare(real, generated)
+    result["settings"] = {"houses": str(args.houses), "generate": args.generate,
+                          "first_seed": args.first_seed, "rooms": args.rooms}
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        print("\n".join(_compare_lines(result)))
+    return 0
+
+
+def _compare_lines(c: dict) -> Iterator[str]:
+    r, g = c["real"], c["generated"]
+    yield (f"{r['houses']} real houses ({c['settings']['houses']}) vs {g['houses']} generated "
+           f"(seeds {c['settings']['first_seed']}.., rooms: {c['settings']['rooms']})")
+    yield ""
+    yield f"{'per house':<28}{'real':>9}{'generated':>11}{'ratio':>8}"
+    for key, name in (("rooms_per_house", "rooms"), ("furniture_per_house", "furniture"),
+                      ("objects_per_house", "small objects")):
+        yield f"  {name:<26}{r[key]:>9.1f}{g[key]:>11.1f}{g[key] / r[key]:>8.2f}"
+    for t, rt in r["per_room_type"].items():
+        gt = g["per_room_type"][t]
+        for key, name in (("rooms_per_house", "rooms"), ("objects_per_house", "objects"),
+                          ("objects_per_room", "objects per room")):
+            ratio = f"{gt[key] / rt[key]:>8.2f}" if rt[key] else f"{'-':>8}"
+            yield f"  {t + ' ' + name:<26}{rt[key]:>9.1f}{gt[key]:>11.1f}{ratio}"
+    yield ""
+    yield (f"object types: real {r['object_types']}, generated {g['object_types']}; coverage "
+           f"{c['coverage']:.3f} of real instances")
+    if c["missing_types"]:
+        yield f"  never generated: {', '.join(c['missing_types'])}"
+    h = c["real_split_half_tv"]
+    yield (f"type distribution TV distance: {c['type_tv_distance']:.3f} (generated vs real); "
+           f"{c['generated_to_real_half_tv']:.3f} generated vs half the real houses; "
+           f"real half vs half {h['mean']:.3f} (range {h['min']:.3f}-{h['max']:.3f} over "
+           f"{h['splits']} splits)")
+    yield ""
+    yield "receptacles holding each object type (share of instances, real | generated):"
+    total = r["type_counts"]
+    for t in sorted(c["receptacles"], key=lambda t: -total.get(t, 0)):
+        entry = c["receptacles"][t]
+
+        def shares(counts: dict) -> str:
+            n = sum(counts.values())
+            return ", ".join(f"{k} {v / n:.2f}" for k, v in list(counts.items())[:3]) or "-"
+
+        yield f"  {t:<16}{shares(entry['real'])}  |  {shares(entry['generated'])}"

@@ -15,9 +15,10 @@
    frequencies plus a required core (a kitchen has a counter and a fridge, ...): against walls
    with a clear strip in front, dining and coffee tables in the middle, never in front of a door,
    never cutting a room's floor in two.
-3. **Small objects** on receptacles from the ``receptacles.json`` ``{count, p}`` frequencies, a
-   share moved to receptacles that never hold that type (``metadata.generator.misplaced``).
-4. **Floor clutter**: non-kinematic movable floor objects (bins, plants, boxes, toys, chairs).
+3. **Floor clutter**: non-kinematic movable floor objects (bins, plants, boxes, toys, chairs).
+4. **Small objects** on receptacles sampled as ProcTHOR samples them, from ``receptacles.json``
+   and the room-type frequencies of ``placement-annotations.json``, until a receptacle's top is
+   full; a share moved to receptacles that never hold that type (``metadata.generator.misplaced``).
 
 The generator rasterises exactly as :class:`interpomdp.world.grid.HouseGrid` does (0.25 m cells,
 walls on the +x / +z side of their line, items on the cells whose centres they cover) and repairs
@@ -28,7 +29,7 @@ or dropped. So every house is connected and every small object observable by con
 the parameters and the decisions.
 
 One module per job: ``config`` (the knobs), ``floor_plan`` (pass 1), ``catalogue`` (the asset
-tables per room type and receptacle), ``furnish`` (passes 2 and 4), ``objects`` (pass 3) and
+tables per room type and receptacle), ``furnish`` (passes 2 and 3), ``objects`` (pass 4) and
 ``writer`` (the ProcTHOR JSON).
 """
 

@@ -22,6 +22,15 @@ NOT_FURNITURE = ("Television", "Cart")
 FREQUENCY_P = {1: 0.35, 2: 0.7}  # annotation frequency -> probability of an optional piece
 EXTRA_CLUTTER = {"HousePlant": 1, "Chair": 1}  # on ProcTHOR floors though not flagged onFloor
 
+# ProcTHOR's small-object sampler (allenai/procthor, generation/small_objects.py), as values: each
+# (receptacle, object type) pair that the room type allows is kept with probability
+# p + parent bias + child bias + a per-house bias, then gets 1 + Geometric(p) instances, at most 3.
+PARENT_BIAS = {"Chair": 0.0, "ArmChair": 0.0, "ShelvingUnit": 0.4}  # receptacle type; else 0.2
+DEFAULT_PARENT_BIAS = 0.2
+CHILD_BIAS = {"HousePlant": 0.25, "Basketball": 0.2, "SprayBottle": 0.2, "Pot": 0.1, "Pan": 0.1,
+              "Bowl": 0.05, "BaseballBat": 0.1}
+HOUSE_PLANT_MAX_HEIGHT = 0.75  # metres: taller plants stand on the floor, never on furniture
+
 
 @dataclass(frozen=True, eq=False)
 class Catalogue:
@@ -30,8 +39,11 @@ class Catalogue:
     doorways: list[Asset]
     furniture: dict[str, list[tuple[str, float]]]  # room type -> [(furniture type, probability)]
     clutter: dict[str, tuple[list[str], np.ndarray]]  # room type -> (types, probabilities)
-    receptacles: dict[str, dict[str, float]]  # receptacle type -> {pickupable type: p}
-    pickupable: list[str]
+    receptacles: dict[str, dict[str, float]]  # receptacle type -> {object type: p}
+    # (room type, receptacle type) -> (object types the room allows, their p, their keep threshold)
+    spawn: dict[tuple[str, str], tuple[list[str], np.ndarray, np.ndarray]]
+    small: dict[str, list[Asset]]  # object type -> the assets that may stand on a receptacle
+    multiple: frozenset[str]  # object types a room may hold more than one of
 
     @lru_cache(maxsize=256)  # noqa: B019 (a catalogue lives as long as its asset database)
     def fitting(self, obj_type: str, small: bool = False) -> list[Asset]:
@@ -63,13 +75,22 @@ def catalogue(assets: AssetDatabase) -> Catalogue:
         names = sorted(loose)
         weights = np.array([loose[t] for t in names])
         clutter[room] = (names, weights / weights.sum())
-    pickupable = [t for t in types if by_type[t] and all(a.pickupable for a in by_type[t])]
-    receptacles = {
-        rtype: {t: float(v["p"]) for t, v in sorted(table.items()) if t in pickupable}
-        for rtype, table in assets.receptacles().items()
-    }
+    small = {t: [a for a in by_type[t]
+                 if t != "HousePlant" or a.size[1] < HOUSE_PLANT_MAX_HEIGHT]
+             for rtable in assets.receptacles().values() for t in rtable if by_type.get(t)}
+    receptacles = {rtype: {t: float(v["p"]) for t, v in sorted(table.items()) if small.get(t)}
+                   for rtype, table in assets.receptacles().items()}
+    spawn = {}
+    for room, key in ANNOTATION_KEY.items():
+        for rtype, table in receptacles.items():
+            names = [t for t in table if (placement[key].get(t) or 0) > 0]
+            p = np.array([table[t] for t in names])
+            bias = np.array([CHILD_BIAS.get(t, 0.0) for t in names])
+            spawn[(room, rtype)] = (names, p, p + bias + PARENT_BIAS.get(rtype, DEFAULT_PARENT_BIAS))
+    multiple = frozenset(t for t in types if placement["multiplePerRoom"].get(t))
     doorways = [a for a in by_type.get("Doorway", []) if a.size[0] < 1.2]
-    return Catalogue(assets, by_type, doorways, furniture, clutter, receptacles, pickupable)
+    return Catalogue(assets, by_type, doorways, furniture, clutter, receptacles, spawn, small,
+                     multiple)
 
 
 def _fits(asset: Asset) -> bool:

@@ -21,9 +21,9 @@ class GeneratorConfig:
     open_wall_probability: float = 0.4  # a join of two public rooms is an open wall, not a door
     extra_door_probability: float = 0.2  # each non-tree adjacency also gets a door (loops)
     misplaced_share: float = 0.1  # share of small objects put on a receptacle that never holds them
-    object_density: float = 2.5  # multiplies the receptacles.json p of each type (capped at 1)
+    surface_fill: float = 0.5  # share of a receptacle's top its small objects may cover
     clutter_per_room: float = 1.0  # mean number of floor clutter objects per room
-    max_objects_per_receptacle: int = 8
+    max_objects_per_receptacle: int = 20
 
     def validate(self) -> None:
         if not 1 <= self.min_rooms <= self.max_rooms <= 30:
@@ -34,8 +34,8 @@ class GeneratorConfig:
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
                 raise ConfigError(f"{name} must be in [0, 1], got {value}")
-        if not 0.0 <= self.object_density <= 20.0:
-            raise ConfigError(f"object_density must be in [0, 20], got {self.object_density}")
+        if not 0.0 <= self.surface_fill <= 5.0:
+            raise ConfigError(f"surface_fill must be in [0, 5], got {self.surface_fill}")
         if not 0.0 <= self.clutter_per_room <= 10.0:
             raise ConfigError(f"clutter_per_room must be in [0, 10], got {self.clutter_per_room}")
         if self.max_objects_per_receptacle < 0:

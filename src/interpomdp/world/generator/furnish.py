@@ -1,4 +1,4 @@
-"""Passes 2 and 4, furniture and floor clutter, placed on a raster that is cell for cell the one
+"""Passes 2 and 3, furniture and floor clutter, placed on a raster that is cell for cell the one
 :class:`interpomdp.world.grid.HouseGrid` builds from the JSON, so a piece that would block a door
 or split a room's floor is never placed."""
 

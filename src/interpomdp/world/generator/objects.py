@@ -1,4 +1,4 @@
-"""Pass 3, small objects: the children of receptacles, each seen from some reachable cell."""
+"""Pass 4, small objects: the children of receptacles, each seen from some reachable cell."""
 
 from __future__ import annotations
 
@@ -13,6 +13,11 @@ from interpomdp.world.grid import FloorPlan
 from interpomdp.world.visibility import sees
 
 log = logging.getLogger(__name__)
+
+HOUSE_BIAS = (-0.3, 0.1)  # ProcTHOR's per-house bias: this range scaled by a Beta(3.5, 1.9) draw
+HOUSE_BIAS_BETA = (3.5, 1.9)
+MAX_OF_TYPE = 3  # instances of one type on one receptacle
+TV_ON_STAND = 0.8  # the real houses: 8 of their 9 TV stands carry a television
 
 
 def place_objects(furnisher: Furnisher) -> list[str]:
@@ -37,18 +42,19 @@ class _Objects:
         self._seen: dict[tuple[int, int], bool] = {}
 
         hosts = [k for k, p in enumerate(self.parts) if p.asset.type in self.cat.receptacles]
-        wanted: list[tuple[int, str]] = []  # (part index, object type)
-        for k in hosts:
-            table = self.cat.receptacles[self.parts[k].asset.type]
-            density = self.config.object_density
-            picks = [t for t, p in table.items() if self.rng.random() < min(1.0, p * density)]
-            w, _, d = self.parts[k].asset.size
-            cap = min(self.config.max_objects_per_receptacle, max(1, int(w * d / 0.12)))
-            if len(picks) > cap:
-                picks = [picks[j] for j in sorted(self.rng.choice(len(picks), cap, replace=False))]
-            wanted.extend((k, t) for t in picks)
+        wanted = self._sample(hosts)
         n_moved = round(self.config.misplaced_share * len(wanted))
         moved = set(self.rng.choice(len(wanted), n_moved, replace=False).tolist())
+        present = [set() for _ in self.plan.types]  # object types each room holds
+        for part in self.parts:
+            present[part.room].add(part.asset.type)
+        self.used = np.zeros(len(self.parts))  # top area each receptacle's objects cover
+        for k in hosts:  # ProcTHOR's "television" asset group: a TV stand with its TV
+            if self.parts[k].asset.type == "TVStand" and self.rng.random() < TV_ON_STAND:
+                width = self.parts[k].asset.size[0]
+                tvs = [a for a in self.cat.by_type.get("Television", []) if a.size[0] <= width]
+                if tvs and self._put_object(k, "Television", tvs, fill=False):
+                    present[self.parts[k].room].add("Television")
         misplaced = []
         for j, (k, otype) in enumerate(wanted):
             if j in moved:
@@ -56,17 +62,48 @@ class _Objects:
                        if otype not in self.cat.receptacles[self.parts[h].asset.type]]
                 if odd:
                     k = odd[int(self.rng.integers(len(odd)))]
-            if self._put_object(k, otype) and j in moved and k != wanted[j][0]:
-                misplaced.append(self.parts[k].children[-1]["id"])
+            room = self.parts[k].room
+            if otype in present[room] and otype not in self.cat.multiple:
+                continue
+            if self._put_object(k, otype):
+                present[room].add(otype)
+                if j in moved and k != wanted[j][0]:
+                    misplaced.append(self.parts[k].children[-1]["id"])
         return misplaced
 
-    def _put_object(self, k: int, otype: str) -> bool:
+    def _sample(self, hosts: list[int]) -> list[tuple[int, str]]:
+        """(receptacle, object type) draws as ProcTHOR makes them: per room, every pair the room
+        type allows is kept with its biased probability, in random order, 1-3 instances each."""
+        bias = HOUSE_BIAS[0] + (HOUSE_BIAS[1] - HOUSE_BIAS[0]) * self.rng.beta(*HOUSE_BIAS_BETA)
+        wanted: list[tuple[int, str]] = []
+        for room, rtype in enumerate(self.plan.types):
+            groups = []
+            for k in hosts:
+                if self.parts[k].room != room:
+                    continue
+                names, p, keep = self.cat.spawn[(rtype, self.parts[k].asset.type)]
+                for j in np.flatnonzero(self.rng.random(len(names)) <= keep + bias):
+                    groups.append((k, names[j], p[j]))
+            for g in self.rng.permutation(len(groups)):
+                k, otype, p = groups[g]
+                n = 1
+                while n < MAX_OF_TYPE and self.rng.random() <= p:
+                    n += 1
+                wanted.extend([(k, otype)] * n)
+        return wanted
+
+    def _put_object(self, k: int, otype: str, options: list | None = None,
+                    fill: bool = True) -> bool:
+        """Put one ``otype`` on receptacle ``k`` where a reachable cell sees it, if there is room
+        (``fill``: it takes its share of the top)."""
         host = self.parts[k]
-        options = self.cat.by_type.get(otype, [])
-        if not options:
-            return False
+        options = options or self.cat.small[otype]
         asset = options[int(self.rng.integers(len(options)))]
         w, h, d = host.asset.size
+        area = asset.size[0] * asset.size[2] if fill else 0.0
+        if (self.used[k] + area > self.config.surface_fill * w * d
+                or len(host.children) >= self.config.max_objects_per_receptacle):
+            return False  # the top is full (ProcTHOR's physics spawn fails the same way)
         cells = np.argwhere(self.furniture == k)
         for _ in range(4):
             u = self.rng.uniform(-0.5, 0.5) * max(w - 0.1 - asset.size[0], 0.0)
@@ -78,10 +115,11 @@ class _Objects:
             if self._observable(cell):
                 y = h * (0.55 if host.asset.type == "Fridge" else 1.0) + asset.size[1] / 2
                 number = sum(len(p.children) for p in self.parts)
+                self.used[k] += area
                 host.children.append({
                     "assetId": asset.asset_id,
                     "id": f"{otype}|surface|{host.room + 2}|{number}",
-                    "kinematic": False,
+                    "kinematic": bool(self.cat.assets.flag("isKinematic", otype)),
                     "position": xyz(x, y, z),
                     "rotation": xyz(0, 90.0 * int(self.rng.integers(4)), 0),
                 })
