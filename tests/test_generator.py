@@ -338,3 +338,6 @@ def test_house_compare_prints_a_table_and_json(capsys, tmp_path):
     assert "coverage" in out and "Bedroom objects per room" in out
     assert main(["house", "compare", "--generate", "0", "--houses", str(tmp_path)]) == 1
     assert "--generate must be at least 1" in capsys.readouterr().err
+    assert main(["house", "compare", "--generate", "1", "--houses", str(tmp_path),
+                 "--rooms", "reel"]) == 1
+    assert "did you mean 'real'?" in capsys.readouterr().err

@@ -15,12 +15,13 @@ from pathlib import Path
 
 import numpy as np
 
-from interpomdp.errors import ConfigError, HouseError
+from interpomdp.errors import ConfigError, HouseError, did_you_mean
 from interpomdp.world.episode import observable_objects
 from interpomdp.world.grid import HouseGrid
 from interpomdp.world.house import House
 from interpomdp.world.procthor import load_house
 
+ROOM_MODES = ("real", "default")  # house compare --rooms
 DEFAULT_DEPTH_M = 2.0  # the simulator's default camera depth
 
 
@@ -67,10 +68,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     compare.add_argument("--houses", type=Path, required=True, metavar="DIR",
                          help="folder of real ProcTHOR house JSON files")
     compare.add_argument("--first-seed", type=int, default=0, metavar="SEED")
-    compare.add_argument("--rooms", choices=("real", "default"), default="real",
-                         help="real (default): generated house i has as many rooms as real house "
-                              "i mod M, so like is compared with like; default: the generator's "
-                              "own room counts (8-12)")
+    compare.add_argument("--rooms", default="real", metavar="{real,default}",
+                         help="real: generated house i has as many rooms as real house i mod M, "
+                              "so like is compared with like; default: the generator's own room "
+                              "counts (8-12)")
     compare.add_argument("--json", action="store_true", help="print one JSON object")
     compare.set_defaults(func=compare_command)
 
@@ -258,6 +259,9 @@ def compare_command(args: argparse.Namespace) -> int:
 
     if args.generate < 1:
         raise ConfigError(f"--generate must be at least 1, got {args.generate}")
+    if args.rooms not in ROOM_MODES:
+        raise ConfigError(f"--rooms must be one of {', '.join(ROOM_MODES)}, got "
+                          f"{args.rooms!r}{did_you_mean(args.rooms, ROOM_MODES)}")
     if args.first_seed < 0:
         raise ConfigError(f"--first-seed must be non-negative, got {args.first_seed}")
     if not args.houses.is_dir():
