@@ -1,4 +1,4 @@
-"""Inter-POMDP's quality and speed targets (issue 5), printed as one JSON object a line.
+"""Inter-POMDP's quality and speed targets, printed as one JSON object a line.
 
 - every house in ../shared/procthor/houses/ and the default house, 3 targets, seeds 0-4: success rate
   and mean navigation steps against the Oracle's (target: >= 95% success, <= 2x the Oracle's steps);

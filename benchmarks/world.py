@@ -1,4 +1,4 @@
-"""The world's speed targets (issue 2), printed as one JSON object a line.
+"""The world's speed targets, printed as one JSON object a line.
 
 - loading train_1 and rasterising it onto the 0.25 m grid (target < 1 s): the first load in a fresh
   process (``cold_s``, which includes reading the asset database) and the median of later loads;

@@ -186,8 +186,8 @@ def aggregate_figure(records: Sequence[dict], methods: Sequence[str], num_target
         rate, lo, hi = _wilson(sum(outcomes), len(outcomes))
         success.bar(j, 100 * rate, 0.7, yerr=[[100 * (rate - lo)], [100 * (hi - rate)]], capsize=3,
                     color=colors(j))
-        success.text(j, 2, f"{100 * rate:.0f}%", ha="center", va="bottom", fontsize=7, color="white",
-                     weight="bold")
+        success.text(j, 2, f"{100 * rate:.0f}%", ha="center", va="bottom", fontsize=7, weight="bold",
+                     color="white" if rate >= 0.1 else "black")  # inside its bar, where there is one
     success.set_title("Success rate (%)")
     success.set_ylim(0, 105)
     success.set_xticks(range(len(methods)), [display_name(m) for m in methods], fontsize=7,
