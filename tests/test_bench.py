@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import fcntl
 import json
+import logging
 import shutil
 from collections import Counter
 from pathlib import Path
@@ -160,3 +162,97 @@ def test_scheduler_address_runs_the_bench_on_that_cluster(tmp_path, monkeypatch)
     monkeypatch.setattr("interpomdp.eval.executors.CONNECT_TIMEOUT", "1s")
     with pytest.raises(ConfigError, match="cannot reach the Dask scheduler"):
         run_bench([str(SMALL)], config, tmp_path / "nowhere", scheduler="tcp://127.0.0.1:9")
+
+
+def test_resume_sets_aside_bad_lines_with_their_numbers(full_run, tmp_path, caplog):
+    out = tmp_path / "damaged"
+    out.mkdir()
+    lines = (full_run / "episodes.jsonl").read_text().splitlines(keepends=True)
+    wrong_trial = json.dumps({**json.loads(lines[3]), "trial": "three"}) + "\n"
+    damaged = [lines[0], "garbage {\n", lines[1], "{}\n", "[1, 2]\n", wrong_trial, lines[0],
+               lines[2], lines[3][:40]]  # ... and the last line torn mid-write
+    (out / "episodes.jsonl").write_text("".join(damaged))
+    shutil.copy(full_run / "bench.json", out / "bench.json")
+    with caplog.at_level(logging.WARNING, logger="interpomdp"):
+        assert main(["bench", *ARGS, "--out", str(out), "--resume"]) == 0
+    assert (out / "summary.json").read_text() == (full_run / "summary.json").read_text()
+    kept = (out / "episodes.jsonl").read_text().splitlines()
+    assert len(kept) == 6 and len({(json.loads(x)["trial"], json.loads(x)["method"])
+                                   for x in kept}) == 6
+    rejected = [json.loads(x) for x in (out / "episodes.rejected.jsonl").read_text().splitlines()]
+    assert [r["line"] for r in rejected] == [2, 4, 5, 6, 7]
+    assert rejected[4]["problem"] == "repeats the episode of line 1"
+    assert rejected[1]["text"] == "{}" and "trial" in rejected[3]["problem"]
+    assert "line 2: not a JSON object" in caplog.text and "torn last line" in caplog.text
+    assert main(["bench", *ARGS, "--out", str(out), "--resume"]) == 0  # resumable again
+
+
+@pytest.mark.parametrize("content", ["{not json", "[1, 2]", "\x00\xff"])
+def test_resume_with_a_corrupt_bench_json_is_a_one_line_error(full_run, tmp_path, capsys, content):
+    out = tmp_path / "corrupt"
+    shutil.copytree(full_run, out)
+    (out / "bench.json").write_text(content)
+    assert main(["bench", *ARGS, "--out", str(out), "--resume"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "bench.json: not a bench settings file" in err
+
+
+def test_a_second_bench_on_a_locked_folder_stops_at_once(tmp_path, capsys):
+    out = tmp_path / "locked"
+    out.mkdir()
+    with (out / ".lock").open("a+") as held:  # a bench running in another process
+        fcntl.flock(held, fcntl.LOCK_EX)
+        held.write("4242")
+        held.flush()
+        assert main(["bench", *ARGS, "--out", str(out)]) == 1
+    assert "another bench is writing to this folder (pid 4242)" in capsys.readouterr().err
+    assert not (out / "episodes.jsonl").exists()
+
+
+def test_out_that_is_a_file_or_under_a_file_is_refused(tmp_path, capsys):
+    afile = tmp_path / "results.txt"
+    afile.write_text("keep me")
+    for out in (afile, afile / "sub"):
+        assert main(["bench", *ARGS, "--out", str(out)]) == 1
+        assert "--out" in capsys.readouterr().err
+    assert afile.read_text() == "keep me"
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--num-targets", "50"], "50"),
+    (["--agent-option", "greedy.near_share=\"abc\""], "option 'near_share'"),
+    (["--agent-option", "cos-pomdp.num_sims=\"abc\""], "option 'num_sims'"),
+])
+def test_bad_bench_settings_stop_before_the_first_episode(tmp_path, capsys, extra, message):
+    out = tmp_path / "bad"
+    args = ["--houses", str(SMALL), "--trials", "2", "--methods", "greedy,cos-pomdp",
+            "--no-progress", "--out", str(out), *extra]
+    assert main(["bench", *args]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err, err
+    assert not (out / "episodes.jsonl").exists() and not (out / "summary.json").exists()
+
+
+def test_a_corrupt_house_stops_the_bench_before_the_first_episode(tmp_path, capsys):
+    bad = tmp_path / "broken.json"
+    bad.write_text(SMALL.read_text()[:5000])
+    out = tmp_path / "out"
+    assert main(["bench", "--houses", str(SMALL), str(bad), "--methods", "greedy",
+                 "--no-progress", "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "broken.json: not valid JSON" in err
+    assert not (out / "episodes.jsonl").exists()
+
+
+def test_local_dask_cluster_listens_on_loopback_only():
+    pytest.importorskip("distributed")
+    psutil = pytest.importorskip("psutil")
+    from interpomdp.eval.executors import dask_client
+
+    with dask_client(workers=2) as client:
+        assert client.run(lambda: 1)
+        me = psutil.Process()
+        listening = [c.laddr for p in (me, *me.children(recursive=True))
+                     for c in p.net_connections(kind="tcp") if c.status == psutil.CONN_LISTEN]
+    assert len(listening) >= 3  # the scheduler, two workers (and their nannies)
+    assert all(addr.ip.startswith("127.") for addr in listening), listening

@@ -16,6 +16,7 @@ from interpomdp.eval.bench import (
     parse_rooms,
     run_bench,
 )
+from interpomdp.eval.executors import DASHBOARD
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -43,6 +44,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="run on the Dask cluster of this scheduler (e.g. tcp://host:8786)")
     parser.add_argument("--out", type=Path, default=Path("bench-out"), metavar="DIR",
                         help="output folder (default ./bench-out)")
+    parser.add_argument("--dashboard", default=DASHBOARD, metavar="HOST:PORT",
+                        help="where the local Dask cluster serves its dashboard (needs bokeh; "
+                             f"default {DASHBOARD}: this machine only, a free port; 'off' for "
+                             "none; 0.0.0.0:8787 opens it to the network)")
     parser.add_argument("--resume", action="store_true",
                         help="keep the episodes already in DIR/episodes.jsonl, run the rest")
     parser.add_argument("--agent-option", action="append", default=[], metavar="METHOD.KEY=VALUE",
@@ -85,7 +90,9 @@ def run(args: argparse.Namespace) -> int:
     refs = house_refs(args.houses or (), args.generate, rooms)
     t0 = time.perf_counter()
     result = run_bench(refs, config, args.out, workers=args.workers, scheduler=args.scheduler,
-                       resume=args.resume, progress=not args.no_progress)
+                       resume=args.resume, progress=not args.no_progress,
+                       dashboard=None if args.dashboard == "off" else args.dashboard,
+                       on_dashboard=lambda link: print(f"Dask dashboard: {link}", flush=True))
     elapsed = time.perf_counter() - t0
     print(f"{result.ran} episodes run, {result.skipped} already done, {len(result.failed)} failed "
           f"in {elapsed:.1f} s; outputs in {args.out}/ (table.md, summary.json, aggregate.png)")

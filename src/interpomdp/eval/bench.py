@@ -6,23 +6,32 @@ meets the same start pose, targets and clutter. Each finished episode is appende
 only the episodes that were running, and ``resume`` skips every (house, trial, method) already
 there. The outputs (``table.md``, ``summary.json``, ``aggregate.png``) are made from that file
 alone.
+
+One bench at a time writes a folder (``DIR/.lock``, held while it runs). On resume, a torn last
+line (a crash mid-write) is dropped and its episode run again; any other bad line (not JSON, a
+record of the wrong shape, an episode recorded twice) is moved to ``DIR/episodes.rejected.jsonl``
+and named by its line number in a warning, never averaged. Houses, episodes and methods with their
+options are checked before the first episode runs (:func:`check_bench`).
 """
 
 from __future__ import annotations
 
+import fcntl
 import functools
 import inspect
 import json
 import logging
+import numbers
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from interpomdp.agents import AGENTS, agent_class
-from interpomdp.errors import ConfigError
-from interpomdp.eval.executors import dask_client, run_dask, run_serial
-from interpomdp.eval.runner import RunConfig, load_grid, run_episode
+from interpomdp.errors import ConfigError, InterPOMDPError
+from interpomdp.eval.executors import DASHBOARD, dask_client, run_dask, run_serial
+from interpomdp.eval.runner import RunConfig, episode_for, load_grid, run_episode
 from interpomdp.sim.simulator import SimConfig
 from interpomdp.world.episode import EpisodeConfig
 from interpomdp.world.grid import HouseGrid
@@ -30,7 +39,9 @@ from interpomdp.world.grid import HouseGrid
 log = logging.getLogger(__name__)
 
 EPISODES = "episodes.jsonl"
+REJECTED = "episodes.rejected.jsonl"
 CONFIG = "bench.json"
+LOCK = ".lock"
 GENERATED_PREFIX = "generated:"
 GENERATED_SEED_BASE = 10_000  # bench houses; the learned model trains on seeds from 0
 DEFAULT_METHODS = ("oracle", "csg-tl", "cos-pomdp", "inter-pomdp")
@@ -86,10 +97,29 @@ def _check_options(method: str, options: dict) -> None:
     params = inspect.signature(agent_class(method).__init__).parameters
     if any(p.kind is p.VAR_KEYWORD for p in params.values()):
         return
-    for key in options:
+    for key, value in options.items():
         if key not in params or key in ("self", "episode"):
             known = ", ".join(k for k in params if k not in ("self", "episode")) or "none"
             raise ConfigError(f"method {method!r} has no option {key!r} (its options: {known})")
+        default = params[key].default
+        if not _same_kind(value, default):
+            raise ConfigError(f"method {method!r} option {key!r}: expected a "
+                              f"{type(default).__name__} like its default {default!r}, got "
+                              f"{value!r:.60}")
+
+
+def _same_kind(value, default) -> bool:
+    """Whether an option value has the kind of its default (any value where the default is None)."""
+    if default is inspect.Parameter.empty or default is None:
+        return True
+    if isinstance(default, bool) or isinstance(value, bool):
+        return isinstance(value, bool) and isinstance(default, bool)
+    if isinstance(default, (tuple, list)):
+        return isinstance(value, (tuple, list))
+    if isinstance(default, numbers.Real):
+        return isinstance(value, numbers.Real) and (isinstance(default, float)
+                                                   or isinstance(value, numbers.Integral))
+    return isinstance(value, type(default))
 
 
 @dataclass(frozen=True)
@@ -186,35 +216,67 @@ class EpisodeLog:
     def __init__(self, path: Path):
         self.path = path
 
+    def lines(self) -> list[str]:
+        return self.path.read_text(encoding="utf-8", errors="replace").splitlines() \
+            if self.path.exists() else []
+
     def read(self) -> list[dict]:
-        """Every complete record (a torn last line from a killed run is ignored)."""
-        if not self.path.exists():
-            return []
-        records = []
-        lines = self.path.read_text().splitlines()
+        """Every good record (bad lines are skipped: :meth:`recover` sets them aside)."""
+        return self._scan()[0]
+
+    def _scan(self) -> tuple[list[dict], list[tuple[int, str, str]]]:
+        """(good records, [(line number, line, problem)]); a torn last line is neither."""
+        text = self.path.read_text(encoding="utf-8", errors="replace") if self.path.exists() else ""
+        lines = text.splitlines()
+        records, bad, seen = [], [], {}
         for n, line in enumerate(lines, 1):
             if not line.strip():
                 continue
             try:
-                records.append(json.loads(line))
-            except json.JSONDecodeError:
-                if n == len(lines):
-                    log.warning("%s: ignoring a torn last line", self.path)
-                    continue
-                raise ConfigError(f"{self.path}:{n}: not a JSON episode record") from None
-        return records
+                record = json.loads(line)
+            except (json.JSONDecodeError, RecursionError):
+                if n == len(lines) and not text.endswith("\n"):
+                    continue  # torn by a crash mid-write: the episode runs again
+                bad.append((n, line, "not a JSON object"))
+                continue
+            problem = record_problem(record)
+            if problem is None and record_key(record) in seen:
+                problem = f"repeats the episode of line {seen[record_key(record)]}"
+            if problem is not None:
+                bad.append((n, line, problem))
+                continue
+            seen[record_key(record)] = n
+            records.append(record)
+        return records, bad
 
-    def repair(self) -> None:
-        """Drop a torn last line so that appends start on a fresh line."""
+    def recover(self) -> list[tuple[int, str]]:
+        """Make the log fit to append to: drop a torn last line, move every bad line to
+        ``episodes.rejected.jsonl`` (with its line number and problem) and warn about each.
+        Returns the (line number, problem) pairs set aside."""
         if not self.path.exists():
-            return
-        text = self.path.read_text()
-        if text and not text.endswith("\n"):
-            keep = text[:text.rfind("\n") + 1]
-            self.path.write_text(keep)
+            return []
+        text = self.path.read_text(encoding="utf-8", errors="replace")
+        records, bad = self._scan()
+        torn = bool(text) and not text.endswith("\n")
+        if not bad and not torn:
+            return []
+        if bad:
+            rejected = self.path.with_name(REJECTED)
+            with rejected.open("a", encoding="utf-8") as f:
+                for n, line, problem in bad:
+                    f.write(json.dumps({"line": n, "problem": problem, "text": line}) + "\n")
+            log.warning("%s: %d bad line(s) set aside in %s: %s", self.path, len(bad), rejected,
+                        "; ".join(f"line {n}: {problem}" for n, _, problem in bad))
+        if torn:
+            log.warning("%s: dropped a torn last line (its episode runs again)", self.path)
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        tmp.write_text("".join(json.dumps(r, sort_keys=True) + "\n" for r in records),
+                       encoding="utf-8")
+        os.replace(tmp, self.path)
+        return [(n, problem) for n, _, problem in bad]
 
     def append(self, record: dict) -> None:
-        with self.path.open("a") as f:
+        with self.path.open("a", encoding="utf-8") as f:
             f.write(json.dumps(record, sort_keys=True) + "\n")
             f.flush()
             os.fsync(f.fileno())
@@ -224,12 +286,39 @@ def record_key(record: dict) -> tuple[str, int, str]:
     return record["house_ref"], int(record["trial"]), record["method"]
 
 
+RECORD_FIELDS = {"house_ref": str, "house": str, "method": str, "success": bool, "total": dict,
+                 "targets": list, "decisions": numbers.Integral,
+                 "planning_time_s": numbers.Real}
+
+
+def record_problem(record) -> str | None:
+    """What makes ``record`` unfit for the outputs (``None`` when it is a whole episode record)."""
+    if not isinstance(record, dict):
+        return f"a JSON {type(record).__name__}, not an episode record"
+    trial = record.get("trial")
+    if isinstance(trial, bool) or not isinstance(trial, int) or trial < 0:
+        return f"trial {trial!r:.40} is not a trial number"
+    for key, kind in RECORD_FIELDS.items():
+        value = record.get(key)
+        if not isinstance(value, kind) or (kind is not bool and isinstance(value, bool)):
+            return f"field {key!r} is {value!r:.40}, expected {kind.__name__}"
+    from interpomdp.eval.report import METRICS
+
+    for where in (record["total"], *record["targets"]):
+        if not isinstance(where, dict) or not all(
+                isinstance(where.get(k), numbers.Real) and not isinstance(where.get(k), bool)
+                for k in METRICS):
+            return f"a target or total lacks the metrics {', '.join(METRICS)}"
+    return None
+
+
 @dataclass
 class BenchResult:
     records: list[dict]  # the bench's episodes, in (house, trial, method) order
     ran: int  # episodes run by this call
     skipped: int  # episodes already in the log (resume)
     failed: list[tuple[Task, str]]  # episodes that raised, with the error
+    set_aside: list[tuple[int, str]] = field(default_factory=list)  # bad log lines: (line, problem)
 
 
 def plan_tasks(houses: Sequence[str], config: BenchConfig) -> list[Task]:
@@ -238,70 +327,148 @@ def plan_tasks(houses: Sequence[str], config: BenchConfig) -> list[Task]:
 
 def run_bench(houses: Sequence[str], config: BenchConfig, out: str | Path, workers: int = 1,
               scheduler: str | None = None, resume: bool = False, progress: bool = False,
-              fn=run_task) -> BenchResult:
+              fn=run_task, dashboard: str | None = DASHBOARD,
+              on_dashboard: Callable[[str], None] | None = None) -> BenchResult:
     """Run every missing episode of the bench and write its outputs into ``out``.
 
     Args:
         houses: house references (:func:`house_refs`).
         config: trials, targets, methods and the settings every episode shares.
-        out: the output folder (created).
+        out: the output folder (created; locked while the bench runs).
         workers: local worker processes; 1 runs in this process.
         scheduler: a Dask scheduler address; the episodes then run on that cluster.
         resume: keep the episodes already in ``out/episodes.jsonl`` and run only the rest.
         progress: show a tqdm progress bar on stderr.
         fn: the function run per episode (``fn(task, config) -> record``), for instrumentation.
+        dashboard, on_dashboard: the local Dask cluster's dashboard address and a function told
+            its link (:func:`~interpomdp.eval.executors.dask_client`).
+
+    An episode that raises the project's own error (bad input) stops the bench with that error;
+    any other failure is reported in ``failed`` and the bench goes on.
     """
+    out = _output_folder(out)
+    with _locked(out):
+        episodes = EpisodeLog(out / EPISODES)
+        _check_config(out / CONFIG, config, resume, episodes)
+        set_aside = episodes.recover() if resume else []
+        check_bench(houses, config)
+        _write_config(out / CONFIG, config)
+        tasks = plan_tasks(houses, config)
+        done = {record_key(r) for r in episodes.read()}
+        todo = [t for t in tasks if t.key not in done]
+        failed: list[tuple[Task, str]] = []
+        calls = [(t, config) for t in todo]
+        bar = _progress(len(tasks), len(tasks) - len(todo), progress)
+        try:
+            for i, record, error in _execute(fn, calls, workers, scheduler, dashboard, on_dashboard):
+                if isinstance(error, InterPOMDPError):
+                    raise error
+                if error is None:
+                    episodes.append(record)
+                else:
+                    failed.append((todo[i], f"{type(error).__name__}: {error}"))
+                bar.update(1)
+        finally:
+            bar.close()
+        wanted = {t.key: n for n, t in enumerate(tasks)}
+        records = sorted((r for r in episodes.read() if record_key(r) in wanted),
+                         key=lambda r: wanted[record_key(r)])
+        from interpomdp.eval.report import write_outputs
+
+        write_outputs(records, config, out)
+    return BenchResult(records, len(todo) - len(failed), len(tasks) - len(todo), failed, set_aside)
+
+
+def check_bench(houses: Sequence[str], config: BenchConfig) -> None:
+    """Try what every episode needs before the first runs: each house loads, holds the episode of
+    each trial (enough target types, a start), and each method builds with its options. Raises the
+    first problem as the project's own error."""
+    first = None
+    for ref in houses:
+        grid = house_grid(ref, config.cell)
+        for trial in range(config.trials):
+            episode = episode_for(grid, trial, config.run_config(config.methods[0]))
+            first = first or episode
+    for method in config.methods:
+        cls = agent_class(base_method(method))
+        options = dict(config.agent_options.get(method, {}))
+        if getattr(cls, "privileged", False):
+            options["episode"] = first
+        try:
+            cls(**options)
+        except InterPOMDPError:
+            raise
+        except Exception as exc:  # a bad option value the constructor refused
+            raise ConfigError(f"method {method!r} cannot be built with its options "
+                              f"({type(exc).__name__}: {exc})") from None
+
+
+def _output_folder(out: str | Path) -> Path:
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    episodes = EpisodeLog(out / EPISODES)
-    _check_config(out / CONFIG, config, resume, episodes)
-    tasks = plan_tasks(houses, config)
-    done = {record_key(r) for r in episodes.read()} if resume else set()
-    todo = [t for t in tasks if t.key not in done]
-    episodes.repair()
-    failed: list[tuple[Task, str]] = []
-    calls = [(t, config) for t in todo]
-    bar = _progress(len(tasks), len(tasks) - len(todo), progress)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out}: is a file, not a folder")
     try:
-        for i, record, error in _execute(fn, calls, workers, scheduler):
-            if error is None:
-                episodes.append(record)
-            else:
-                failed.append((todo[i], f"{type(error).__name__}: {error}"))
-            bar.update(1)
-    finally:
-        bar.close()
-    wanted = {t.key: n for n, t in enumerate(tasks)}
-    records = sorted((r for r in episodes.read() if record_key(r) in wanted),
-                     key=lambda r: wanted[record_key(r)])
-    from interpomdp.eval.report import write_outputs
-
-    write_outputs(records, config, out)
-    return BenchResult(records, len(todo) - len(failed), len(tasks) - len(todo), failed)
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out {out}: cannot create the folder ({exc.strerror or exc})") from None
+    return out
 
 
-def _execute(fn, calls, workers: int, scheduler: str | None) -> Iterable:
+@contextmanager
+def _locked(out: Path) -> Iterator[None]:
+    """Hold ``out/.lock`` for the bench: a second bench on the same folder stops at once."""
+    with (out / LOCK).open("a+") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.seek(0)
+            holder = f.read().strip() or "another process"
+            raise ConfigError(f"{out}: another bench is writing to this folder (pid {holder}); "
+                              "wait for it to end or choose another --out") from None
+        f.seek(0)
+        f.truncate()
+        f.write(str(os.getpid()))
+        f.flush()
+        try:
+            yield
+        finally:
+            f.truncate(0)
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def _execute(fn, calls, workers: int, scheduler: str | None, dashboard: str | None,
+             on_dashboard) -> Iterable:
     if not calls:
         return
     if scheduler is None and workers <= 1:
         yield from run_serial(fn, calls)
         return
-    with dask_client(workers, scheduler) as client:
+    with dask_client(workers, scheduler, dashboard, on_dashboard) as client:
         yield from run_dask(client, fn, calls)
 
 
 def _check_config(path: Path, config: BenchConfig, resume: bool, episodes: EpisodeLog) -> None:
     wanted = config.episode_fields()
     if resume and path.exists():
-        stored = json.loads(path.read_text())
+        try:
+            stored = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
+            raise ConfigError(f"{path}: not a bench settings file ({type(exc).__name__}); remove it "
+                              "to start this bench afresh") from None
+        if not isinstance(stored, dict):
+            raise ConfigError(f"{path}: not a bench settings file (a JSON "
+                              f"{type(stored).__name__}, expected an object)")
         differs = {k: (stored.get(k), v) for k, v in wanted.items() if stored.get(k) != v}
         if differs:
             detail = "; ".join(f"{k}: {a!r} there, {b!r} now" for k, (a, b) in differs.items())
             raise ConfigError(f"{path}: cannot resume a bench with other settings ({detail})")
-    elif not resume and episodes.read():
+    elif not resume and any(line.strip() for line in episodes.lines()):
         raise ConfigError(f"{episodes.path} already holds episodes: pass --resume to continue "
                           "that bench, or choose another --out")
-    path.write_text(json.dumps({**wanted, "trials": config.trials,
+
+
+def _write_config(path: Path, config: BenchConfig) -> None:
+    path.write_text(json.dumps({**config.episode_fields(), "trials": config.trials,
                                 "methods": list(config.methods)}, indent=2, sort_keys=True))
 
 

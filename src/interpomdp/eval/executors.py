@@ -9,6 +9,7 @@ episode again (up to ``allowed-failures`` times, then it is reported as an error
 
 from __future__ import annotations
 
+import importlib.util
 import logging
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -20,6 +21,8 @@ log = logging.getLogger(__name__)
 
 Outcome = tuple[int, Any, BaseException | None]
 CONNECT_TIMEOUT = "10s"  # how long to wait for a --scheduler before giving up
+LOOPBACK = "127.0.0.1"
+DASHBOARD = f"{LOOPBACK}:0"  # the local cluster's dashboard: this machine only, a free port
 
 
 def run_serial(fn: Callable, calls: Sequence[tuple]) -> Iterator[Outcome]:
@@ -30,14 +33,21 @@ def run_serial(fn: Callable, calls: Sequence[tuple]) -> Iterator[Outcome]:
         except KeyboardInterrupt:
             raise
         except Exception as exc:  # an episode's failure is reported, the bench goes on
-            log.exception("episode %d failed", i)
+            log.error("episode %d failed: %s: %s", i, type(exc).__name__, exc)
+            log.debug("episode %d traceback", i, exc_info=True)
             yield i, None, exc
 
 
 @contextmanager
-def dask_client(workers: int | None = None, scheduler: str | None = None):
+def dask_client(workers: int | None = None, scheduler: str | None = None,
+                dashboard: str | None = DASHBOARD, on_dashboard: Callable[[str], None] | None = None):
     """A ``distributed.Client``: connected to ``scheduler``, or to a new ``LocalCluster`` of
-    ``workers`` single-threaded worker processes (closed on exit)."""
+    ``workers`` single-threaded worker processes (closed on exit).
+
+    The local cluster's scheduler, workers and nannies listen on loopback only. Its dashboard (pages
+    with call stacks and logs) is served at ``dashboard``, by default on loopback at a free port;
+    ``None`` turns it off; another address (``0.0.0.0:8787``) opens it to the network, deliberately.
+    ``on_dashboard`` is called with its link once it is up (it needs the ``bokeh`` package)."""
     try:
         from distributed import Client, LocalCluster
     except ImportError as exc:  # pragma: no cover - distributed is a core dependency
@@ -54,10 +64,15 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
         return
     if workers is None or workers < 1:
         raise ConfigError(f"a local cluster needs at least one worker, got {workers}")
+    if dashboard is not None and importlib.util.find_spec("bokeh") is None:
+        log.info("no Dask dashboard: it needs the 'bokeh' package")
+        dashboard = None
     logging.getLogger("distributed").setLevel(logging.WARNING)
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                      dashboard_address=":0", silence_logs=logging.ERROR) as cluster, \
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host=LOOPBACK,
+                      dashboard_address=dashboard, silence_logs=logging.ERROR) as cluster, \
             Client(cluster) as client:
+        if dashboard is not None and on_dashboard is not None:
+            on_dashboard(cluster.dashboard_link)
         yield client
 
 
