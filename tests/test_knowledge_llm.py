@@ -107,10 +107,10 @@ def test_persistent_500_falls_back_to_commonsense_after_bounded_retries(server, 
 
 
 def test_slow_server_times_out_and_falls_back(server, tmp_path, caplog):
-    _, log_text = persistent_failure(server, tmp_path, caplog, ("slow", 0.6, answer()),
-                                     timeout_s=0.15, max_retries=1)
+    model, log_text = persistent_failure(server, tmp_path, caplog, ("slow", 0.6, answer()),
+                                         timeout_s=0.15, max_retries=1)
     assert "no answer within 0.15 s" in log_text
-    assert len(server.requests) == 2
+    assert model.stats.requests == 2  # the server may log the second after the client gave up
 
 
 def test_slow_but_within_timeout_is_answered(server, tmp_path):

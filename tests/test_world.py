@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import json
 from collections import Counter
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -184,8 +185,12 @@ def test_a_house_too_large_to_rasterise_is_refused():
     for room in data["rooms"]:
         for p in room["floorPolygon"]:
             p["x"], p["z"] = p["x"] * 100, p["z"] * 200  # 800 m x 600 m
-    with pytest.raises(HouseError, match="too large for a grid"):
-        HouseGrid.from_house(house_from_json(data, name="huge"))
+    with pytest.raises(HouseError, match="wider than any house"):
+        house_from_json(data, name="huge")
+    house = house_from_json(two_room_house(), name="huge")
+    wide = replace(house, rooms=tuple(replace(r, polygon=r.polygon * [15, 40]) for r in house.rooms))
+    with pytest.raises(HouseError, match="too large for a grid"):  # 120 m x 120 m at 5 cm
+        HouseGrid.from_house(wide, cell=0.05)
 
 
 FUZZ_VALUES = [None, "abc", -1, 0, 1e308, float("nan"), [], {}, [1, 2], {"x": 1}, True, 10**400,

@@ -32,3 +32,25 @@ def same_segment(p0, p1, q0, q1, tol: float = 1e-3) -> bool:
         (np.allclose(p0, q0, atol=tol) and np.allclose(p1, q1, atol=tol))
         or (np.allclose(p0, q1, atol=tol) and np.allclose(p1, q0, atol=tol))
     )
+
+
+def self_crossing(polygon: np.ndarray) -> tuple[int, int] | None:
+    """Two edges of a closed polygon that properly cross each other (``(i, j)``, edge ``i`` runs
+    from vertex ``i`` to ``i + 1``), or ``None`` when its outline is simple."""
+    a = np.asarray(polygon, float)
+    b = np.roll(a, -1, axis=0)
+    n = len(a)
+
+    def side(p, q, r):  # sign of the turn p -> q -> r, broadcast over edges
+        return np.sign((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1])
+                       - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
+
+    for i in range(n):
+        j = np.arange(i + 2, n) if i else np.arange(2, n - 1)  # edges not sharing a vertex
+        if j.size == 0:
+            continue
+        crosses = ((side(a[i], b[i], a[j]) * side(a[i], b[i], b[j]) < 0)
+                   & (side(a[j], b[j], a[i]) * side(a[j], b[j], b[i]) < 0))
+        if crosses.any():
+            return i, int(j[np.argmax(crosses)])
+    return None

@@ -141,7 +141,10 @@ class HouseGrid(FloorPlan):
 
         room = np.full(shape, -1, np.int16)
         for i, r in enumerate(house.rooms):
-            room.reshape(-1)[points_in_polygon(centres, r.polygon) & (room.reshape(-1) < 0)] = i
+            cells = _cells_near(geo, r.polygon)
+            inside = cells[points_in_polygon(centres[cells], r.polygon)]
+            flat = room.reshape(-1)
+            flat[inside[flat[inside] < 0]] = i
 
         wall = np.zeros(shape, bool)
         for w in house.walls:
@@ -155,12 +158,23 @@ class HouseGrid(FloorPlan):
         furniture = _paint_items(geo, centres, house.furniture, allowed=(room >= 0) & ~wall & ~opening)
         obstacle = _paint_items(geo, centres, house.obstacles, allowed=(room >= 0) & ~wall)
 
+        # each object on the nearest cell of its furniture, else of the floor or furniture:
+        # work bounded by the grid and the furniture's own cells, never by the distance to them
         objects = np.zeros((len(house.objects), 2), np.int64)
-        walkable_or_furniture = (room >= 0) & ~wall
         index = {f.id: i for i, f in enumerate(house.furniture)}
+        floor = (room >= 0) & ~wall
+        nearest_floor = None
+        cells_of = _cells_by_index(furniture)
         for i, o in enumerate(house.objects):
-            on = furniture == index[o.parent] if o.parent in index else walkable_or_furniture
-            objects[i] = _snap(geo, geo.to_cell(*o.position), on, radius=max(shape))
+            r, c = geo.to_cell(*o.position)
+            cells = cells_of.get(index.get(o.parent, -1))
+            if cells is not None:
+                objects[i] = cells[int(np.argmin(((cells - (r, c)) ** 2).sum(1)))]
+                continue
+            objects[i] = _snap(geo, (r, c), floor)
+            if not floor[tuple(objects[i])] and floor.any():  # no floor within 3 cells
+                nearest_floor = _nearest_cells(floor) if nearest_floor is None else nearest_floor
+                objects[i] = nearest_floor[:, objects[i][0], objects[i][1]]
         return cls(geo, room, wall, opening, furniture, tuple(r.id for r in house.rooms), house.name,
                    house, obstacle, objects)
 
@@ -175,6 +189,35 @@ def _cell_centres(geo: GridGeometry) -> np.ndarray:
     x = geo.origin[0] + (cols.reshape(-1) + 0.5) * geo.cell
     z = geo.origin[1] + (rows.reshape(-1) + 0.5) * geo.cell
     return np.stack([x, z], axis=1)
+
+
+def _cells_near(geo: GridGeometry, polygon: np.ndarray) -> np.ndarray:
+    """Flat indices of the cells in a polygon's bounding box (plus one cell), clipped to the grid."""
+    lo = geo.cells_of(polygon.min(0)[None] - geo.cell)[0]
+    hi = geo.cells_of(polygon.max(0)[None] + geo.cell)[0]
+    r0, c0 = np.maximum(lo, 0)
+    r1, c1 = np.minimum(hi, np.array(geo.shape) - 1)
+    if r0 > r1 or c0 > c1:
+        return np.zeros(0, np.int64)
+    rows, cols = np.mgrid[r0:r1 + 1, c0:c1 + 1]
+    return (rows * geo.shape[1] + cols).reshape(-1)
+
+
+def _nearest_cells(allowed: np.ndarray) -> np.ndarray:
+    """(2, rows, cols): for every cell, the (row, col) of the nearest allowed cell."""
+    return ndimage.distance_transform_edt(~allowed, return_distances=False, return_indices=True)
+
+
+def _cells_by_index(layer: np.ndarray) -> dict[int, np.ndarray]:
+    """index -> (n, 2) (row, col) of the cells an index layer gives it (-1 none)."""
+    cells = np.argwhere(layer >= 0)
+    if not len(cells):
+        return {}
+    values = layer[cells[:, 0], cells[:, 1]]
+    order = np.argsort(values, kind="stable")
+    cells, values = cells[order], values[order]
+    keys, starts = np.unique(values, return_index=True)
+    return {int(k): part for k, part in zip(keys, np.split(cells, starts[1:]), strict=True)}
 
 
 def _mark_segment(layer: np.ndarray, geo: GridGeometry, start, end, trim: float) -> None:
@@ -196,8 +239,7 @@ def _paint_items(geo: GridGeometry, centres: np.ndarray, items, allowed: np.ndar
     order = sorted(range(len(items)), key=lambda i: -items[i].size[0] * items[i].size[1])
     for i in order:
         corners = items[i].corners()
-        lo, hi = corners.min(0) - geo.cell, corners.max(0) + geo.cell
-        near = np.flatnonzero(np.all((centres >= lo) & (centres <= hi), axis=1))
+        near = _cells_near(geo, corners)
         inside = near[points_in_polygon(centres[near], corners)]
         inside = inside[allowed.reshape(-1)[inside]]
         if inside.size == 0:  # thinner than a cell: it still occupies the cell of its centre

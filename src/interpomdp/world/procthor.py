@@ -20,6 +20,7 @@ What becomes what:
 from __future__ import annotations
 
 import json
+import reprlib
 from pathlib import Path
 from typing import Any
 
@@ -27,12 +28,27 @@ import numpy as np
 
 from interpomdp.errors import HouseError
 from interpomdp.world.assets import AssetDatabase, default_assets
-from interpomdp.world.geometry import distance_to_polygon, points_in_polygon, same_segment
+from interpomdp.world.geometry import distance_to_polygon, points_in_polygon, self_crossing
 from interpomdp.world.house import Connection, House, Item, Room, SmallObject, Wall
 
 ROOM_TYPES = ("Kitchen", "LivingRoom", "Bedroom", "Bathroom")
 ELEVATED = 0.25  # metres: a kinematic object whose bottom is higher stands on other furniture
 MAX_COORD = 1000.0  # metres: no house is larger; beyond it a coordinate is corrupt
+MAX_SPAN = 150.0  # metres: the rooms of a house fit in a square this wide (ProcTHOR's: under 35 m)
+MAX_VERTICES = 256  # corners of one room's floor polygon
+MAX_COUNTS = {"rooms": 200, "walls": 4000, "doors": 1000, "objects": 10_000}  # incl. children
+MAX_DEPTH = 32  # levels of objects nested in ``children``
+DOOR_TOLERANCE = 0.3  # metres: a door lies on the boundary of both rooms it joins
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxstring, _REPR.maxother, _REPR.maxlist, _REPR.maxdict = 2, 50, 50, 4, 4
+
+
+def _shown(value: Any) -> str:
+    """A short repr of any parsed JSON value, however deep or large."""
+    try:
+        return _REPR.repr(value)[:60]
+    except (ValueError, RecursionError):  # an int beyond Python's digit limit
+        return f"<a {type(value).__name__}>"
 
 
 def load_house(path: str | Path, assets: AssetDatabase | None = None) -> House:
@@ -51,6 +67,10 @@ def load_house(path: str | Path, assets: AssetDatabase | None = None) -> House:
             f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg}); "
             "truncated or corrupt file?"
         ) from None
+    except RecursionError:
+        raise HouseError(f"{path}: JSON nested too deeply to be a house file") from None
+    except ValueError as exc:  # an integer of thousands of digits
+        raise HouseError(f"{path}: not a usable JSON file ({exc})") from None
     return house_from_json(data, name=path.stem, source=str(path), assets=assets)
 
 
@@ -79,7 +99,7 @@ class _Parser:
         value = obj[key]
         if not isinstance(value, kind) or (isinstance(value, bool) and kind is not bool):
             want = kind.__name__ if isinstance(kind, type) else "/".join(k.__name__ for k in kind)
-            raise self.fail(f"{where}.{key}", f"expected {want}, got {value!r:.60}")
+            raise self.fail(f"{where}.{key}", f"expected {want}, got {_shown(value)}")
         return value
 
     def number(self, obj: Any, key: str, where: str) -> float:
@@ -89,7 +109,7 @@ class _Parser:
         except OverflowError:
             value = float("inf")
         if not np.isfinite(value):
-            raise self.fail(f"{where}.{key}", f"not a finite number: {raw!r:.60}")
+            raise self.fail(f"{where}.{key}", f"not a finite number: {_shown(raw)}")
         return value
 
     def optional_number(self, obj: dict, key: str, where: str, default: float = 0.0) -> float:
@@ -106,10 +126,11 @@ class _Parser:
     def house(self, name: str) -> House:
         if not isinstance(self.data, dict):
             raise self.fail("top level", f"expected a house object, got {type(self.data).__name__}")
+        self.check_counts()
         rooms = self.rooms()
         walls_raw = self.field(self.data, "walls", list, "house")
         walls, open_connections = self.walls(walls_raw, {r.id for r in rooms})
-        doors = self.doors(self.data.get("doors", []), walls_raw, {r.id for r in rooms})
+        doors = self.doors(self.data.get("doors", []), walls_raw, rooms)
         furniture, objects, obstacles = self.objects(rooms)
         return House(
             name=name,
@@ -121,6 +142,24 @@ class _Parser:
             obstacles=obstacles,
             agent_start=self.agent_start(),
         )
+
+    def check_counts(self) -> None:
+        """Refuse a file with more rooms, walls, doors or objects than any house has (the work
+        of every later step is bounded by these counts)."""
+        for key, most in MAX_COUNTS.items():
+            items = self.data.get(key)
+            if not isinstance(items, list):
+                continue
+            count, stack, depth = 0, [(items, 0)], 0
+            while stack:
+                level, depth = stack.pop()
+                count += len(level)
+                if depth >= MAX_DEPTH:
+                    raise self.fail(key, f"children nested deeper than {MAX_DEPTH} levels")
+                stack.extend((o["children"], depth + 1) for o in level
+                             if isinstance(o, dict) and isinstance(o.get("children"), list))
+            if count > most:
+                raise self.fail(key, f"{count} {key}: more than {most}, no house this loader takes")
 
     def rooms(self) -> tuple[Room, ...]:
         raw = self.field(self.data, "rooms", list, "house")
@@ -137,20 +176,34 @@ class _Parser:
             if rtype not in ROOM_TYPES:
                 raise self.fail(f"{where}.roomType", f"unknown room type {rtype!r}")
             poly_raw = self.field(r, "floorPolygon", list, where)
+            if len(poly_raw) > MAX_VERTICES:
+                raise self.fail(f"{where}.floorPolygon",
+                                f"{len(poly_raw)} vertices, more than {MAX_VERTICES}")
             poly = np.array([self.point(p, f"{where}.floorPolygon[{j}]")
                              for j, p in enumerate(poly_raw)], dtype=float).reshape(-1, 2)
             if len(poly) >= 2 and np.allclose(poly[0], poly[-1]):
                 poly = poly[:-1]
             if len(poly) < 3:
                 raise self.fail(f"{where}.floorPolygon", "fewer than 3 vertices")
+            crossing = self_crossing(poly)
+            if crossing is not None:
+                raise self.fail(f"{where}.floorPolygon", f"self-intersecting outline (edges "
+                                f"{crossing[0]} and {crossing[1]} cross)")
             room = Room(rid, rtype, poly)
             if room.area < 0.5:
                 raise self.fail(f"{where}.floorPolygon", f"degenerate room (area {room.area:.2f} m²)")
             rooms.append(room)
+        corners = np.concatenate([r.polygon for r in rooms])
+        span = corners.max(0) - corners.min(0)
+        if span.max() > MAX_SPAN:
+            raise self.fail("rooms", f"the rooms span {span[0]:.1f} x {span[1]:.1f} m, wider than "
+                                     f"any house ({MAX_SPAN:g} m): a corrupt coordinate?")
         return tuple(rooms)
 
     def wall_segment(self, w: Any, where: str) -> tuple[tuple[float, float], tuple[float, float]]:
         poly = self.field(w, "polygon", list, where)
+        if len(poly) > 8:
+            raise self.fail(f"{where}.polygon", "not a vertical wall quad")
         pts = [self.point(p, f"{where}.polygon[{j}]") for j, p in enumerate(poly)]
         # the quad's bottom edge, in the order given: door hole x runs from its first vertex
         uniq: list[tuple[float, float]] = []
@@ -172,17 +225,23 @@ class _Parser:
             start, end = self.wall_segment(w, where)
             (empty if w.get("empty") else solid).append(Wall(wid, room, start, end))
         connections = []
-        for i, a in enumerate(empty):
-            for b in empty[i + 1:]:
-                if a.room != b.room and same_segment(a.start, a.end, b.start, b.end):
+        ends = np.array([(*w.start, *w.end) for w in empty], dtype=float).reshape(-1, 4)
+        flipped = ends[:, [2, 3, 0, 1]]
+        for i, a in enumerate(empty):  # one vectorised comparison per empty wall
+            later = ends[i + 1:]
+            same = (np.abs(later - ends[i]).max(1) <= 1e-3) | (np.abs(later - flipped[i]).max(1) <= 1e-3)
+            for j in np.flatnonzero(same):
+                b = empty[i + 1 + j]
+                if a.room != b.room:
                     connections.append(Connection((a.room, b.room), a.start, a.end, "open",
                                                   f"open|{a.room}|{b.room}"))
         return tuple(solid), connections
 
-    def doors(self, raw: Any, walls_raw: list, room_ids: set[str]) -> list[Connection]:
+    def doors(self, raw: Any, walls_raw: list, rooms: tuple[Room, ...]) -> list[Connection]:
         if not isinstance(raw, list):
             raise self.fail("doors", f"expected a list, got {type(raw).__name__}")
         walls_by_id = {w.get("id"): (j, w) for j, w in enumerate(walls_raw) if isinstance(w, dict)}
+        room_by_id = {r.id: r for r in rooms}
         doors = []
         for i, d in enumerate(raw):
             where = f"doors[{i}]"
@@ -194,7 +253,7 @@ class _Parser:
             if r0 == r1 or str(wall1).startswith("wall|exterior"):
                 continue  # the front door: leads outside
             for r in (r0, r1):
-                if r not in room_ids:
+                if r not in room_by_id:
                     raise self.fail(where, f"door {did!r} names unknown room {r!r}")
             if wall0 not in walls_by_id:
                 raise self.fail(where, f"door {did!r} names unknown wall {wall0!r}")
@@ -213,6 +272,11 @@ class _Parser:
                                 f"hole [{lo:.2f}, {hi:.2f}] m does not fit wall of {length:.2f} m")
             u = (p1 - p0) / length
             a, b = p0 + u * max(lo, 0.0), p0 + u * min(hi, length)
+            for r in (r0, r1):
+                gap = distance_to_polygon((a + b) / 2, room_by_id[r].polygon)
+                if gap > DOOR_TOLERANCE:
+                    raise self.fail(where, f"door {did!r} does not touch room {r!r} (it lies "
+                                           f"{gap:.2f} m from that room's outline)")
             doors.append(Connection((r0, r1), (float(a[0]), float(a[1])),
                                     (float(b[0]), float(b[1])), "door", did))
         return doors
@@ -244,10 +308,16 @@ class _Parser:
                     objects.append(SmallObject(oid, asset.type, asset.asset_id, room, center,
                                                self.height(o, where), None))
                 objects.extend(self.children(o, None, where, rooms))
-        for oid, asset, center, height, room in elevated:
-            below = [f for f in furniture
-                     if points_in_polygon(np.asarray([center]), f.corners())[0]]
-            parent = min(below, key=lambda f: f.size[0] * f.size[1]).id if below else None
+        centers = np.array([e[2] for e in elevated], dtype=float).reshape(-1, 2)
+        parents: list[str | None] = [None] * len(elevated)
+        smallest = np.full(len(elevated), np.inf)
+        for f in furniture:  # the smallest piece of furniture under each elevated object
+            area = f.size[0] * f.size[1]
+            under = points_in_polygon(centers, f.corners()) & (area < smallest)
+            smallest[under] = area
+            for k in np.flatnonzero(under):
+                parents[k] = f.id
+        for (oid, asset, center, height, room), parent in zip(elevated, parents, strict=True):
             objects.append(SmallObject(oid, asset.type, asset.asset_id, room, center, height, parent))
         ids = [x.id for x in (*furniture, *objects)]
         if len(set(ids)) != len(ids):
@@ -277,7 +347,7 @@ class _Parser:
         center = self.point(self.field(o, "position", dict, where), f"{where}.position")
         rotation = o.get("rotation") or {}
         if not isinstance(rotation, dict):
-            raise self.fail(f"{where}.rotation", f"expected an object, got {rotation!r:.60}")
+            raise self.fail(f"{where}.rotation", f"expected an object, got {_shown(rotation)}")
         yaw = self.optional_number(rotation, "y", f"{where}.rotation")
         return oid, self.assets[asset_id], center, yaw
 
@@ -335,5 +405,5 @@ class _Parser:
         x, z = self.point(self.field(agent, "position", dict, where), f"{where}.position")
         rotation = agent.get("rotation") or {}
         if not isinstance(rotation, dict):
-            raise self.fail(f"{where}.rotation", f"expected an object, got {rotation!r:.60}")
+            raise self.fail(f"{where}.rotation", f"expected an object, got {_shown(rotation)}")
         return x, z, self.optional_number(rotation, "y", f"{where}.rotation")
