@@ -20,18 +20,16 @@ import numpy as np
 from scipy import ndimage
 
 from interpomdp.agents.visiting import LocationVisitor
+from interpomdp.knowledge.learned import MODEL_ENV, SHIPPED_MODEL
 from interpomdp.knowledge.relations import RelationModel, make_relation_model
 from interpomdp.maps.semantic import SemanticMap
 from interpomdp.sim.robot import KnownMap
-from interpomdp.world.assets import DATA_DIR
 from interpomdp.world.house import Connection, House, Item, Room
 
 log = logging.getLogger(__name__)
 _warned: set[str] = set()
 
 
-MODEL_ENV = "INTERPOMDP_RELATION_MODEL"  # default checkpoint of the learned model
-SHIPPED_MODEL = DATA_DIR.parent / "models" / "csg-gatv2.pt"  # trained at the paper's settings
 
 
 def scene_graph_model(backend: str = "learned", path: str | None = None) -> RelationModel:

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from dataclasses import replace
+from pathlib import Path
 
 from interpomdp.agents import AGENTS
 from interpomdp.errors import ConfigError
@@ -28,13 +30,41 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--method", default="inter-pomdp", choices=list(AGENTS))
     p.add_argument("--relations", default="commonsense", metavar="BACKEND",
                    help="relation backend for inter-pomdp: commonsense | llm | learned")
+    p.add_argument("--model", metavar="FILE",
+                   help="checkpoint of the learned relation model (default: "
+                        "$INTERPOMDP_RELATION_MODEL, else the one shipped with interpomdp)")
     p.add_argument("--seed", type=int, default=0, help="episode seed (clutter, targets, start)")
     p.add_argument("--render", metavar="FILE", help="write FILE.png, FILE.gif or FILE.mp4")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.set_defaults(func=run)
 
 
+def check_args(args: argparse.Namespace) -> None:
+    """The mistakes an argument can hold, found before any house is loaded or episode run."""
+    if args.seed < 0:
+        raise ConfigError(f"--seed must be a non-negative integer, got {args.seed}")
+    if args.render:
+        out = Path(args.render)
+        if out.suffix.lower() not in (".png", ".gif", ".mp4"):
+            raise ConfigError(f"--render {out}: give a .png, .gif or .mp4 file name")
+        if out.is_dir() or not out.parent.is_dir() or not os.access(out.parent, os.W_OK):
+            where = "is a folder" if out.is_dir() else f"folder {out.parent} does not exist or " \
+                                                        "cannot be written"
+            raise ConfigError(f"--render {out}: {where}")
+    if args.model is not None:
+        if args.relations != "learned" and args.method != "csg-tl":
+            raise ConfigError("--model is the learned relation model's checkpoint: give it with "
+                              "--relations learned or --method csg-tl")
+        if not Path(args.model).is_file():
+            raise ConfigError(f"--model {args.model}: no such checkpoint file")
+
+
 def run(args: argparse.Namespace) -> int:
+    check_args(args)
+    if args.model is not None:  # read by every learned relation model this process builds
+        from interpomdp.knowledge.learned import MODEL_ENV
+
+        os.environ[MODEL_ENV] = str(args.model)
     targets = tuple(t.strip() for t in args.targets.split(",") if t.strip()) if args.targets \
         else None
     if args.targets is not None and not targets:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import importlib
 import logging
+import os
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
@@ -36,11 +37,21 @@ from interpomdp.knowledge.scene_graph import (
     scene_graph,
     token_ids,
 )
+from interpomdp.world.assets import DATA_DIR
 from interpomdp.world.house import House
 
 log = logging.getLogger(__name__)
 
 CHECKPOINT_FORMAT = "interpomdp-relations-gatv2/1"
+MODEL_ENV = "INTERPOMDP_RELATION_MODEL"  # default checkpoint of the learned model
+SHIPPED_MODEL = DATA_DIR.parent / "models" / "csg-gatv2.pt"  # trained at the paper's settings
+
+
+def default_checkpoint() -> Path | None:
+    """``$INTERPOMDP_RELATION_MODEL``, else the checkpoint shipped in ``interpomdp/data/models``."""
+    if os.environ.get(MODEL_ENV):
+        return Path(os.environ[MODEL_ENV])
+    return SHIPPED_MODEL if SHIPPED_MODEL.exists() else None
 
 
 def _gatv2():
@@ -122,8 +133,13 @@ class LearnedRelationModel(RelationModel):
     # -- persistence ----------------------------------------------------------------------------
 
     @classmethod
-    def load(cls, path: str | Path, strict: bool = True) -> LearnedRelationModel:
-        """Read a checkpoint written by :meth:`save` (``interpomdp relations train --out``)."""
+    def load(cls, path: str | Path | None = None, strict: bool = True) -> LearnedRelationModel:
+        """Read a checkpoint written by :meth:`save` (``interpomdp relations train --out``);
+        without ``path``, the :func:`default_checkpoint`."""
+        path = path or default_checkpoint()
+        if path is None:
+            raise ConfigError(f"no learned relation-model checkpoint: give one (--model FILE) or "
+                              f"set ${MODEL_ENV}")
         path = Path(path)
         if not path.is_file():
             raise ConfigError(f"{path}: no such relation-model checkpoint")
