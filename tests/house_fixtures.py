@@ -104,3 +104,12 @@ def hand_episode(grid, start, targets=("Apple",), clutter=()):
     objects = grid.house.objects
     target_objects = tuple(tuple(i for i, o in enumerate(objects) if o.type == t) for t in targets)
     return Episode(grid, tuple(obstacles), obstacle, tuple(targets), target_objects, tuple(start))
+
+
+def json_paths(x, prefix=()):
+    """Every key path into parsed JSON ``x`` (for mutating one field of a house)."""
+    if prefix:
+        yield prefix
+    items = x.items() if isinstance(x, dict) else enumerate(x) if isinstance(x, list) else ()
+    for k, v in items:
+        yield from json_paths(v, (*prefix, k))

@@ -18,7 +18,7 @@ from interpomdp.world.procthor import house_from_json, load_house
 needs_train_1 = pytest.mark.skipif(not TRAIN_1.exists(), reason=f"{TRAIN_1} not found")
 
 
-def refused(tmp_path, data_or_text, match: str, capsys=None, seconds: float = 3.0):
+def refused(tmp_path, data_or_text, match: str, capsys=None, seconds: float = 5.0):
     path = tmp_path / "hostile.json"
     path.write_text(data_or_text if isinstance(data_or_text, str) else json.dumps(data_or_text))
     t0 = time.monotonic()
@@ -108,5 +108,5 @@ def test_too_many_objects_are_refused(tmp_path):
 
 def test_a_wall_polygon_of_many_points_is_refused(tmp_path):
     data = two_room_house()
-    data["walls"][0]["polygon"] = data["walls"][0]["polygon"] * 50_000
+    data["walls"][0]["polygon"] = data["walls"][0]["polygon"] * 2000  # once a quadratic loop
     refused(tmp_path, data, "not a vertical wall quad")

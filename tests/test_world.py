@@ -14,6 +14,7 @@ from house_fixtures import (
     HOUSES_DIR,
     TRAIN_1,
     asset_types,
+    json_paths,
     real_house_params,
     requires_real_houses,
     two_room_house,
@@ -197,18 +198,10 @@ FUZZ_VALUES = [None, "abc", -1, 0, 1e308, float("nan"), [], {}, [1, 2], {"x": 1}
                "", [{}]]
 
 
-def _paths(x, prefix=()):
-    if prefix:
-        yield prefix
-    items = x.items() if isinstance(x, dict) else enumerate(x) if isinstance(x, list) else ()
-    for k, v in items:
-        yield from _paths(v, (*prefix, k))
-
-
 @requires_real_houses
 def test_random_corruptions_of_a_real_house_fail_only_with_house_errors():
     base = json.loads((HOUSES_DIR / "zgao_houses_20_house_1.json").read_text(encoding="utf-8"))
-    paths = list(_paths(base))
+    paths = list(json_paths(base))
     rng = np.random.default_rng(2)
     for _ in range(80):
         data = copy.deepcopy(base)
