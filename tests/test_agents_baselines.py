@@ -15,7 +15,7 @@ from interpomdp.agents.cos_pomdp import CorrelationalBelief
 from interpomdp.agents.csg_tl import CSGTLAgent, known_house
 from interpomdp.eval.runner import RunConfig, episode_for, load_grid, run_episode
 from interpomdp.knowledge.correlations import CorrelationModel
-from interpomdp.sim.robot import Detection, Observation
+from interpomdp.robot import Detection, Observation
 from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
 
 SMALL = HOUSES_DIR / "zgao_houses_20_house_1.json"

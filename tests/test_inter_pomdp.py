@@ -100,7 +100,7 @@ def test_low_level_q_init_follows_the_shortest_path_and_credits_a_sense_with_the
     from interpomdp.agents.inter_pomdp.agent import InterPOMDPOptions
     from interpomdp.agents.inter_pomdp.low_level import SENSE, GoalField, LowLevelModel
     from interpomdp.maps.navigation import NavGraph
-    from interpomdp.sim.robot import MOVE_AHEAD, TURN_LEFT, TURN_RIGHT
+    from interpomdp.robot import MOVE_AHEAD, TURN_LEFT, TURN_RIGHT
 
     blocked = np.zeros((6, 10), bool)
     goal = np.zeros((6, 10, 8), bool)

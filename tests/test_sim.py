@@ -11,7 +11,7 @@ import pytest
 from house_fixtures import REPO, TRAIN_1, hand_episode, requires_real_houses, two_room_house
 from interpomdp.eval.runner import RunConfig, episode_for, load_grid
 from interpomdp.maps.occupancy import OccupancyMap
-from interpomdp.sim.robot import KnownMap, Robot, SensorSpec
+from interpomdp.robot import KnownMap, Robot, SensorSpec
 from interpomdp.sim.simulator import EpisodeOver, SimConfig, Simulator, robot_for
 from interpomdp.world.episode import Episode, EpisodeConfig
 from interpomdp.world.grid import FloorPlan, HouseGrid

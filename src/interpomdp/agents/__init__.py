@@ -1,6 +1,6 @@
 """Search agents. Every method is reached by name through :func:`make_agent`.
 
-Each agent sees the world only through :class:`interpomdp.sim.robot.Robot`.
+Each agent sees the world only through :class:`interpomdp.robot.Robot`.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""What every search agent is: something that drives a :class:`~interpomdp.sim.robot.Robot` to the end
+"""What every search agent is: something that drives a :class:`~interpomdp.robot.Robot` to the end
 of its mission, and the bookkeeping every agent shares (timings, executing primitive plans)."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from interpomdp.maps.occupancy import OccupancyMap
-from interpomdp.sim.robot import MOVE_AHEAD, TURN_LEFT, MoveResult, Robot
+from interpomdp.robot import MOVE_AHEAD, TURN_LEFT, MoveResult, Robot
 
 
 @dataclass

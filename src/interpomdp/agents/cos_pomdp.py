@@ -37,12 +37,22 @@ from interpomdp.knowledge.correlations import CLOSE_M, CorrelationModel, default
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.maps.viewpoints import facing, viewpoints
 from interpomdp.planning import POUCT, PlannerOptions, SearchHooks
-from interpomdp.sim.robot import MOVE_AHEAD, TURN_LEFT, TURN_RIGHT, Observation, Pose, Robot
+from interpomdp.robot import (
+    MOVE_AHEAD,
+    REWARD_ACTION,
+    TURN_LEFT,
+    TURN_RIGHT,
+    Observation,
+    Pose,
+    Robot,
+    declare_reward,
+)
 from interpomdp.world.grid import HEADINGS
 from interpomdp.world.visibility import FanSensor
 
 log = logging.getLogger(__name__)
 
+DONE = 3  # the low level's action after the primitives: the target is in view
 
 
 # -- belief -------------------------------------------------------------------------------------
@@ -180,9 +190,9 @@ class TopoModel:
         node, target, looked = state
         if action == self.done:
             ok = self._in_view(node, target, looked)
-            return state, 0, 100.0 if ok else -100.0, True
+            return state, 0, declare_reward(ok), True
         if action == self.stay:
-            return (node, target, 2), int(self.g.around[node, target]), -1.0, False
+            return (node, target, 2), int(self.g.around[node, target]), REWARD_ACTION, False
         seen = int(self.g.view[action, target])
         return (action, target, 1), seen, -float(self.g.length[node][action]), False
 
@@ -217,7 +227,7 @@ class LocalModel:
         self.coords = coords
         self.depth = depth
         self.half = math.radians(fov_deg) / 2
-        self.actions = [MOVE_AHEAD, TURN_LEFT, TURN_RIGHT, 3]  # 3: Done
+        self.actions = [MOVE_AHEAD, TURN_LEFT, TURN_RIGHT, DONE]
 
     def legal_actions(self, state) -> list[int]:
         return self.actions
@@ -234,8 +244,8 @@ class LocalModel:
 
     def step(self, state, action: int, rng: np.random.Generator):
         r, c, h, target = state
-        if action == 3:
-            return state, 0, 100.0 if self._sees(r, c, h, target) else -100.0, True
+        if action == DONE:
+            return state, 0, declare_reward(self._sees(r, c, h, target)), True
         if action == MOVE_AHEAD:
             dr, dc = HEADINGS[h]
             r2, c2 = r + int(dr), c + int(dc)
@@ -245,7 +255,7 @@ class LocalModel:
                 r, c = r2, c2
         else:
             h = (h + (1 if action == TURN_LEFT else -1)) % 8
-        return (r, c, h, target), int(self._sees(r, c, h, target)), -1.0, False
+        return (r, c, h, target), int(self._sees(r, c, h, target)), REWARD_ACTION, False
 
 
 class _Sampler:
@@ -385,7 +395,7 @@ class COSPOMDPAgent(Agent):
             action = planner.plan(_Sampler(belief.belief, lambda t: (
                 pose.row, pose.col, pose.heading, t)), self.rng)
             self.stats.simulations.append(planner.last_stats.simulations)
-        if action == 3:
+        if action == DONE:
             action = TURN_LEFT  # Done at the low level: look around instead (the Sense follows)
         step(self.robot, action, self.driver.occupancy)
 

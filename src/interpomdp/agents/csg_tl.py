@@ -22,7 +22,7 @@ from scipy import ndimage
 from interpomdp.agents.visiting import LocationVisitor
 from interpomdp.knowledge.relations import RelationModel, make_relation_model
 from interpomdp.maps.semantic import SemanticMap
-from interpomdp.sim.robot import KnownMap
+from interpomdp.robot import KnownMap
 from interpomdp.world.assets import DATA_DIR
 from interpomdp.world.house import Connection, House, Item, Room
 

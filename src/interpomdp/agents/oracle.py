@@ -18,7 +18,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from interpomdp.agents.base import Agent, execute
 from interpomdp.maps.navigation import NavGraph, primitive_between
-from interpomdp.sim.robot import Pose, Robot
+from interpomdp.robot import Pose, Robot
 from interpomdp.world.episode import Episode
 from interpomdp.world.grid import HEADINGS
 from interpomdp.world.visibility import FanSensor, sees

@@ -26,7 +26,7 @@ from interpomdp.maps.navigation import NavGraph
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.maps.semantic import SemanticMap
 from interpomdp.maps.viewpoints import facing, viewpoints
-from interpomdp.sim.robot import Observation, Robot
+from interpomdp.robot import Observation, Robot
 
 log = logging.getLogger(__name__)
 

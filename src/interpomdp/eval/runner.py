@@ -15,7 +15,7 @@ import numpy as np
 
 from interpomdp.agents import agent_class
 from interpomdp.errors import ConfigError
-from interpomdp.sim.robot import SensorSpec
+from interpomdp.robot import SensorSpec
 from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
 from interpomdp.world.episode import Episode, EpisodeConfig, make_episode
 from interpomdp.world.grid import HouseGrid

@@ -19,7 +19,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from interpomdp.sim.robot import MOVE_AHEAD, TURN_LEFT, TURN_RIGHT, Pose
+from interpomdp.robot import MOVE_AHEAD, TURN_LEFT, TURN_RIGHT, Pose
 from interpomdp.world.grid import HEADINGS
 
 

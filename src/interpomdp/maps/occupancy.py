@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from interpomdp.sim.robot import KnownMap, MoveResult, Observation
+from interpomdp.robot import KnownMap, MoveResult, Observation
 
 
 class OccupancyMap:

@@ -11,7 +11,7 @@ import numpy as np
 from interpomdp.knowledge.household import FLOOR
 from interpomdp.knowledge.relations import RelationModel
 from interpomdp.maps.viewpoints import facing, viewpoints
-from interpomdp.sim.robot import Detection, KnownMap
+from interpomdp.robot import Detection, KnownMap
 
 
 @dataclass(frozen=True)

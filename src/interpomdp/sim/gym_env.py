@@ -19,7 +19,13 @@ from gymnasium import spaces
 from interpomdp.errors import ConfigError
 from interpomdp.eval.runner import RunConfig, episode_for, load_grid, sensor_config
 from interpomdp.maps.occupancy import OccupancyMap
-from interpomdp.sim.robot import MoveResult, Observation
+from interpomdp.robot import (
+    REWARD_ACTION,
+    REWARD_COLLISION,
+    MoveResult,
+    Observation,
+    declare_reward,
+)
 from interpomdp.sim.simulator import Simulator, robot_for
 from interpomdp.world.assets import default_assets
 from interpomdp.world.episode import EpisodeConfig
@@ -32,10 +38,6 @@ ACTIONS = ("move_ahead", "turn_left", "turn_right", "sense", "declare")
 # codes of the observation's "map" layer
 UNKNOWN, FREE_SEEN, STATIC_OCCUPIED, OBSTACLE_SEEN = range(4)
 
-REWARD_DECLARE_SUCCESS = 100.0
-REWARD_DECLARE_FAILURE = -100.0
-REWARD_ACTION = -1.0
-REWARD_COLLISION = -10.0
 
 
 
@@ -145,7 +147,7 @@ class HouseSearchEnv(gym.Env):
         terminated = False
         if action == DECLARE:
             success = robot.declare()
-            reward = REWARD_DECLARE_SUCCESS if success else REWARD_DECLARE_FAILURE
+            reward = declare_reward(success)
             terminated = True
         elif action == SENSE:
             obs: Observation = robot.sense()

@@ -2,7 +2,7 @@
 
 :class:`Simulator` owns the ground truth (an :class:`~interpomdp.world.episode.Episode`) and keeps the
 metrics. Agents never get it: they get :func:`robot_for`'s :class:`SimulatedRobot`, which implements
-:class:`~interpomdp.sim.robot.Robot` and exposes nothing else.
+:class:`~interpomdp.robot.Robot` and exposes nothing else.
 """
 
 from __future__ import annotations
@@ -12,8 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from interpomdp.errors import InterPOMDPError
-from interpomdp.sim.metrics import Metrics
-from interpomdp.sim.robot import (
+from interpomdp.robot import (
     Detection,
     FurnitureInfo,
     KnownMap,
@@ -23,6 +22,7 @@ from interpomdp.sim.robot import (
     RoomInfo,
     SensorSpec,
 )
+from interpomdp.sim.metrics import Metrics
 from interpomdp.world.episode import Episode
 from interpomdp.world.visibility import FanSensor
 
@@ -167,7 +167,7 @@ class Simulator:
 
 
 class SimulatedRobot:
-    """The :class:`~interpomdp.sim.robot.Robot` of a simulator: actions and what they return, no more."""
+    """The :class:`~interpomdp.robot.Robot` of a simulator: actions and what they return, no more."""
 
     __slots__ = ("__sim",)
 

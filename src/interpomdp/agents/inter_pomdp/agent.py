@@ -21,7 +21,7 @@ from interpomdp.maps.viewpoints import facing
 from interpomdp.planning.model import SearchHooks
 from interpomdp.planning.options import PlannerOptions
 from interpomdp.planning.pouct import POMCP, POUCT
-from interpomdp.sim.robot import TURN_LEFT, Observation, Robot
+from interpomdp.robot import TURN_LEFT, Observation, Robot
 
 log = logging.getLogger(__name__)
 

@@ -18,6 +18,7 @@ from typing import NamedTuple
 import numpy as np
 
 from interpomdp.maps.navigation import NavGraph
+from interpomdp.robot import REWARD_ACTION, declare_reward
 
 
 class HighState(NamedTuple):
@@ -101,13 +102,13 @@ class HighLevelModel:
         node, locs, found, _, visited = state
         if action < self.k:
             cost = float(self.c.cost[node, action]) if action != node else 0.0
-            return HighState(action, locs, found, 0, visited | 1 << action), 0, -1.0 - cost, False
+            return HighState(action, locs, found, 0, visited | 1 << action), 0, REWARD_ACTION - cost, False
         if action == self.declare:
-            return state, 0, (100.0 if found == self.all_found else -100.0), True
+            return state, 0, declare_reward(found == self.all_found), True
         if action == self.sense:
             p = self.p_sense[node] if node < self.k else 0.0
             hit = [i for i, loc in locs if loc == node and rng.random() < p]
-            reward = -1.0
+            reward = REWARD_ACTION
         else:
             near = self.c.near[node]
             hit = [i for i, loc in locs if loc >= 0 and near[loc] and rng.random() < self.p_search]
@@ -133,14 +134,14 @@ class HighLevelModel:
         mass = self.remaining_mass(found)
         gain = self.find_reward
         q = np.empty(self.k + 3)
-        q[: self.k] = gain * self.c.p_sense * mass - 1.0 - self.c.cost[node, : self.k]
+        q[: self.k] = gain * self.c.p_sense * mass + REWARD_ACTION - self.c.cost[node, : self.k]
         if node < self.k:
             q[node] = -50.0  # staying put is what Sense and Search are for
         here = mass[node] if node < self.k and not sensed else 0.0
-        q[self.sense] = gain * (self.p_sense[node] if node < self.k else 0.0) * here - 1.0
+        q[self.sense] = gain * (self.p_sense[node] if node < self.k else 0.0) * here + REWARD_ACTION
         q[self.search] = gain * self.p_search * float(mass[self.c.near[node]].sum()) \
             - self.c.search_cost
-        q[self.declare] = 100.0 if found == self.all_found else -100.0
+        q[self.declare] = declare_reward(found == self.all_found)
         return q[actions], context.n_init if context is not None else 5.0
 
     def rollout(self, state, depth, context, rng: np.random.Generator) -> int:

@@ -9,11 +9,11 @@ import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
 from interpomdp.maps.navigation import NavGraph
-from interpomdp.sim.robot import MOVE_AHEAD, TURN_LEFT, TURN_RIGHT
+from interpomdp.robot import MOVE_AHEAD, REWARD_ACTION, REWARD_COLLISION, TURN_LEFT, TURN_RIGHT
 from interpomdp.world.grid import HEADINGS
 
-SENSE = 3
-COLLISION = 10.0
+SENSE = 3  # the low level's fourth action, after the primitives
+COLLISION = -REWARD_COLLISION  # the cost of one collision
 
 
 class LowState(NamedTuple):
@@ -104,16 +104,16 @@ class LowLevelModel:
             nxt = int(self.f.ahead[s])
             cell = nxt // 8
             if cell in bumped:
-                return state, 1, -1.0, False
+                return state, 1, REWARD_ACTION, False
             if self.layouts[k, cell]:
                 if credit > 0:
-                    return LowState(s, k, credit, (*bumped, cell)), 1, -1.0, False
-                return LowState(s, k, credit, (*bumped, cell)), 2, -1.0 - COLLISION, False
+                    return LowState(s, k, credit, (*bumped, cell)), 1, REWARD_ACTION, False
+                return LowState(s, k, credit, (*bumped, cell)), 2, REWARD_ACTION + REWARD_COLLISION, False
             s, credit = nxt, max(credit - 1, 0)
         else:
             s = turned(s, action)
         done = bool(self.f.goal[s])
-        return LowState(s, k, credit, bumped), 0, -1.0 + (self.goal_reward if done else 0.0), done
+        return LowState(s, k, credit, bumped), 0, REWARD_ACTION + (self.goal_reward if done else 0.0), done
 
     def rollout(self, state, depth, context, rng):
         s, _, _, bumped = state

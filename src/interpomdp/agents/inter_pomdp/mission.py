@@ -14,7 +14,7 @@ from interpomdp.maps.navigation import NavGraph
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.maps.semantic import SemanticMap
 from interpomdp.maps.viewpoints import viewpoints
-from interpomdp.sim.robot import Robot
+from interpomdp.robot import Robot
 
 MAX_VIEW_TARGETS = 24  # cells of a location sampled to find its viewpoints
 

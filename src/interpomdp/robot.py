@@ -19,6 +19,17 @@ from interpomdp.world.grid import HEADINGS, FloorPlan
 MOVE_AHEAD, TURN_LEFT, TURN_RIGHT = 0, 1, 2
 PRIMITIVES = ("move_ahead", "turn_left", "turn_right")
 
+# The paper's reward model, which every planner and the Gymnasium environment score with.
+REWARD_DECLARE_SUCCESS = 100.0  # Declare once every target is found
+REWARD_DECLARE_FAILURE = -100.0  # Declare with a target missing
+REWARD_ACTION = -1.0  # each Navigate (each primitive, each Sense at the primitive level)
+REWARD_COLLISION = -10.0  # each collision with an obstacle
+
+
+def declare_reward(success: bool) -> float:
+    """The reward of a Declare."""
+    return REWARD_DECLARE_SUCCESS if success else REWARD_DECLARE_FAILURE
+
 
 @dataclass(frozen=True)
 class Pose:
