@@ -14,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from interpomdp.eval.runner import load_grid, run_episode
+from interpomdp.eval.runner import run_episode
+from interpomdp.world.houses import load_grid
 
 HOUSE = Path(__file__).resolve().parents[1].parent / "shared/procthor/houses/procthor10k_train_1.json"
 

@@ -24,7 +24,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from interpomdp.agents.inter_pomdp.agent import InterPOMDPOptions
-from interpomdp.eval.runner import RunConfig, load_grid, run_episode
+from interpomdp.eval.runner import RunConfig, run_episode
+from interpomdp.world.houses import load_grid
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "procthor" / "houses"
 ABLATIONS = {

@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from interpomdp.eval.runner import episode_for
 from interpomdp.robot import Pose
 from interpomdp.sim.simulator import SimConfig, Simulator
+from interpomdp.world.episode import episode_for
 from interpomdp.world.grid import HouseGrid
 from interpomdp.world.procthor import load_house
 

@@ -13,10 +13,12 @@ import pytest
 from house_fixtures import HOUSES_DIR
 from interpomdp.agents.cos_pomdp import CorrelationalBelief
 from interpomdp.agents.csg_tl import CSGTLAgent, known_house
-from interpomdp.eval.runner import RunConfig, episode_for, load_grid, run_episode
+from interpomdp.eval.runner import RunConfig, run_episode
 from interpomdp.knowledge.correlations import CorrelationModel
 from interpomdp.robot import Detection, Observation
 from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
+from interpomdp.world.episode import episode_for
+from interpomdp.world.houses import load_grid
 
 SMALL = HOUSES_DIR / "zgao_houses_20_house_1.json"
 

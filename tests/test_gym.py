@@ -11,9 +11,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from house_fixtures import hand_episode, two_room_house
-from interpomdp.errors import ConfigError
-from interpomdp.sim import gym_env
-from interpomdp.sim.gym_env import (
+from interpomdp.envs import house_search as gym_env
+from interpomdp.envs.house_search import (
     DECLARE,
     ENV_ID,
     FREE_SEEN,
@@ -25,6 +24,7 @@ from interpomdp.sim.gym_env import (
     UNKNOWN,
     HouseSearchEnv,
 )
+from interpomdp.errors import ConfigError
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +47,7 @@ def test_the_environment_passes_the_gymnasium_checker_without_warnings(house_pat
 
 
 def test_the_module_prefixed_id_imports_the_environment():
-    env = gym.make(f"interpomdp.sim.gym_env:{ENV_ID}")
+    env = gym.make(f"interpomdp.envs:{ENV_ID}")
     assert isinstance(env.unwrapped, HouseSearchEnv)
 
 
@@ -62,7 +62,7 @@ def test_make_finds_the_environment_by_id_with_the_default_house():
 def test_register_envs_is_idempotent():
     gym_env.register_envs()
     gym_env.register_envs()
-    assert gym.spec(ENV_ID).entry_point == "interpomdp.sim.gym_env:HouseSearchEnv"
+    assert gym.spec(ENV_ID).entry_point == "interpomdp.envs.house_search:HouseSearchEnv"
 
 
 def test_the_observation_is_the_robots_knowledge(house_path):

@@ -8,7 +8,8 @@ import pytest
 
 from house_fixtures import HOUSES_DIR
 from interpomdp.cli import main
-from interpomdp.eval.runner import RunConfig, load_grid, run_episode
+from interpomdp.eval.runner import RunConfig, run_episode
+from interpomdp.world.houses import load_grid
 
 SMALL = HOUSES_DIR / "zgao_houses_20_house_12.json"
 

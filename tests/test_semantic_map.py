@@ -7,11 +7,12 @@ import pytest
 
 from house_fixtures import TRAIN_1, requires_real_houses
 from interpomdp.agents.inter_pomdp import InterPOMDPAgent
-from interpomdp.eval.runner import episode_for, load_grid
 from interpomdp.knowledge.commonsense import CommonsenseModel
 from interpomdp.knowledge.household import FLOOR
 from interpomdp.maps.semantic import SemanticMap, floor_tiles
 from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
+from interpomdp.world.episode import episode_for
+from interpomdp.world.houses import load_grid
 
 pytestmark = requires_real_houses
 

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 from house_fixtures import REPO, TRAIN_1, hand_episode, requires_real_houses, two_room_house
-from interpomdp.eval.runner import RunConfig, episode_for, load_grid
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.robot import KnownMap, Robot, SensorSpec
 from interpomdp.sim.simulator import EpisodeOver, SimConfig, Simulator, robot_for
-from interpomdp.world.episode import Episode, EpisodeConfig
+from interpomdp.world.episode import Episode, EpisodeConfig, episode_for
 from interpomdp.world.grid import FloorPlan, HouseGrid
 from interpomdp.world.house import House
+from interpomdp.world.houses import load_grid
 from interpomdp.world.procthor import house_from_json
 
 # cells of two_room_house() at 0.25 m: room 1 is columns 2-16, room 2 columns 18-32, rows 2-12;
@@ -253,7 +253,7 @@ def _replay(ep: Episode, seed: int) -> list:
                          ["two-rooms", pytest.param("train_1", marks=requires_real_houses)])
 def test_the_same_seed_gives_the_same_episode_byte_for_byte(grid, source):
     g = grid if source == "two-rooms" else load_grid(TRAIN_1)
-    config = RunConfig(episode=EpisodeConfig(num_targets=1 if source == "two-rooms" else 3))
+    config = EpisodeConfig(num_targets=1 if source == "two-rooms" else 3)
     a, b = episode_for(g, 11, config), episode_for(g, 11, config)
     assert _episode_bytes(a) == _episode_bytes(b)
     assert _replay(a, 11) == _replay(b, 11)

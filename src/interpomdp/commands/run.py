@@ -9,8 +9,9 @@ from dataclasses import replace
 
 from interpomdp.agents import AGENTS
 from interpomdp.errors import ConfigError
-from interpomdp.eval.runner import RunConfig, load_grid, run_episode
+from interpomdp.eval.runner import RunConfig, run_episode
 from interpomdp.world.episode import EpisodeConfig
+from interpomdp.world.houses import load_grid
 
 
 def register(sub: argparse._SubParsersAction) -> None:

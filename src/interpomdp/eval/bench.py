@@ -22,10 +22,11 @@ from pathlib import Path
 from interpomdp.agents import AGENTS, agent_class
 from interpomdp.errors import ConfigError
 from interpomdp.eval.executors import dask_client, run_dask, run_serial
-from interpomdp.eval.runner import RunConfig, load_grid, run_episode
+from interpomdp.eval.runner import RunConfig, run_episode
 from interpomdp.sim.simulator import SimConfig
 from interpomdp.world.episode import EpisodeConfig
 from interpomdp.world.grid import HouseGrid
+from interpomdp.world.houses import load_grid
 
 log = logging.getLogger(__name__)
 

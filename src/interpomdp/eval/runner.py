@@ -9,17 +9,18 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field, replace
-from pathlib import Path
-
-import numpy as np
 
 from interpomdp.agents import agent_class
-from interpomdp.errors import ConfigError
-from interpomdp.robot import SensorSpec
 from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
-from interpomdp.world.episode import Episode, EpisodeConfig, make_episode
+from interpomdp.world.episode import (
+    AGENT_STREAM,
+    SIM_STREAM,
+    Episode,
+    EpisodeConfig,
+    episode_for,
+    seed_stream,
+)
 from interpomdp.world.grid import HouseGrid
-from interpomdp.world.procthor import load_house
 
 log = logging.getLogger(__name__)
 
@@ -33,6 +34,11 @@ class RunConfig:
     cell: float = 0.25
     agent_options: dict = field(default_factory=dict)
 
+    @property
+    def episode_config(self) -> EpisodeConfig:
+        """The episode's settings, its camera depth the simulator's (targets stay observable)."""
+        return replace(self.episode, depth_m=self.sim.sensor.depth_m)
+
 
 @dataclass
 class EpisodeOutcome:
@@ -41,40 +47,19 @@ class EpisodeOutcome:
     agent: object
 
 
-def load_grid(house: str | Path | None = None, generate: int | None = None,
-              cell: float = 0.25) -> HouseGrid:
-    """The rasterised house: a ProcTHOR JSON path, a generator seed, or (neither) the default house."""
-    if house is not None and generate is not None:
-        raise ConfigError("give a house file or a generator seed, not both")
-    if house is not None:
-        h = load_house(house)
-    else:
-        from interpomdp.world.generator import DEFAULT_SEED, generated_house
-
-        h = generated_house(DEFAULT_SEED if generate is None else generate)
-    grid = HouseGrid.from_house(h, cell)
-    grid.check_connected()
-    return grid
-
-
-def episode_for(grid: HouseGrid, seed: int, config: RunConfig = RunConfig()) -> Episode:
-    ep_config = replace(config.episode, depth_m=config.sim.sensor.depth_m)
-    return make_episode(grid, np.random.default_rng([seed, 0]), ep_config, seed=seed)
-
-
 def run_episode(grid: HouseGrid, method: str, seed: int = 0, config: RunConfig = RunConfig(),
                 episode: Episode | None = None) -> EpisodeOutcome:
     """Run ``method`` on one seeded episode of ``grid``'s house until it declares or runs out."""
     cls = agent_class(method)
-    episode = episode if episode is not None else episode_for(grid, seed, config)
-    sim = Simulator(episode, config.sim, np.random.default_rng([seed, 2]))
+    episode = episode if episode is not None else episode_for(grid, seed, config.episode_config)
+    sim = Simulator(episode, config.sim, seed_stream(seed, SIM_STREAM))
     options = dict(config.agent_options)
     if getattr(cls, "privileged", False):  # the Oracle: told the ground truth, by design
         options["episode"] = episode
     agent = cls(**options)
     robot = robot_for(sim)
     t0 = time.perf_counter()
-    agent.run(robot, np.random.default_rng([seed, 1]))
+    agent.run(robot, seed_stream(seed, AGENT_STREAM))
     if not sim.done:
         log.warning("%s returned without declaring; declaring for it", method)
         sim.declare()
@@ -95,7 +80,3 @@ def run_episode(grid: HouseGrid, method: str, seed: int = 0, config: RunConfig =
         "median_latency_s": {k: round(v, 5) for k, v in stats.median_latency().items()},
     }
     return EpisodeOutcome(result, sim, agent)
-
-
-def sensor_config(fov_deg: float = 90.0, depth_m: float = 2.0) -> SimConfig:
-    return SimConfig(sensor=SensorSpec(fov_deg=fov_deg, depth_m=depth_m, found_m=depth_m))

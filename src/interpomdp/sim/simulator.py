@@ -38,6 +38,12 @@ class SimConfig:
     detect_prob: float = 1.0  # < 1: a noisy detector that misses each visible object with 1 - p
 
 
+def sensor_config(fov_deg: float = 90.0, depth_m: float = 2.0) -> SimConfig:
+    """A simulator configuration with a camera of ``fov_deg`` and ``depth_m``, targets found within
+    the camera's depth."""
+    return SimConfig(sensor=SensorSpec(fov_deg=fov_deg, depth_m=depth_m, found_m=depth_m))
+
+
 class Simulator:
     """Ground truth, robot state and metrics of one episode."""
 

@@ -1,7 +1,8 @@
 """One search mission's ground truth: a rasterised house, seeded clutter, the targets and a start pose.
 
 Everything here is drawn from one ``numpy.random.Generator``, so a (house, seed) pair fixes the episode
-for every method that is compared on it.
+for every method that is compared on it. A run's seed has three streams (:func:`seed_stream`): the
+episode, the agent and the simulator's noise each draw from their own.
 """
 
 from __future__ import annotations
@@ -162,3 +163,17 @@ def _still_connected(grid: HouseGrid, passable: np.ndarray, reachable: np.ndarra
         return True
     labels, _ = grid.components(passable & reachable)
     return len({labels[a, b] for a, b in ring}) == 1
+
+
+EPISODE_STREAM, AGENT_STREAM, SIM_STREAM = 0, 1, 2  # the streams of a run's seed
+
+
+def seed_stream(seed: int, stream: int) -> np.random.Generator:
+    """The Generator of one stream of a run's seed (``EPISODE_STREAM``, ``AGENT_STREAM``,
+    ``SIM_STREAM``), so a method's own draws never shift the episode another method meets."""
+    return np.random.default_rng([seed, stream])
+
+
+def episode_for(grid: HouseGrid, seed: int, config: EpisodeConfig = EpisodeConfig()) -> Episode:
+    """The episode of ``seed`` in ``grid``'s house: the same for every method given that seed."""
+    return make_episode(grid, seed_stream(seed, EPISODE_STREAM), config, seed=seed)

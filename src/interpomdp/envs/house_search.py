@@ -1,9 +1,7 @@
 """A Gymnasium environment around the simulator: ``gymnasium.make("interpomdp/HouseSearch-v0")``.
 
-Importing this module registers the environment (the package's ``gymnasium.envs`` entry point calls
-:func:`register_envs` too). Gymnasium 1.x does not import entry points by itself, so import this
-module first, or name it in the id:
-``gymnasium.make("interpomdp.sim.gym_env:interpomdp/HouseSearch-v0")``.
+Importing :mod:`interpomdp.envs` registers the environment (Gymnasium 1.x loads no plugins by itself),
+or name the module in the id: ``gymnasium.make("interpomdp.envs:interpomdp/HouseSearch-v0")``.
 """
 
 from __future__ import annotations
@@ -17,7 +15,6 @@ import numpy as np
 from gymnasium import spaces
 
 from interpomdp.errors import ConfigError
-from interpomdp.eval.runner import RunConfig, episode_for, load_grid, sensor_config
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.robot import (
     REWARD_ACTION,
@@ -26,9 +23,10 @@ from interpomdp.robot import (
     Observation,
     declare_reward,
 )
-from interpomdp.sim.simulator import Simulator, robot_for
+from interpomdp.sim.simulator import SimConfig, Simulator, robot_for, sensor_config
 from interpomdp.world.assets import default_assets
-from interpomdp.world.episode import EpisodeConfig
+from interpomdp.world.episode import SIM_STREAM, EpisodeConfig, episode_for, seed_stream
+from interpomdp.world.houses import load_grid
 
 ENV_ID = "interpomdp/HouseSearch-v0"
 
@@ -45,7 +43,7 @@ class HouseSearchEnv(gym.Env):
     """Multi-object search in one house, the paper's problem as a Gymnasium environment.
 
     Each :meth:`reset` starts a new mission (clutter, targets, start pose) in the same house,
-    drawn by :func:`interpomdp.eval.runner.episode_for` from the reset seed; the spaces are fixed
+    drawn by :func:`interpomdp.world.episode.episode_for` from the reset seed; the spaces are fixed
     by the house and ``num_targets``.
 
     **Actions** (``Discrete(5)``): 0 move_ahead, 1 turn_left, 2 turn_right (45 degrees), 3 sense,
@@ -98,11 +96,8 @@ class HouseSearchEnv(gym.Env):
         self.render_mode = render_mode
         self.num_targets = num_targets
         self.grid = load_grid(house, generate, cell)
-        self.config = RunConfig(
-            episode=EpisodeConfig(num_targets=num_targets, clutter=clutter),
-            sim=replace(sensor_config(fov_deg, depth_m), step_limit=step_limit),
-            cell=cell,
-        )
+        self.sim_config: SimConfig = replace(sensor_config(fov_deg, depth_m), step_limit=step_limit)
+        self.episode_config = EpisodeConfig(num_targets=num_targets, clutter=clutter, depth_m=depth_m)
         self.object_types: tuple[str, ...] = tuple(sorted(default_assets().types))
         self._type_index = {t: i for i, t in enumerate(self.object_types)}
         rows, cols = self.grid.shape
@@ -124,12 +119,12 @@ class HouseSearchEnv(gym.Env):
         episode_seed = int(self.np_random.integers(2**31 - 1)) if seed is None else int(seed)
         episode = (options or {}).get("episode")
         if episode is None:
-            episode = episode_for(self.grid, episode_seed, self.config)
+            episode = episode_for(self.grid, episode_seed, self.episode_config)
         elif (episode.grid.name, episode.grid.shape) != (self.grid.name, self.grid.shape) or len(
                 episode.targets) != self.num_targets:
             raise ConfigError(f"the episode's house or target count ({len(episode.targets)}) "
                               "does not match this environment's")
-        self._sim = Simulator(episode, self.config.sim, np.random.default_rng([episode_seed, 2]))
+        self._sim = Simulator(episode, self.sim_config, seed_stream(episode_seed, SIM_STREAM))
         self._robot = robot_for(self._sim)
         self._map = OccupancyMap(self._robot.known)
         self._mark_standing()
@@ -241,7 +236,7 @@ class HouseSearchEnv(gym.Env):
 def register_envs() -> None:
     """Register ``interpomdp/HouseSearch-v0`` with Gymnasium (idempotent)."""
     if ENV_ID not in gym.registry:
-        gym.register(id=ENV_ID, entry_point="interpomdp.sim.gym_env:HouseSearchEnv")
+        gym.register(id=ENV_ID, entry_point="interpomdp.envs.house_search:HouseSearchEnv")
 
 
 register_envs()
