@@ -20,7 +20,8 @@ import numpy as np
 from scipy import ndimage
 
 from interpomdp.agents.visiting import LocationVisitor
-from interpomdp.knowledge.relations import RelationModel, make_relation_model
+from interpomdp.knowledge.registry import make_relation_model
+from interpomdp.knowledge.relations import RelationModel
 from interpomdp.maps.semantic import SemanticMap
 from interpomdp.robot import KnownMap
 from interpomdp.world.assets import DATA_DIR

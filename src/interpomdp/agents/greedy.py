@@ -12,7 +12,7 @@ import numpy as np
 from scipy import ndimage
 
 from interpomdp.agents.visiting import LocationVisitor
-from interpomdp.knowledge.relations import make_relation_model
+from interpomdp.knowledge.registry import make_relation_model
 
 
 class GreedyAgent(LocationVisitor):

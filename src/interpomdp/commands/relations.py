@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 from interpomdp.errors import ConfigError
-from interpomdp.knowledge import BACKENDS, ROOM_TYPES, evaluate_receptacles, make_relation_model
+from interpomdp.knowledge import RELATION_MODELS, ROOM_TYPES, evaluate_receptacles, make_relation_model
 from interpomdp.world.house import House
 from interpomdp.world.procthor import load_house
 
@@ -56,7 +56,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _backend_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--backend", choices=BACKENDS, default="commonsense")
+    parser.add_argument("--backend", choices=list(RELATION_MODELS), default="commonsense")
     parser.add_argument("--model", type=Path, metavar="FILE",
                         help="checkpoint of the learned backend (from `relations train`)")
 

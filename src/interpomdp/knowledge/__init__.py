@@ -10,11 +10,12 @@ from interpomdp.knowledge.commonsense import CommonsenseModel
 from interpomdp.knowledge.evaluation import ReceptacleScore, evaluate_receptacles, rank_credit
 from interpomdp.knowledge.household import FLOOR, ROOM_TYPES, ObjectAttributes
 from interpomdp.knowledge.memory import MemoryMap
-from interpomdp.knowledge.relations import BACKENDS, RelationModel, Relations, make_relation_model
+from interpomdp.knowledge.registry import RELATION_MODELS, make_relation_model
+from interpomdp.knowledge.relations import RelationModel, Relations
 
 __all__ = [
-    "BACKENDS",
     "FLOOR",
+    "RELATION_MODELS",
     "ROOM_TYPES",
     "CommonsenseModel",
     "MemoryMap",

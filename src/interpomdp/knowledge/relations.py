@@ -21,8 +21,6 @@ from interpomdp.errors import ConfigError
 from interpomdp.knowledge.household import ROOM_TYPES, ObjectAttributes
 from interpomdp.world.house import House
 
-BACKENDS = ("commonsense", "llm", "learned")
-
 
 @dataclass(frozen=True)
 class Relations:
@@ -84,32 +82,44 @@ class RelationModel(ABC):
     def attributes(self, object_type: str) -> ObjectAttributes:
         """The location / category / usage attributes of an object type."""
 
-    def furniture_scores(
-        self, house: House, targets: Sequence[str], use_rooms: bool = True
-    ) -> np.ndarray:
-        """Affinity of each target for each furniture item of ``house`` (``(T,
-        len(house.furniture))``).
+    def prior(self, targets: Sequence[str], item_types: Sequence[str], item_rooms: Sequence[int],
+              room_types: Sequence[str], use_rooms: bool = True) -> np.ndarray:
+        """(T, n) affinity of each target for each of ``n`` items of a known map (furniture, floor
+        regions): the C_of of the item's type times (``use_rooms``) the target's C_room for the
+        type of the item's room; ``item_rooms[j]`` indexes ``room_types``, -1 for an item in no room.
 
-        The item's C_of by furniture type, times (``use_rooms``) the target's affinity for the type
-        of the room the item stands in. Reads only the house's known map (rooms and furniture),
-        never its small objects. A backend that reasons over the scene graph overrides this.
+        The one location prior of the package: the semantic map's search locations and
+        :meth:`furniture_scores` both come from here.
         """
-        types = sorted({f.type for f in house.furniture})
+        types = sorted(set(item_types))
         if not types:
             return np.zeros((len(targets), 0))
-        room_type = {r.id: r.type for r in house.rooms}
-        rooms = sorted(set(room_type.values())) if use_rooms else []
+        rooms = sorted(set(room_types)) if use_rooms else []
         rel = self.relations(targets, types, rooms=rooms)
         column = {t: j for j, t in enumerate(types)}
-        scores = rel.c_of[:, [column[f.type] for f in house.furniture]]
+        scores = rel.c_of[:, [column[t] for t in item_types]]
         if use_rooms:
             room_col = {t: j for j, t in enumerate(rooms)}
             # the extra last column: an item in no room
             padded = np.hstack([rel.c_room, np.ones((len(rel.targets), 1))])
-            idx = [room_col[room_type[f.room]] if f.room in room_type else len(rooms)
-                   for f in house.furniture]
+            idx = [room_col[room_types[r]] if r >= 0 else len(rooms) for r in item_rooms]
             scores = scores * padded[:, idx]
         return scores
+
+    def furniture_scores(
+        self, house: House, targets: Sequence[str], use_rooms: bool = True
+    ) -> np.ndarray:
+        """Affinity of each target for each furniture item of ``house`` (``(T,
+        len(house.furniture))``): :meth:`prior` over its furniture.
+
+        Reads only the house's known map (rooms and furniture), never its small objects. A backend
+        that reasons over the scene graph (``learned``) overrides this.
+        """
+        room_index = {r.id: i for i, r in enumerate(house.rooms)}
+        return self.prior(targets, [f.type for f in house.furniture],
+                          [room_index.get(f.room, -1) for f in house.furniture],
+                          [r.type for r in house.rooms], use_rooms)
+
 
 def profile_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Pairwise overlap ``sum_k min(p_a[k], p_b[k])`` of the row-normalised rows of ``a`` and ``b``.
@@ -132,25 +142,3 @@ def dedupe(names: Sequence[str], what: str) -> tuple[str, ...]:
         dup = next(n for n in out if out.count(n) > 1)
         raise ConfigError(f"{what}: type {dup!r} listed twice")
     return out
-
-
-def make_relation_model(backend: str = "commonsense", **options) -> RelationModel:
-    """Build a relation model by backend name: ``commonsense``, ``llm`` or ``learned``.
-
-    ``options`` go to the backend's constructor: ``llm`` takes ``config`` (an :class:`LLMConfig`,
-    else
-    read from the environment) and ``fallback``; ``learned`` takes ``path`` (a trained checkpoint).
-    """
-    if backend == "commonsense":
-        from interpomdp.knowledge.commonsense import CommonsenseModel
-
-        return CommonsenseModel(**options)
-    if backend == "llm":
-        from interpomdp.knowledge.llm import LLMRelationModel
-
-        return LLMRelationModel(**options)
-    if backend == "learned":
-        from interpomdp.knowledge.learned import LearnedRelationModel
-
-        return LearnedRelationModel.load(**options)
-    raise ConfigError(f"unknown relation backend {backend!r} (choose from {', '.join(BACKENDS)})")

@@ -68,16 +68,10 @@ class SemanticMap:
         A floor region weighs ``floor_weight x C_of(Floor)`` times its share of the room's floor, so
         splitting a floor into tiles does not make the floor more likely. Rows are not normalised.
         """
-        known = self.known
-        types = sorted({loc.type for loc in self.locations})
-        room_types = sorted({r.type for r in known.rooms})
-        rel = model.relations(list(targets), types, rooms=room_types)
-        col = {t: j for j, t in enumerate(types)}
-        room_col = {t: j for j, t in enumerate(room_types)}
-        prior = rel.c_of[:, [col[loc.type] for loc in self.locations]].copy()
+        prior = model.prior(list(targets), [loc.type for loc in self.locations],
+                            [loc.room for loc in self.locations],
+                            [r.type for r in self.known.rooms])
         for j, loc in enumerate(self.locations):
-            if loc.room >= 0:
-                prior[:, j] *= rel.c_room[:, room_col[known.rooms[loc.room].type]]
             if loc.type == FLOOR:
                 prior[:, j] *= floor_weight * loc.share
         return prior

@@ -14,7 +14,7 @@ from interpomdp.agents.inter_pomdp.high_level import HighLevelModel, RootBelief,
 from interpomdp.agents.inter_pomdp.low_level import SENSE, GoalField, LowLevelModel, LowState
 from interpomdp.agents.inter_pomdp.mission import Mission
 from interpomdp.errors import ConfigError
-from interpomdp.knowledge.relations import make_relation_model
+from interpomdp.knowledge.registry import make_relation_model
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.maps.semantic import SemanticMap
 from interpomdp.maps.viewpoints import facing
