@@ -1,6 +1,6 @@
 """The baselines on a real ProcTHOR house: the Oracle's tour is a lower bound, every method ends
-its mission with a clean declare inside the step limit, CSG-TL follows its scores, COS-POMDP's
-correlation and belief models."""
+CSG-TL follows its scores, COS-POMDP's correlation and belief models (every method's clean declare
+inside the step limit and its repeatability are in test_contracts.py, over the registry)."""
 
 from __future__ import annotations
 
@@ -25,7 +25,6 @@ SMALL = HOUSES_DIR / "zgao_houses_20_house_1.json"
 pytestmark = pytest.mark.skipif(not SMALL.exists(), reason=f"{HOUSES_DIR} not found")
 
 NO_CORRELATIONS = CorrelationModel({}, {})
-FAST_COS = {"correlations": NO_CORRELATIONS, "num_sims": 40}
 
 
 @pytest.fixture(scope="module")
@@ -45,24 +44,6 @@ def test_oracle_finds_everything_without_collisions_in_the_fewest_steps(grid):
         other = run_episode(grid, method, seed=0).result
         assert other["success"], (method, other["end_reason"])
         assert other["total"]["nav_steps"] >= oracle["total"]["nav_steps"], method
-
-
-@pytest.mark.parametrize("method", ["oracle", "greedy", "random", "csg-tl", "cos-pomdp"])
-def test_every_method_declares_cleanly_within_a_tight_step_limit(grid, method):
-    options = FAST_COS if method == "cos-pomdp" else {}
-    outcome = run_episode(grid, method, seed=1, config=short(60, **options))
-    sim = outcome.simulator
-    assert sim.done and sim.metrics.declared, sim.metrics.end_reason
-    assert sim.metrics.nav_steps + sim.metrics.detections <= 60
-    assert outcome.result["decisions"] > 0
-
-
-@pytest.mark.parametrize("method", ["random", "cos-pomdp"])
-def test_same_seed_same_episode(grid, method):
-    options = FAST_COS if method == "cos-pomdp" else {}
-    a = run_episode(grid, method, seed=2, config=short(300, **options)).result
-    b = run_episode(grid, method, seed=2, config=short(300, **options)).result
-    assert a["targets"] == b["targets"] and a["total"] == b["total"]
 
 
 def test_csg_tl_visits_the_best_scored_candidate_first(grid):

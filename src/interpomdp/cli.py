@@ -21,13 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
-        try:
-            module = importlib.import_module(f"interpomdp.commands.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"interpomdp.commands.{name}":
-                continue  # a command group not built yet
-            raise
-        module.register(sub)
+        importlib.import_module(f"interpomdp.commands.{name}").register(sub)
     return parser
 
 

@@ -15,6 +15,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from interpomdp.world.grid import HEADINGS, FloorPlan
+from interpomdp.world.visibility import DEPTH_M, FOV_DEG
 
 MOVE_AHEAD, TURN_LEFT, TURN_RIGHT = 0, 1, 2
 PRIMITIVES = ("move_ahead", "turn_left", "turn_right")
@@ -74,9 +75,9 @@ class SensorSpec:
     """The camera: a fan of ``fov_deg`` degrees and ``depth_m`` metres; targets count as found when
     detected within ``found_m`` metres."""
 
-    fov_deg: float = 90.0
-    depth_m: float = 2.0
-    found_m: float = 2.0
+    fov_deg: float = FOV_DEG
+    depth_m: float = DEPTH_M
+    found_m: float = DEPTH_M
 
 
 @dataclass(frozen=True, eq=False)

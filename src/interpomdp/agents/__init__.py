@@ -32,6 +32,15 @@ def agent_class(name: str):
         raise
 
 
-def make_agent(name: str, **options):
-    """A fresh agent of method ``name``; ``options`` go to its constructor."""
-    return agent_class(name)(**options)
+def make_agent(name: str, episode=None, **options):
+    """A fresh agent of method ``name``; ``options`` go to its constructor.
+
+    A privileged method (the Oracle) is told ``episode``, the ground truth, by design; every other
+    method sees the world only through the robot it is given.
+    """
+    cls = agent_class(name)
+    if getattr(cls, "privileged", False):
+        if episode is None:
+            raise ConfigError(f"method {name!r} is told the ground truth: give it the episode")
+        options["episode"] = episode
+    return cls(**options)

@@ -16,11 +16,10 @@ import numpy as np
 
 from interpomdp.errors import ConfigError, HouseError
 from interpomdp.world.episode import observable_objects
-from interpomdp.world.grid import HouseGrid
+from interpomdp.world.grid import CELL_M, HouseGrid
 from interpomdp.world.house import House
 from interpomdp.world.procthor import load_house
-
-DEFAULT_DEPTH_M = 2.0  # the simulator's default camera depth
+from interpomdp.world.visibility import DEPTH_M
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -31,7 +30,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     info = sub.add_parser("info", help="rooms, connectivity, furniture, objects, grid size")
     _add_source(info)
     info.add_argument("--json", action="store_true", help="print one JSON object")
-    info.add_argument("--cell", type=float, default=0.25, help="grid cell size, metres")
+    info.add_argument("--cell", type=float, default=CELL_M, help="grid cell size, metres")
     info.set_defaults(func=info_command)
 
     validate = sub.add_parser(
@@ -41,8 +40,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     validate.add_argument("paths", nargs="*", type=Path, metavar="PATH", help="house JSON files")
     validate.add_argument("--generate", type=int, nargs="+", default=[], metavar="SEED",
                           help="generated houses to check as well")
-    validate.add_argument("--cell", type=float, default=0.25, help="grid cell size, metres")
-    validate.add_argument("--depth", type=float, default=DEFAULT_DEPTH_M,
+    validate.add_argument("--cell", type=float, default=CELL_M, help="grid cell size, metres")
+    validate.add_argument("--depth", type=float, default=DEPTH_M,
                           help="camera depth in metres for the observability check")
     validate.add_argument("--strict", action="store_true",
                           help="an object no reachable cell can see makes the house invalid")
@@ -51,7 +50,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     render = sub.add_parser("render", help="draw a top-down picture of a house as PNG")
     _add_source(render)
     render.add_argument("--out", type=Path, required=True, metavar="FILE.png")
-    render.add_argument("--cell", type=float, default=0.25, help="grid cell size, metres")
+    render.add_argument("--cell", type=float, default=CELL_M, help="grid cell size, metres")
     render.set_defaults(func=render_command)
 
 

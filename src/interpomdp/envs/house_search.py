@@ -26,7 +26,9 @@ from interpomdp.robot import (
 from interpomdp.sim.simulator import SimConfig, Simulator, robot_for, sensor_config
 from interpomdp.world.assets import default_assets
 from interpomdp.world.episode import SIM_STREAM, EpisodeConfig, episode_for, seed_stream
+from interpomdp.world.grid import CELL_M
 from interpomdp.world.houses import load_grid
+from interpomdp.world.visibility import DEPTH_M, FOV_DEG
 
 ENV_ID = "interpomdp/HouseSearch-v0"
 
@@ -86,8 +88,8 @@ class HouseSearchEnv(gym.Env):
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 4}
 
     def __init__(self, house: str | Path | None = None, generate: int | None = None,
-                 num_targets: int = 3, fov_deg: float = 90.0, depth_m: float = 2.0,
-                 step_limit: int = 500, clutter: float = 0.02, cell: float = 0.25,
+                 num_targets: int = 3, fov_deg: float = FOV_DEG, depth_m: float = DEPTH_M,
+                 step_limit: int = 500, clutter: float = 0.02, cell: float = CELL_M,
                  render_mode: str | None = None):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ConfigError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")

@@ -25,7 +25,7 @@ from interpomdp.eval.executors import dask_client, run_dask, run_serial
 from interpomdp.eval.runner import RunConfig, run_episode
 from interpomdp.sim.simulator import SimConfig
 from interpomdp.world.episode import EpisodeConfig
-from interpomdp.world.grid import HouseGrid
+from interpomdp.world.grid import CELL_M, HouseGrid
 from interpomdp.world.houses import load_grid
 
 log = logging.getLogger(__name__)
@@ -44,7 +44,7 @@ class BenchConfig:
     trials: int = 5
     num_targets: int = 3
     step_limit: int = 2000
-    cell: float = 0.25
+    cell: float = CELL_M
     methods: tuple[str, ...] = DEFAULT_METHODS
     agent_options: dict = field(default_factory=dict)  # method -> constructor options
 
@@ -147,7 +147,7 @@ def parse_rooms(text: str) -> tuple[int, int]:
 
 
 @functools.lru_cache(maxsize=8)
-def house_grid(ref: str, cell: float = 0.25) -> HouseGrid:
+def house_grid(ref: str, cell: float = CELL_M) -> HouseGrid:
     """The rasterised house of a reference (cached per process: workers reuse it across trials)."""
     if not ref.startswith(GENERATED_PREFIX):
         return load_grid(ref, cell=cell)

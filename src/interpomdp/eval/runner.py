@@ -10,7 +10,7 @@ import logging
 import time
 from dataclasses import dataclass, field, replace
 
-from interpomdp.agents import agent_class
+from interpomdp.agents import agent_class, make_agent
 from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
 from interpomdp.world.episode import (
     AGENT_STREAM,
@@ -20,7 +20,7 @@ from interpomdp.world.episode import (
     episode_for,
     seed_stream,
 )
-from interpomdp.world.grid import HouseGrid
+from interpomdp.world.grid import CELL_M, HouseGrid
 
 log = logging.getLogger(__name__)
 
@@ -31,7 +31,7 @@ class RunConfig:
 
     episode: EpisodeConfig = field(default_factory=EpisodeConfig)
     sim: SimConfig = field(default_factory=SimConfig)
-    cell: float = 0.25
+    cell: float = CELL_M
     agent_options: dict = field(default_factory=dict)
 
     @property
@@ -50,13 +50,10 @@ class EpisodeOutcome:
 def run_episode(grid: HouseGrid, method: str, seed: int = 0, config: RunConfig = RunConfig(),
                 episode: Episode | None = None) -> EpisodeOutcome:
     """Run ``method`` on one seeded episode of ``grid``'s house until it declares or runs out."""
-    cls = agent_class(method)
+    agent_class(method)  # an unknown method fails before any work
     episode = episode if episode is not None else episode_for(grid, seed, config.episode_config)
     sim = Simulator(episode, config.sim, seed_stream(seed, SIM_STREAM))
-    options = dict(config.agent_options)
-    if getattr(cls, "privileged", False):  # the Oracle: told the ground truth, by design
-        options["episode"] = episode
-    agent = cls(**options)
+    agent = make_agent(method, episode, **config.agent_options)
     robot = robot_for(sim)
     t0 = time.perf_counter()
     agent.run(robot, seed_stream(seed, AGENT_STREAM))

@@ -24,7 +24,7 @@ from interpomdp.robot import (
 )
 from interpomdp.sim.metrics import Metrics
 from interpomdp.world.episode import Episode
-from interpomdp.world.visibility import FanSensor
+from interpomdp.world.visibility import DEPTH_M, FOV_DEG, FanSensor
 
 
 class EpisodeOver(InterPOMDPError):
@@ -38,7 +38,7 @@ class SimConfig:
     detect_prob: float = 1.0  # < 1: a noisy detector that misses each visible object with 1 - p
 
 
-def sensor_config(fov_deg: float = 90.0, depth_m: float = 2.0) -> SimConfig:
+def sensor_config(fov_deg: float = FOV_DEG, depth_m: float = DEPTH_M) -> SimConfig:
     """A simulator configuration with a camera of ``fov_deg`` and ``depth_m``, targets found within
     the camera's depth."""
     return SimConfig(sensor=SensorSpec(fov_deg=fov_deg, depth_m=depth_m, found_m=depth_m))

@@ -15,7 +15,7 @@ from scipy import ndimage
 from interpomdp.errors import ConfigError
 from interpomdp.world.grid import HEADINGS, HouseGrid
 from interpomdp.world.house import Item
-from interpomdp.world.visibility import sees
+from interpomdp.world.visibility import DEPTH_M, sees
 
 CLUTTER_TYPES = ("Box", "GarbageCan", "HousePlant", "BasketBall", "Dumbbell", "LaundryHamper",
                  "TeddyBear", "Boots")
@@ -26,7 +26,7 @@ class EpisodeConfig:
     num_targets: int = 3
     target_types: tuple[str, ...] | None = None  # None: drawn from the house's observable objects
     clutter: float = 0.02  # extra one-cell obstacles, as a share of the free floor cells
-    depth_m: float = 2.0  # camera depth, used to keep every target observable
+    depth_m: float = DEPTH_M  # camera depth, used to keep every target observable
     start: str = "random"  # "random" reachable cell and heading, or "house" (metadata.agent)
 
 

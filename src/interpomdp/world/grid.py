@@ -16,6 +16,7 @@ from interpomdp.errors import HouseError
 from interpomdp.world.geometry import points_in_polygon
 from interpomdp.world.house import House
 
+CELL_M = 0.25  # metres: the default grid cell, AI2-THOR's grid
 MAX_CELLS = 4_000_000  # a 500 m x 500 m house at 0.25 m: anything larger is a corrupt file
 FREE, HARD = -1, -2  # visibility codes: furniture cells carry their furniture index (>= 0)
 
@@ -127,7 +128,7 @@ class HouseGrid(FloorPlan):
     object_cells: np.ndarray | None = None  # (n_objects, 2) int (row, col) of each small object
 
     @classmethod
-    def from_house(cls, house: House, cell: float = 0.25) -> HouseGrid:
+    def from_house(cls, house: House, cell: float = CELL_M) -> HouseGrid:
         if not 0.05 <= cell <= 1.0:
             raise HouseError(f"{house.name}: grid cell size {cell} m out of range [0.05, 1.0]")
         x0, z0, x1, z1 = house.bounds()

@@ -5,12 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 
 from interpomdp.errors import ConfigError
-from interpomdp.world.grid import HouseGrid
+from interpomdp.world.grid import CELL_M, HouseGrid
 from interpomdp.world.procthor import load_house
 
 
 def load_grid(house: str | Path | None = None, generate: int | None = None,
-              cell: float = 0.25) -> HouseGrid:
+              cell: float = CELL_M) -> HouseGrid:
     """The rasterised house: a ProcTHOR JSON path, a generator seed, or (neither) the default house."""
     if house is not None and generate is not None:
         raise ConfigError("give a house file or a generator seed, not both")

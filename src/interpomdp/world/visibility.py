@@ -14,6 +14,7 @@ import numpy as np
 from interpomdp.world.grid import FREE, HARD, HEADINGS
 
 STEP = 0.5  # ray sampling step, in cells
+FOV_DEG, DEPTH_M = 90.0, 2.0  # the camera's default field of view and depth (the paper's)
 
 
 def visible_along(codes_on_rays: np.ndarray) -> np.ndarray:
@@ -44,7 +45,7 @@ class FanSensor:
     within: np.ndarray  # (8, rays, samples) bool: the sample's cell is within the depth
 
     @classmethod
-    def make(cls, fov_deg: float = 90.0, depth_cells: float = 8.0) -> FanSensor:
+    def make(cls, fov_deg: float = FOV_DEG, depth_cells: float = 8.0) -> FanSensor:
         if not 0 < fov_deg <= 360:
             raise ValueError(f"field of view {fov_deg} deg out of range (0, 360]")
         if depth_cells < 1:

@@ -5,9 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from interpomdp.errors import ConfigError
+from interpomdp.world.grid import CELL_M
+from interpomdp.world.visibility import DEPTH_M
 
-UNIT = 0.25  # metres: the layout lattice, equal to the default grid cell
-CAMERA_DEPTH = 2.0  # metres: every small object is seen from a reachable cell within this range
+UNIT = CELL_M  # metres: the layout lattice, the default grid cell
+CAMERA_DEPTH = DEPTH_M  # metres: every small object is seen from a reachable cell within this range
 
 
 @dataclass(frozen=True)
