@@ -12,7 +12,7 @@ from house_fixtures import REPO, TRAIN_1, hand_episode, requires_real_houses, tw
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.robot import KnownMap, Robot, SensorSpec
 from interpomdp.sim.simulator import EpisodeOver, SimConfig, Simulator, robot_for
-from interpomdp.world.episode import Episode, EpisodeConfig, episode_for
+from interpomdp.world.episode import SIM_STREAM, Episode, EpisodeConfig, episode_for, seed_stream
 from interpomdp.world.grid import FloorPlan, HouseGrid
 from interpomdp.world.house import House
 from interpomdp.world.houses import load_grid
@@ -236,7 +236,7 @@ def _episode_bytes(ep: Episode) -> tuple:
 
 
 def _replay(ep: Episode, seed: int) -> list:
-    sim = Simulator(ep, SimConfig(detect_prob=0.7), np.random.default_rng([seed, 2]))
+    sim = Simulator(ep, SimConfig(detect_prob=0.7), seed_stream(seed, SIM_STREAM))
     robot = robot_for(sim)
     record = []
     for k in range(60):

@@ -9,8 +9,10 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 from interpomdp.agents import agent_class, make_agent
+from interpomdp.eval.trace import TraceRecorder
 from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
 from interpomdp.world.episode import (
     AGENT_STREAM,
@@ -45,21 +47,34 @@ class EpisodeOutcome:
     result: dict  # the JSON record of ``interpomdp run --json``
     simulator: Simulator
     agent: object
+    trace: TraceRecorder | None = None  # what was recorded, when a trace was asked for
 
 
 def run_episode(grid: HouseGrid, method: str, seed: int = 0, config: RunConfig = RunConfig(),
-                episode: Episode | None = None) -> EpisodeOutcome:
-    """Run ``method`` on one seeded episode of ``grid``'s house until it declares or runs out."""
+                episode: Episode | None = None,
+                trace: str | Path | TraceRecorder | None = None) -> EpisodeOutcome:
+    """Run ``method`` on one seeded episode of ``grid``'s house until it declares or runs out;
+    with ``trace`` (a file, or a recorder), record the episode's trace (:mod:`interpomdp.eval.trace`)."""
     agent_class(method)  # an unknown method fails before any work
     episode = episode if episode is not None else episode_for(grid, seed, config.episode_config)
     sim = Simulator(episode, config.sim, seed_stream(seed, SIM_STREAM))
     agent = make_agent(method, episode, **config.agent_options)
     robot = robot_for(sim)
+    recorder = trace if isinstance(trace, TraceRecorder) or trace is None else TraceRecorder(trace)
+    if recorder is not None:
+        recorder.start(sim, method, seed)
+        robot = recorder.wrap(robot)
+        recorder.watch(agent)
     t0 = time.perf_counter()
-    agent.run(robot, seed_stream(seed, AGENT_STREAM))
-    if not sim.done:
-        log.warning("%s returned without declaring; declaring for it", method)
-        sim.declare()
+    try:
+        agent.run(robot, seed_stream(seed, AGENT_STREAM))
+        if not sim.done:
+            log.warning("%s returned without declaring; declaring for it", method)
+            robot.declare()
+    except BaseException:
+        if recorder is not None:
+            recorder.close()
+        raise
     wall = time.perf_counter() - t0
     m = sim.metrics.as_dict()
     stats = agent.stats
@@ -76,4 +91,6 @@ def run_episode(grid: HouseGrid, method: str, seed: int = 0, config: RunConfig =
         "decisions": stats.decisions,
         "median_latency_s": {k: round(v, 5) for k, v in stats.median_latency().items()},
     }
-    return EpisodeOutcome(result, sim, agent)
+    if recorder is not None:
+        recorder.finish(result)
+    return EpisodeOutcome(result, sim, agent, recorder)
