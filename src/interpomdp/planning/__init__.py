@@ -1,7 +1,11 @@
 """The generic POUCT / POMCP engine: models, options, planners (Python and numba-compiled).
 
-The compiled planner (``TabularHooks``, ``TabularPOUCT``) is imported on first use, so that agents on
-the Python path do not pay for importing numba.
+Every agent of the package plans on the Python path (``POUCT``, ``POMCP``): their models change with
+every decision and their budgets are small. The compiled planner (``TabularPOMDP``, ``TabularHooks``,
+``TabularPOUCT``) is for small fixed POMDPs a user writes down as arrays once and searches many times
+(Tiger, RockSample: ``benchmarks/engine.py``), and holds the Python path to the same results in the
+tests; docs/engine.md says why no agent uses it. It is imported on first use, so that the agents do
+not pay for importing numba.
 """
 
 from typing import Any
