@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import importlib
 
-from interpomdp.errors import ConfigError
+from interpomdp.errors import ConfigError, did_you_mean
 from interpomdp.knowledge.relations import RelationModel
 
 # name -> "module:factory"; imported lazily so optional dependencies (torch for ``learned``) stay optional
@@ -23,8 +23,9 @@ def make_relation_model(backend: str = "commonsense", **options) -> RelationMode
     checkpoint).
     """
     if backend not in RELATION_MODELS:
-        raise ConfigError(f"unknown relation backend {backend!r} "
-                          f"(choose from {', '.join(RELATION_MODELS)})")
+        raise ConfigError(f"unknown relation backend {backend!r}"
+                          f"{did_you_mean(backend, RELATION_MODELS)}; "
+                          f"choose from {', '.join(RELATION_MODELS)}")
     module, name = RELATION_MODELS[backend].split(":")
     factory = importlib.import_module(module)
     for part in name.split("."):
