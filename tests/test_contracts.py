@@ -68,7 +68,7 @@ def _backend_options(name: str) -> dict:
                                     max_retries=0, cache_path=None)}
     if name == "learned":
         pytest.importorskip("torch_geometric")
-        from interpomdp.agents.csg_tl import SHIPPED_MODEL
+        from interpomdp.knowledge.learned import SHIPPED_MODEL
 
         return {"path": SHIPPED_MODEL}
     return {}
