@@ -21,9 +21,10 @@ from scipy import ndimage
 
 from interpomdp.agents.visiting import LocationVisitor
 from interpomdp.knowledge.learned import MODEL_ENV, SHIPPED_MODEL
-from interpomdp.knowledge.relations import RelationModel, make_relation_model
+from interpomdp.knowledge.registry import make_relation_model
+from interpomdp.knowledge.relations import RelationModel
 from interpomdp.maps.semantic import SemanticMap
-from interpomdp.sim.robot import KnownMap
+from interpomdp.robot import KnownMap
 from interpomdp.world.house import Connection, House, Item, Room
 
 log = logging.getLogger(__name__)
