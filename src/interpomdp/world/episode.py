@@ -1,7 +1,8 @@
 """One search mission's ground truth: a rasterised house, seeded clutter, the targets and a start pose.
 
 Everything here is drawn from one ``numpy.random.Generator``, so a (house, seed) pair fixes the episode
-for every method that is compared on it.
+for every method that is compared on it. A run's seed has three streams (:func:`seed_stream`): the
+episode, the agent and the simulator's noise each draw from their own.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from scipy import ndimage
 from interpomdp.errors import ConfigError, did_you_mean
 from interpomdp.world.grid import HEADINGS, HouseGrid
 from interpomdp.world.house import Item
-from interpomdp.world.visibility import sees
+from interpomdp.world.visibility import DEPTH_M, sees
 
 CLUTTER_TYPES = ("Box", "GarbageCan", "HousePlant", "BasketBall", "Dumbbell", "LaundryHamper",
                  "TeddyBear", "Boots")
@@ -25,7 +26,7 @@ class EpisodeConfig:
     num_targets: int = 3
     target_types: tuple[str, ...] | None = None  # None: drawn from the house's observable objects
     clutter: float = 0.02  # extra one-cell obstacles, as a share of the free floor cells
-    depth_m: float = 2.0  # camera depth, used to keep every target observable
+    depth_m: float = DEPTH_M  # camera depth, used to keep every target observable
     start: str = "random"  # "random" reachable cell and heading, or "house" (metadata.agent)
 
 
@@ -162,3 +163,17 @@ def _still_connected(grid: HouseGrid, passable: np.ndarray, reachable: np.ndarra
         return True
     labels, _ = grid.components(passable & reachable)
     return len({labels[a, b] for a, b in ring}) == 1
+
+
+EPISODE_STREAM, AGENT_STREAM, SIM_STREAM = 0, 1, 2  # the streams of a run's seed
+
+
+def seed_stream(seed: int, stream: int) -> np.random.Generator:
+    """The Generator of one stream of a run's seed (``EPISODE_STREAM``, ``AGENT_STREAM``,
+    ``SIM_STREAM``), so a method's own draws never shift the episode another method meets."""
+    return np.random.default_rng([seed, stream])
+
+
+def episode_for(grid: HouseGrid, seed: int, config: EpisodeConfig = EpisodeConfig()) -> Episode:
+    """The episode of ``seed`` in ``grid``'s house: the same for every method given that seed."""
+    return make_episode(grid, seed_stream(seed, EPISODE_STREAM), config, seed=seed)

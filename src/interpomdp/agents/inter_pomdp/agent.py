@@ -14,14 +14,14 @@ from interpomdp.agents.inter_pomdp.high_level import HighLevelModel, RootBelief,
 from interpomdp.agents.inter_pomdp.low_level import SENSE, GoalField, LowLevelModel, LowState
 from interpomdp.agents.inter_pomdp.mission import Mission
 from interpomdp.errors import ConfigError
-from interpomdp.knowledge.relations import make_relation_model
+from interpomdp.knowledge.registry import make_relation_model
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.maps.semantic import SemanticMap
 from interpomdp.maps.viewpoints import facing
 from interpomdp.planning.model import SearchHooks
 from interpomdp.planning.options import PlannerOptions
 from interpomdp.planning.pouct import POMCP, POUCT
-from interpomdp.sim.robot import TURN_LEFT, Observation, Robot
+from interpomdp.robot import TURN_LEFT, Observation, Robot
 
 log = logging.getLogger(__name__)
 
