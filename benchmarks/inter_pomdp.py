@@ -1,4 +1,4 @@
-"""Inter-POMDP's quality and speed targets (issue 5), printed as one JSON object a line.
+"""Inter-POMDP's quality and speed targets, printed as one JSON object a line.
 
 - every house in ../shared/procthor/houses/ and the default house, 3 targets, seeds 0-4: success rate
   and mean navigation steps against the Oracle's (target: >= 95% success, <= 2x the Oracle's steps);
@@ -24,7 +24,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from interpomdp.agents.inter_pomdp.agent import InterPOMDPOptions
-from interpomdp.eval.runner import RunConfig, load_grid, run_episode
+from interpomdp.eval.runner import RunConfig, run_episode
+from interpomdp.world.houses import load_grid
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "procthor" / "houses"
 ABLATIONS = {

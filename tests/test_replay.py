@@ -15,8 +15,9 @@ from PIL import Image
 from browser import Chromium, find_chromium
 from interpomdp.cli import main
 from interpomdp.errors import ConfigError
-from interpomdp.eval.runner import load_grid, run_episode
+from interpomdp.eval.runner import run_episode
 from interpomdp.eval.trace import read_trace, unpack
+from interpomdp.world.houses import load_grid
 
 
 @pytest.fixture(scope="module")

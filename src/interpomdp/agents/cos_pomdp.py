@@ -73,14 +73,21 @@ from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.planning import POUCT, PlannerOptions
 from interpomdp.planning.compiled import TabularHooks, TabularPOUCT
 from interpomdp.planning.tabular import TabularPOMDP
-from interpomdp.sim.robot import MOVE_AHEAD, TURN_LEFT, TURN_RIGHT, Observation, Robot
+from interpomdp.robot import (
+    MOVE_AHEAD,
+    REWARD_ACTION,
+    TURN_LEFT,
+    TURN_RIGHT,
+    Observation,
+    Robot,
+    declare_reward,
+)
 from interpomdp.world.grid import HEADINGS
 from interpomdp.world.visibility import FanSensor
 
 log = logging.getLogger(__name__)
 
-DONE_REWARD = 100.0  # COS-POMDP's Done: +100 when the target is in view, else -100
-STEP_COST = 1.0
+STEP_COST = -REWARD_ACTION  # COS-POMDP's step cost; its Done earns ``declare_reward``
 
 
 @dataclass(frozen=True)
@@ -314,7 +321,7 @@ class TopoPOMDP:
         next_state[:-1, self.stay] = self.state(node, cls, sees[cls, node])
         reward[:-1, self.stay] = -STEP_COST
         next_state[:-1, self.done] = self.terminal_state
-        reward[:-1, self.done] = np.where(view == 1, DONE_REWARD, -DONE_REWARD)
+        reward[:-1, self.done] = np.where(view == 1, declare_reward(True), declare_reward(False))
         legal[-1, :] = True
         reward = np.where(np.isfinite(reward), reward, -1e3)  # illegal moves only
         observation = np.zeros((n_actions, n_states), np.int64)
@@ -394,7 +401,7 @@ class LocalModel:
         r, c, h, target = state
         if action == self.done:
             ok = self._sees(r, c, h, target)
-            return state, 0, DONE_REWARD if ok else -DONE_REWARD, True
+            return state, 0, declare_reward(ok), True
         if action == MOVE_AHEAD:
             r, c = self._ahead(r, c, h) or (r, c)
         else:

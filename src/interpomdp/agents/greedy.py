@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from interpomdp.agents.visiting import LocationVisitor
-from interpomdp.knowledge.relations import make_relation_model
+from interpomdp.knowledge.registry import make_relation_model
 
 LOOK_COST = 3.0  # steps to look once on arrival: a turn or two and the Sense
 

@@ -28,7 +28,7 @@ from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.maps.semantic import FLOOR_TILE, SemanticMap
 from interpomdp.maps.vantage import VantagePoints
 from interpomdp.maps.viewpoints import facing, viewpoints
-from interpomdp.sim.robot import Observation, Robot
+from interpomdp.robot import Observation, Robot
 
 log = logging.getLogger(__name__)
 

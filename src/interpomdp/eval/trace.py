@@ -7,7 +7,7 @@ and for a Sense what was seen and detected) and, before each high-level decision
 over where the missing targets are (``"kind": "decision"``). The last line is the episode's result
 (``"kind": "result"``, the record of ``interpomdp run --json``).
 
-The recorder sees only what every agent shares: it wraps the :class:`~interpomdp.sim.robot.Robot`
+The recorder sees only what every agent shares: it wraps the :class:`~interpomdp.robot.Robot`
 the agent drives and hooks :attr:`~interpomdp.agents.base.AgentStats.on_decision`, asking the agent
 for :meth:`~interpomdp.agents.base.Agent.belief_heatmap`.
 """
@@ -22,7 +22,7 @@ from typing import IO, NamedTuple
 import numpy as np
 
 from interpomdp.errors import ConfigError
-from interpomdp.sim.robot import KnownMap, MoveResult, Observation, Pose
+from interpomdp.robot import KnownMap, MoveResult, Observation, Pose
 
 TRACE_FORMAT = 1
 KINDS = {"free": 1, "wall": 2, "opening": 3, "furniture": 4, "obstacle": 5}  # the header's ``kind`` layer
@@ -157,7 +157,7 @@ class TraceRecorder:
 
 
 class TracingRobot:
-    """A :class:`~interpomdp.sim.robot.Robot` that passes every call on and records the actions."""
+    """A :class:`~interpomdp.robot.Robot` that passes every call on and records the actions."""
 
     def __init__(self, robot, recorder: TraceRecorder):
         self._robot = robot

@@ -14,7 +14,7 @@ from interpomdp.maps.navigation import NavGraph
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.maps.semantic import SemanticMap
 from interpomdp.maps.vantage import TRAVEL_SCALE, VantagePoints
-from interpomdp.sim.robot import Robot
+from interpomdp.robot import Robot
 
 
 @dataclass

@@ -15,9 +15,21 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from interpomdp.world.grid import HEADINGS, FloorPlan
+from interpomdp.world.visibility import DEPTH_M, FOV_DEG
 
 MOVE_AHEAD, TURN_LEFT, TURN_RIGHT = 0, 1, 2
 PRIMITIVES = ("move_ahead", "turn_left", "turn_right")
+
+# The paper's reward model, which every planner and the Gymnasium environment score with.
+REWARD_DECLARE_SUCCESS = 100.0  # Declare once every target is found
+REWARD_DECLARE_FAILURE = -100.0  # Declare with a target missing
+REWARD_ACTION = -1.0  # each Navigate (each primitive, each Sense at the primitive level)
+REWARD_COLLISION = -10.0  # each collision with an obstacle
+
+
+def declare_reward(success: bool) -> float:
+    """The reward of a Declare."""
+    return REWARD_DECLARE_SUCCESS if success else REWARD_DECLARE_FAILURE
 
 
 @dataclass(frozen=True)
@@ -63,9 +75,9 @@ class SensorSpec:
     """The camera: a fan of ``fov_deg`` degrees and ``depth_m`` metres; targets count as found when
     detected within ``found_m`` metres."""
 
-    fov_deg: float = 90.0
-    depth_m: float = 2.0
-    found_m: float = 2.0
+    fov_deg: float = FOV_DEG
+    depth_m: float = DEPTH_M
+    found_m: float = DEPTH_M
 
 
 @dataclass(frozen=True, eq=False)
