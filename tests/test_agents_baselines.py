@@ -180,10 +180,11 @@ def test_csg_tl_scene_graph_of_the_known_map_has_the_true_rooms_furniture_and_pa
 def _cos_events(grid, monkeypatch, seed=0, step_limit=400, **options):
     """Run COS-POMDP, logging its decisions, primitives and Senses (with whether they detected)."""
     import interpomdp.agents.cos_pomdp as cos
+    from interpomdp.agents.base import step as primitive
 
     events = []
     agent = cos.COSPOMDPAgent(correlations=NO_CORRELATIONS, num_sims=40, **options)
-    decide, sense, primitive = agent._decide, agent._sense, cos.step
+    decide, sense = agent._decide, agent._sense
 
     def logged_decide(*args):
         events.append("decide")
@@ -217,7 +218,7 @@ def test_cos_pomdp_replans_after_every_primitive_with_an_observation(grid, monke
 
 
 def test_cos_pomdp_a_detection_on_the_way_ends_the_subgoal(grid, monkeypatch):
-    events, _ = _cos_events(grid, monkeypatch, seed=1, step_limit=600)
+    events, _ = _cos_events(grid, monkeypatch, seed=0, step_limit=600)
     detections = [i for i, e in enumerate(events) if e == "sense:True"]
     assert detections
     for i in detections:

@@ -3,6 +3,7 @@ of its mission, and the bookkeeping every agent shares (timings, executing primi
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable
@@ -11,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from interpomdp.errors import ConfigError
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.robot import MOVE_AHEAD, TURN_LEFT, MoveResult, Robot
 
@@ -40,6 +42,17 @@ class AgentStats:
 
     def median_latency(self) -> dict[str, float]:
         return {k: float(np.median(v)) for k, v in self.latencies.items() if v}
+
+
+def with_overrides(options, overrides: dict, method: str):
+    """A copy of the frozen options dataclass ``options`` with ``overrides`` (field -> value); an
+    unknown field is a :class:`ConfigError` naming the known ones."""
+    known = {f.name for f in dataclasses.fields(options)}
+    bad = sorted(set(overrides) - known)
+    if bad:
+        raise ConfigError(f"unknown {method} option(s) {', '.join(bad)}; "
+                          f"known: {', '.join(sorted(known))}")
+    return dataclasses.replace(options, **overrides)
 
 
 class Agent(ABC):

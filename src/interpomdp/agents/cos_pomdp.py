@@ -56,7 +56,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
@@ -64,10 +64,9 @@ from scipy.signal import fftconvolve
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components, shortest_path
 
-from interpomdp.agents.base import Agent, step
+from interpomdp.agents.base import Agent, step, with_overrides
 from interpomdp.agents.visiting import Driver
 from interpomdp.belief.histogram import HistogramBelief
-from interpomdp.errors import ConfigError
 from interpomdp.knowledge.correlations import CLOSE_M, CorrelationModel, default_correlations
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.planning import POUCT, PlannerOptions
@@ -87,6 +86,7 @@ from interpomdp.world.visibility import FanSensor
 
 log = logging.getLogger(__name__)
 
+MAX_STUCK = 3  # unreachable places picked in a row before a target is given up
 STEP_COST = -REWARD_ACTION  # COS-POMDP's step cost; its Done earns ``declare_reward``
 
 
@@ -465,15 +465,9 @@ class COSPOMDPAgent(Agent):
     def __init__(self, options: COSPOMDPOptions | None = None,
                  correlations: CorrelationModel | None = None, **overrides):
         super().__init__()
-        options = options or COSPOMDPOptions()
-        known = {f.name for f in fields(COSPOMDPOptions)}
-        bad = sorted(set(overrides) - known)
-        if bad:
-            raise ConfigError(f"unknown cos-pomdp option(s) {', '.join(bad)}; "
-                              f"known: {', '.join(sorted(known))}")
         if "degree" in overrides:
             overrides["degree"] = tuple(overrides["degree"])
-        self.options = replace(options, **overrides)
+        self.options = with_overrides(options or COSPOMDPOptions(), overrides, self.name)
         self.options.planner  # noqa: B018 - validates the planner settings now
         self.correlations = correlations
         self._mission: _Mission | None = None
@@ -538,6 +532,7 @@ class COSPOMDPAgent(Agent):
         top = _Topo()
         subgoal: _Subgoal | None = None
         planned_at = -1  # the belief's version at the last decision
+        stuck = 0  # places found unreachable since the last primitive
         while target not in robot.found and not robot.done and driver.affordable(0) \
                 and start - robot.steps_left < limit:
             if subgoal is None or opts.replan_every_primitive or belief.version != planned_at:
@@ -567,7 +562,12 @@ class COSPOMDPAgent(Agent):
             else:
                 if not subgoal.path:
                     subgoal.path = driver.nav.plan(robot.pose, subgoal.goal)
-                    if subgoal.path is None or not driver.affordable(len(subgoal.path)):
+                    if subgoal.path is not None and not driver.affordable(len(subgoal.path)):
+                        return  # the steps left cannot take it there
+                    if subgoal.path is None:
+                        stuck += 1
+                        if stuck > MAX_STUCK:
+                            return  # every place it picks is cut off
                         top.graph = subgoal = None  # unreachable now: resample
                         continue
                     if not subgoal.path:  # already there
@@ -576,6 +576,7 @@ class COSPOMDPAgent(Agent):
                         continue
                 primitive = subgoal.path.pop(0)
             result = step(robot, primitive, driver.occupancy)
+            stuck = 0
             if subgoal is None:
                 continue
             if result.collided:

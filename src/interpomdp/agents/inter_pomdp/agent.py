@@ -4,11 +4,11 @@ beliefs and all maps, repeat until every target is found, then Declare."""
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from interpomdp.agents.base import Agent, step
+from interpomdp.agents.base import Agent, step, with_overrides
 from interpomdp.agents.inter_pomdp.beliefs import ObstacleBelief, TargetBeliefs
 from interpomdp.agents.inter_pomdp.high_level import HighLevelModel, RootBelief, high_level_costs
 from interpomdp.agents.inter_pomdp.low_level import SENSE, GoalField, LowLevelModel, LowState
@@ -59,13 +59,7 @@ class InterPOMDPAgent(Agent):
 
     def __init__(self, options: InterPOMDPOptions | None = None, **overrides):
         super().__init__()
-        options = options or InterPOMDPOptions()
-        known = {f.name for f in fields(InterPOMDPOptions)}
-        bad = sorted(set(overrides) - known)
-        if bad:
-            raise ConfigError(f"unknown inter-pomdp option(s) {', '.join(bad)}; "
-                              f"known: {', '.join(sorted(known))}")
-        self.options = replace(options, **overrides)
+        self.options = with_overrides(options or InterPOMDPOptions(), overrides, self.name)
         self.relation_model = make_relation_model(self.options.relations)
         self._mission: Mission | None = None
         # per Navigate of the last mission: (location, cost the high level planned with, primitives)
