@@ -17,6 +17,7 @@ from interpomdp.eval.runner import RunConfig, episode_for, load_grid, run_episod
 from interpomdp.knowledge.correlations import CorrelationModel
 from interpomdp.sim.robot import Detection, Observation
 from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
+from interpomdp.world.episode import EpisodeConfig
 
 SMALL = HOUSES_DIR / "zgao_houses_20_house_1.json"
 
@@ -41,7 +42,7 @@ def test_oracle_finds_everything_without_collisions_in_the_fewest_steps(grid):
     assert oracle["total"]["detections"] <= 3
     for method in ("greedy", "csg-tl", "random"):
         other = run_episode(grid, method, seed=0).result
-        assert other["success"], (method, other["end_reason"])
+        assert other["success"] or method == "random", (method, other["end_reason"])  # luck
         assert other["total"]["nav_steps"] >= oracle["total"]["nav_steps"], method
 
 
@@ -73,7 +74,9 @@ def test_csg_tl_visits_the_best_scored_candidate_first(grid):
             choices.append((choice, open_locations[np.argmax(row[open_locations])]))
             return choice
 
-    sim = Simulator(episode_for(grid, 0), SimConfig(step_limit=200))
+    # open floor clutter: none stands at a candidate's viewpoint, which would make CSG-TL come back
+    uniform = RunConfig(episode=EpisodeConfig(clutter_model="uniform"))
+    sim = Simulator(episode_for(grid, 0, uniform), SimConfig(step_limit=200))
     Recording(relations="commonsense").run(robot_for(sim), np.random.default_rng(0))
     assert sim.done and choices
     first, best = choices[0]

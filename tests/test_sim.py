@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from house_fixtures import REPO, TRAIN_1, hand_episode, requires_real_houses, two_room_house
+from interpomdp.errors import ConfigError
 from interpomdp.eval.runner import RunConfig, episode_for, load_grid
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.sim.robot import KnownMap, Robot, SensorSpec
@@ -259,6 +260,43 @@ def test_the_same_seed_gives_the_same_episode_byte_for_byte(grid, source):
     assert _replay(a, 11) == _replay(b, 11)
     others = [_episode_bytes(episode_for(g, s, config)) for s in (12, 13, 14)]
     assert any(o != _episode_bytes(a) for o in others)
+
+
+@requires_real_houses
+def test_placed_clutter_keeps_doors_clear_and_stands_beside_furniture_and_walls():
+    from scipy import ndimage
+
+    from interpomdp.world.clutter import DOOR_CLEAR, clutter_prior
+
+    g = load_grid(TRAIN_1)
+    ring = np.ones((3, 3), bool)
+    beside = ndimage.binary_dilation((g.furniture >= 0) | g.wall | (g.room < 0), ring)
+    doors = ndimage.binary_dilation(g.opening, iterations=DOOR_CLEAR)
+    placed, chairs = [], 0
+    for seed in range(4):
+        e = episode_for(g, seed)
+        extra = e.obstacles[len(g.house.obstacles):]
+        cells = np.argwhere(e.obstacle >= len(g.house.obstacles))
+        assert len(cells) == round(0.02 * g.check_connected(g.free & (g.obstacle < 0)).sum())
+        assert not doors[cells[:, 0], cells[:, 1]].any()
+        placed.extend(beside[cells[:, 0], cells[:, 1]])
+        chairs += sum(o.type == "Chair" for o in extra)
+    free_beside = (beside & g.free & ~doors).sum() / (g.free & ~doors).sum()
+    assert np.mean(placed) > 0.7 > free_beside  # most pieces beside something, unlike the floor
+    assert chairs > 0  # train_1 has tables
+    prior = clutter_prior(g, 0.02)
+    assert prior.sum() == pytest.approx(0.02 * g.free.sum())
+    assert prior[beside & g.free].mean() > 3 * prior[~beside & g.free & ~doors].mean()
+
+
+def test_uniform_clutter_is_the_older_model_and_a_bad_model_is_refused(grid):
+    config = RunConfig(episode=EpisodeConfig(num_targets=1, clutter_model="uniform"))
+    e = episode_for(grid, 3, config)
+    near_door = np.argwhere(grid.opening)
+    assert (e.obstacle >= 0).sum() >= (grid.obstacle >= 0).sum()
+    assert near_door.size == 0 or not (e.obstacle[grid.opening] >= len(grid.house.obstacles)).any()
+    with pytest.raises(ConfigError, match="clutter_model"):
+        episode_for(grid, 3, RunConfig(episode=EpisodeConfig(num_targets=1, clutter_model="x")))
 
 
 # -- no ground truth through the robot interface ---------------------------------------------------

@@ -2,6 +2,11 @@
 
 Everything here is drawn from one ``numpy.random.Generator``, so a (house, seed) pair fixes the episode
 for every method that is compared on it.
+
+The clutter (``EpisodeConfig.clutter_model``, shared by every method) follows
+:mod:`interpomdp.world.clutter`: ``clutter`` x the free floor cells get one-cell floor objects (boxes,
+bins, plants, toys, boots; a chair where the cell is beside a table or desk), beside furniture, along
+walls, a few on the open floor, none at doors and none cutting a room off.
 """
 
 from __future__ import annotations
@@ -12,12 +17,14 @@ import numpy as np
 from scipy import ndimage
 
 from interpomdp.errors import ConfigError
+from interpomdp.world.clutter import clutter_prior, placement_masks
 from interpomdp.world.grid import HEADINGS, HouseGrid
 from interpomdp.world.house import Item
 from interpomdp.world.visibility import sees
 
 CLUTTER_TYPES = ("Box", "GarbageCan", "HousePlant", "BasketBall", "Dumbbell", "LaundryHamper",
                  "TeddyBear", "Boots")
+SEATED = ("DiningTable", "Desk", "CoffeeTable")  # furniture a chair beside it is pulled up to
 
 
 @dataclass(frozen=True)
@@ -25,6 +32,7 @@ class EpisodeConfig:
     num_targets: int = 3
     target_types: tuple[str, ...] | None = None  # None: drawn from the house's observable objects
     clutter: float = 0.02  # extra one-cell obstacles, as a share of the free floor cells
+    clutter_model: str = "placed"  # one of world.clutter.CLUTTER_MODELS
     depth_m: float = 2.0  # camera depth, used to keep every target observable
     start: str = "random"  # "random" reachable cell and heading, or "house" (metadata.agent)
 
@@ -77,19 +85,20 @@ def make_episode(grid: HouseGrid, rng: np.random.Generator, config: EpisodeConfi
     obstacles = list(house.obstacles)
     reachable = grid.check_connected(grid.free & (obstacle < 0))
 
-    # clutter, one cell each, never on a passage and never cutting a room off
-    spots = np.argwhere(reachable & ~_near(grid.opening, 1))
     want = round(config.clutter * float(reachable.sum()))
-    for r, c in spots[rng.permutation(len(spots))]:
+    for r, c, kind in _clutter_spots(grid, reachable, config.clutter_model, config.clutter, rng):
         if want == 0:
             break
+        if not reachable[r, c]:
+            continue
         trial = obstacle.copy()
         trial[r, c] = len(obstacles)
         passable = grid.free & (trial < 0)
         if not _still_connected(grid, passable, reachable, (r, c)):
             continue
         x, z = grid.geometry.to_world(r, c)
-        obstacles.append(Item(f"Clutter|{len(obstacles)}", str(rng.choice(CLUTTER_TYPES)), "",
+        kind = kind if kind else str(rng.choice(CLUTTER_TYPES))
+        obstacles.append(Item(f"Clutter|{len(obstacles)}", kind, "",
                               grid.room_ids[grid.room[r, c]], (x, z),
                               (grid.geometry.cell, grid.geometry.cell)))
         obstacle = trial
@@ -107,6 +116,28 @@ def make_episode(grid: HouseGrid, rng: np.random.Generator, config: EpisodeConfi
 
     start = _start_pose(grid, reachable, config, rng)
     return Episode(grid, tuple(obstacles), obstacle, targets, target_objects, start, seed)
+
+
+def _clutter_spots(grid: HouseGrid, reachable: np.ndarray, model: str, density: float,
+                   rng: np.random.Generator):
+    """Cells to try for clutter pieces, in order: ``(row, col, type or "")`` ("" draws a type).
+
+    "placed": a weighted random order (Efraimidis-Spirakis keys) by :func:`clutter_prior`, so the
+    pieces land where the prior expects them; a chair where the cell is beside a table or desk.
+    "uniform": a plain random order over the cells clear of doors.
+    """
+    if model == "uniform":
+        spots = np.argwhere(reachable & placement_masks(grid, model)["open"])
+        for r, c in spots[rng.permutation(len(spots))]:
+            yield int(r), int(c), ""
+        return
+    weight = clutter_prior(grid, max(density, 1e-3), model) * reachable
+    spots = np.argwhere(weight > 0)
+    keys = rng.exponential(size=len(spots)) / weight[spots[:, 0], spots[:, 1]]
+    seated = [i for i, f in enumerate(grid.house.furniture) if f.type in SEATED]
+    at_table = ndimage.binary_dilation(np.isin(grid.furniture, seated), np.ones((3, 3), bool))
+    for r, c in spots[np.argsort(keys, kind="stable")]:
+        yield int(r), int(c), "Chair" if at_table[r, c] else ""
 
 
 def _choose_targets(house, by_type: dict[str, list[int]], config: EpisodeConfig,
