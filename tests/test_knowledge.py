@@ -226,3 +226,20 @@ def test_models_pickle_for_worker_processes(model):
     llm._http()
     assert pickle.loads(pickle.dumps(llm)).config.model == "gpt-4o"
     llm.close()
+
+
+def test_procthor_tables_backend_reads_the_placement_tables_and_is_never_the_default():
+    from interpomdp.agents.inter_pomdp import InterPOMDPOptions
+    from interpomdp.knowledge.procthor_tables import UNLIKELY
+
+    tables = make_relation_model("procthor-tables")
+    rel = tables.relations(["Apple", "Plunger", "NoSuchThing"], ["Fridge", "Toilet", FLOOR],
+                           ["Bread"], ["Kitchen", "Bathroom"])
+    receptacles = default_assets().receptacles()
+    best = max(v["p"] for spawns in receptacles.values() for t, v in spawns.items() if t == "Apple")
+    assert rel.c_of[0, 0] == pytest.approx(receptacles["Fridge"]["Apple"]["p"] / best)
+    assert rel.c_of[1, 2] == 1.0 > rel.c_of[1, 1]  # ProcTHOR puts plungers on floors
+    assert rel.c_room[0, 0] > rel.c_room[0, 1]
+    assert np.all(rel.c_of[2] == UNLIKELY) and np.all(rel.c_room[2] == UNLIKELY)
+    assert rel.c_oo[0, 0] > UNLIKELY  # apples and bread share receptacles
+    assert make_relation_model().name == InterPOMDPOptions().relations == "commonsense"

@@ -21,7 +21,7 @@ from interpomdp.errors import ConfigError
 from interpomdp.knowledge.household import ROOM_TYPES, ObjectAttributes
 from interpomdp.world.house import House
 
-BACKENDS = ("commonsense", "llm", "learned")
+BACKENDS = ("commonsense", "llm", "learned", "procthor-tables")  # the last: privileged, analysis
 
 
 @dataclass(frozen=True)
@@ -153,4 +153,8 @@ def make_relation_model(backend: str = "commonsense", **options) -> RelationMode
         from interpomdp.knowledge.learned import LearnedRelationModel
 
         return LearnedRelationModel.load(**options)
+    if backend == "procthor-tables":  # privileged: ProcTHOR's own placement tables, for analysis
+        from interpomdp.knowledge.procthor_tables import ProcTHORTablesModel
+
+        return ProcTHORTablesModel(**options)
     raise ConfigError(f"unknown relation backend {backend!r} (choose from {', '.join(BACKENDS)})")
