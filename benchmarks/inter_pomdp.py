@@ -1,17 +1,28 @@
-"""Inter-POMDP's quality and speed targets (issue 5), printed as one JSON object a line.
+"""Inter-POMDP's quality and speed figures, printed as one JSON object a line.
 
-- every house in ../shared/procthor/houses/ and the default house, 3 targets, seeds 0-4: success rate
-  and mean navigation steps against the Oracle's (target: >= 95% success, <= 2x the Oracle's steps);
-- a whole mission on train_1: wall time (target < 60 s) and median decision latency of each level;
-- the ablations on train_1: steps, collisions and detections with each coupling switched off;
-- how the two levels agree: the primitives the Navigates took against the cost the high level
-  planned them with, and how many distinct locations the robot drove to per target.
+- per episode of every house x seed: success, navigation steps against the Oracle's on the same episode,
+  collisions, detections, wall time; for each method of ``--methods`` (default Inter-POMDP and the
+  `one-step` method: its beliefs, maps, costs and low level, the high level's lookahead replaced by
+  the best one-step Q_init action);
+- a summary per method: success rate, mean ± 95% CI of steps, collisions and detections, the ratio of
+  mean steps to the Oracle's, the median / 90th percentile / maximum of the per-episode ratio, the
+  median wall time per mission, and against the first method the paired difference of steps (mean ±
+  95% CI over the same episodes);
+- how the two levels agree (first method): the primitives the Navigates took against the cost the high
+  level planned them with, and how many distinct locations the robot drove to per target;
+- the ablations (``--ablations``, default all; ``--no-ablations`` skips them) on the same episodes, each
+  with the paired difference of steps against the full method.
 
+Houses: ``--houses PATH...`` (default: the default house and every house in
+``../shared/procthor/houses/``) or ``--generate N [--rooms MIN-MAX]`` (the bench's generated houses,
+seeds 10000 on). ``--relations BACKEND`` picks the relation model (``procthor-tables`` is privileged:
+for analysis only). ``--clutter-model placed|uniform`` picks the episodes' clutter model.
 ``--option KEY=VALUE`` (repeatable) sets an Inter-POMDP option for every run, the value read as JSON
 (``floor_tile=null``, ``find_reward=200``); ``high.KEY`` / ``low.KEY`` set a planner option of a level
-(``high.num_sims=1000``, ``high.max_depth=4``).
+(``high.num_sims=1000``, ``high.max_depth=4``). Wall times are only comparable on a quiet machine.
 
-    python benchmarks/inter_pomdp.py [--seeds 5] [--houses PATH...] [--no-ablations] [--option K=V]
+    python benchmarks/inter_pomdp.py [--seeds 5] [--houses PATH... | --generate N --rooms 20-30]
+        [--methods inter-pomdp,one-step] [--relations BACKEND] [--no-ablations] [--option K=V]
 """
 
 from __future__ import annotations
@@ -23,18 +34,23 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+
 from interpomdp.agents.inter_pomdp.agent import InterPOMDPOptions
+from interpomdp.eval.bench import house_grid, house_refs, parse_rooms
 from interpomdp.eval.runner import RunConfig, load_grid, run_episode
+from interpomdp.world.clutter import CLUTTER_MODELS
+from interpomdp.world.episode import EpisodeConfig
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "procthor" / "houses"
 ABLATIONS = {
-    "full": {},
     "no-q-init": {"use_q_init": False},
     "no-informed-rollout": {"use_informed_rollout": False},
     "histogram-obstacles": {"use_particles": False},
     "no-low-level-pomcp": {"low_level_pomcp": False},
     "no-low-level-q-init": {"low_q_init": False},
 }
+METRICS = ("nav_steps", "collisions", "detections")
 
 
 def emit(record: dict) -> None:
@@ -67,69 +83,109 @@ def parse_options(items: list[str]) -> dict:
     return options
 
 
+def mean_ci(values) -> list[float]:
+    """[mean, half-width of the 95% confidence interval] (normal approximation)."""
+    v = np.asarray(list(values), float)
+    half = 1.96 * v.std(ddof=1) / np.sqrt(v.size) if v.size > 1 else 0.0
+    return [round(float(v.mean()), 3), round(float(half), 3)]
+
+
+def summary(records: list[dict], baseline: list[dict] | None = None) -> dict:
+    """The figures of one method over its episodes (and its paired difference to ``baseline``'s)."""
+    steps = [r["nav_steps"] for r in records]
+    oracle = [r["oracle_nav_steps"] for r in records]
+    ratio = [s / max(o, 1) for s, o in zip(steps, oracle, strict=True)]
+    out = {"episodes": len(records),
+           "success_rate": sum(r["success"] for r in records) / len(records),
+           **{f"mean_{k}": mean_ci(r[k] for r in records) for k in METRICS},
+           "oracle_mean_nav_steps": round(statistics.fmean(oracle), 3),
+           "ratio_to_oracle": round(statistics.fmean(steps) / max(statistics.fmean(oracle), 1e-9), 3),
+           "episode_ratio_median": round(float(np.median(ratio)), 3),
+           "episode_ratio_p90": round(float(np.percentile(ratio, 90)), 3),
+           "episode_ratio_max": round(max(ratio), 3),
+           "median_wall_s": round(statistics.median(r["wall_time_s"] for r in records), 3),
+           "mean_senses_by_why": {why: round(statistics.fmean(r["senses"].get(why, 0)
+                                                          for r in records), 2)
+                                  for why in sorted({w for r in records for w in r["senses"]})},
+           **{f"median_{level}_latency_s": round(statistics.median(
+               r["median_latency_s"].get(level, 0.0) for r in records), 5)
+              for level in ("high", "low")}}
+    if baseline is not None:
+        diff = [r["nav_steps"] - b["nav_steps"] for r, b in zip(records, baseline, strict=True)]
+        out["nav_steps_minus_first"] = mean_ci(diff)
+        out["nav_steps_vs_first"] = round(statistics.fmean(steps) / max(
+            statistics.fmean(b["nav_steps"] for b in baseline), 1e-9) - 1.0, 4)
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--houses", nargs="*", default=None)
+    ap.add_argument("--generate", type=int, default=None, metavar="N")
+    ap.add_argument("--rooms", type=parse_rooms, default=None, metavar="MIN-MAX")
+    ap.add_argument("--methods", default="inter-pomdp,one-step")
+    ap.add_argument("--relations", default=None, metavar="BACKEND")
+    ap.add_argument("--clutter-model", choices=CLUTTER_MODELS, default=EpisodeConfig.clutter_model)
+    ap.add_argument("--ablations", default=",".join(ABLATIONS), metavar="NAME,...")
     ap.add_argument("--no-ablations", action="store_true")
     ap.add_argument("--option", action="append", default=[], metavar="KEY=VALUE")
     args = ap.parse_args()
     options = parse_options(args.option)
-    config = RunConfig(agent_options=options)
-    houses = args.houses if args.houses is not None else [None, *sorted(SHARED.glob("*.json"))]
+    if args.relations:
+        options["relations"] = args.relations
+    methods = args.methods.split(",")
+    ablations = [] if args.no_ablations else [a for a in args.ablations.split(",") if a]
+    unknown = sorted(set(ablations) - set(ABLATIONS))
+    if unknown:
+        raise SystemExit(f"--ablations: unknown {unknown}; known: {', '.join(ABLATIONS)}")
+    episode = EpisodeConfig(clutter_model=args.clutter_model)
+    if args.generate:
+        grids = [house_grid(ref) for ref in house_refs(generate=args.generate, rooms=args.rooms)]
+    else:
+        houses = args.houses if args.houses is not None else [None, *sorted(SHARED.glob("*.json"))]
+        grids = [load_grid(h) for h in houses]
+    runs = [*[(m, m, {}) for m in methods],
+            *[(f"{methods[0]}@{a}", methods[0], ABLATIONS[a]) for a in ablations]]
 
-    results = []
+    records: dict[str, list[dict]] = {label: [] for label, _, _ in runs}
     navigations = []  # (planned cost, primitives, first visit of its location in the episode)
     targets = 0
-    for house in houses:
-        grid = load_grid(house)
+    for grid in grids:
         for seed in range(args.seeds):
-            ours = run_episode(grid, "inter-pomdp", seed, config)
-            oracle = run_episode(grid, "oracle", seed, episode=ours.simulator.episode)
-            r, o = ours.result, oracle.result
-            rec = {"house": grid.name, "seed": seed, "success": r["success"],
-                   "end_reason": r["end_reason"], "nav_steps": r["total"]["nav_steps"],
-                   "oracle_nav_steps": o["total"]["nav_steps"],
-                   "collisions": r["total"]["collisions"], "detections": r["total"]["detections"],
-                   "wall_time_s": r["wall_time_s"], "median_latency_s": r["median_latency_s"]}
-            results.append(rec)
-            emit(rec)
-            targets += len(r["targets"])
-            visited: set[int] = set()
-            for loc, planned, moves in ours.agent.navigations:
-                navigations.append((planned, moves, loc not in visited))
-                visited.add(loc)
-    steps = [r["nav_steps"] for r in results]
-    oracle_steps = [r["oracle_nav_steps"] for r in results]
-    train1 = [r for r in results if r["house"] == "procthor10k_train_1"]
-    first = [moves for _, moves, is_first in navigations if is_first]
-    emit({"summary": "inter-pomdp vs oracle", "options": args.option, "episodes": len(results),
-          "success_rate": sum(r["success"] for r in results) / len(results),
-          "mean_nav_steps": statistics.fmean(steps),
-          "mean_collisions": statistics.fmean(r["collisions"] for r in results),
-          "mean_detections": statistics.fmean(r["detections"] for r in results),
-          "oracle_mean_nav_steps": statistics.fmean(oracle_steps),
-          "ratio_to_oracle": statistics.fmean(steps) / max(statistics.fmean(oracle_steps), 1e-9),
-          "train_1_max_wall_s": max((r["wall_time_s"] for r in train1), default=None),
-          "train_1_median_high_latency_s": statistics.median(
-              r["median_latency_s"].get("high", 0) for r in train1) if train1 else None,
-          "train_1_median_low_latency_s": statistics.median(
-              r["median_latency_s"].get("low", 0) for r in train1) if train1 else None,
-          "navigation_steps_per_planned_cost": sum(m for _, m, _ in navigations) / max(
-              sum(p for p, _, _ in navigations), 1e-9),
-          "locations_driven_to_per_target": len(first) / max(targets, 1),
-          "mean_steps_to_a_new_location": statistics.fmean(first) if first else None})
+            oracle = None
+            for label, method, ablation in runs:
+                config = RunConfig(episode=episode, agent_options={**options, **ablation})
+                ours = run_episode(grid, method, seed, config)
+                if oracle is None:
+                    oracle = run_episode(grid, "oracle", seed, episode=ours.simulator.episode).result
+                r = ours.result
+                rec = {"method": label, "house": grid.name, "seed": seed, "success": r["success"],
+                       "end_reason": r["end_reason"], **{k: r["total"][k] for k in METRICS},
+                       "oracle_nav_steps": oracle["total"]["nav_steps"],
+                       "wall_time_s": r["wall_time_s"], "median_latency_s": r["median_latency_s"],
+                       "senses": dict(getattr(ours.agent, "senses", {}))}
+                records[label].append(rec)
+                emit(rec)
+                if label == methods[0]:
+                    targets += len(r["targets"])
+                    visited: set[int] = set()
+                    for loc, planned, moves in ours.agent.navigations:
+                        navigations.append((planned, moves, loc not in visited))
+                        visited.add(loc)
 
-    if not args.no_ablations and (SHARED / "procthor10k_train_1.json").exists():
-        grid = load_grid(SHARED / "procthor10k_train_1.json")
-        for name, ablation in ABLATIONS.items():
-            runs = [run_episode(grid, "inter-pomdp", s,
-                                RunConfig(agent_options={**options, **ablation})).result
-                    for s in range(args.seeds)]
-            emit({"ablation": name, "house": grid.name, "seeds": args.seeds,
-                  "success_rate": sum(r["success"] for r in runs) / len(runs),
-                  **{f"mean_{k}": statistics.fmean(r["total"][k] for r in runs)
-                     for k in ("nav_steps", "collisions", "detections")}})
+    first = records[methods[0]]
+    for label, _, _ in runs:
+        emit({"summary": label, "options": args.option, "relations": args.relations,
+              "clutter_model": args.clutter_model,
+              **summary(records[label], None if label == methods[0] else first)})
+    new_places = [moves for _, moves, is_first in navigations if is_first]
+    emit({"levels": methods[0],
+          "navigation_steps_per_planned_cost": round(sum(m for _, m, _ in navigations) / max(
+              sum(p for p, _, _ in navigations), 1e-9), 3),
+          "locations_driven_to_per_target": round(len(new_places) / max(targets, 1), 3),
+          "mean_steps_to_a_new_location": round(statistics.fmean(new_places), 3)
+          if new_places else None})
     return 0
 
 

@@ -117,3 +117,29 @@ def test_low_level_q_init_follows_the_shortest_path_and_credits_a_sense_with_the
     risky = LowLevelModel(field, layouts, 8, np.full((6, 10, 8), 1.0))  # one obstacle expected ahead
     q, _ = risky.q_init((s, 0, 0, ()), 0, actions, low)
     assert int(np.argmax(q)) == 3  # a look first: it saves an expected collision for one Sense
+
+
+def test_one_step_never_looks_ahead_and_takes_the_best_q_init_action(grid, monkeypatch):
+    from interpomdp.agents.inter_pomdp.high_level import HighLevelModel
+
+    def no_simulation(*args, **kwargs):
+        raise AssertionError("one-step simulated a high-level step")
+
+    chosen = []
+    q_init = HighLevelModel.q_init
+
+    def recording(self, state, depth, actions, context):
+        values, n = q_init(self, state, depth, actions, context)
+        chosen.append(actions[int(values.argmax())])
+        return values, n
+
+    monkeypatch.setattr(HighLevelModel, "step", no_simulation)
+    monkeypatch.setattr(HighLevelModel, "rollout", no_simulation)
+    monkeypatch.setattr(HighLevelModel, "q_init", recording)
+    outcome = run_episode(grid, "one-step", seed=1)
+    assert outcome.result["success"], outcome.result["end_reason"]
+    stats = outcome.agent.stats
+    assert stats.simulations and set(stats.simulations) == {0}
+    assert len(chosen) == len(stats.simulations)  # one Q_init look per decision, nothing deeper
+    with pytest.raises(AssertionError, match="simulated"):
+        run_episode(grid, "inter-pomdp", seed=1)  # the full method does simulate

@@ -12,6 +12,7 @@ from interpomdp.errors import ConfigError
 # name -> "module:Class"; imported lazily so optional dependencies stay optional
 AGENTS: dict[str, str] = {
     "inter-pomdp": "interpomdp.agents.inter_pomdp:InterPOMDPAgent",
+    "one-step": "interpomdp.agents.one_step:OneStepAgent",  # Inter-POMDP without lookahead
     "cos-pomdp": "interpomdp.agents.cos_pomdp:COSPOMDPAgent",
     "csg-tl": "interpomdp.agents.csg_tl:CSGTLAgent",
     "greedy": "interpomdp.agents.greedy:GreedyAgent",

@@ -4,13 +4,19 @@ beliefs and all maps, repeat until every target is found, then Declare."""
 from __future__ import annotations
 
 import logging
+from collections import Counter
 from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
 from interpomdp.agents.base import Agent, step
 from interpomdp.agents.inter_pomdp.beliefs import ObstacleBelief, TargetBeliefs
-from interpomdp.agents.inter_pomdp.high_level import HighLevelCosts, HighLevelModel, RootBelief
+from interpomdp.agents.inter_pomdp.high_level import (
+    OBJECTIVES,
+    HighLevelCosts,
+    HighLevelModel,
+    RootBelief,
+)
 from interpomdp.agents.inter_pomdp.low_level import (
     COLLISION,
     SENSE,
@@ -28,6 +34,7 @@ from interpomdp.planning.model import SearchHooks
 from interpomdp.planning.options import PlannerOptions
 from interpomdp.planning.pouct import POMCP, POUCT
 from interpomdp.sim.robot import TURN_LEFT, Observation, Robot
+from interpomdp.world.clutter import CLUTTER_MODELS, clutter_prior
 
 log = logging.getLogger(__name__)
 
@@ -53,9 +60,18 @@ class InterPOMDPOptions:
     low_q_init: bool = True  # the low-level POMCP's action nodes start from the A* field's values
     n_particles: int = 64
     clutter_density: float = 0.03  # prior share of unseen floor cells holding an obstacle
+    # where the obstacle prior puts that clutter: "placed" (the episodes' clutter model: beside
+    # furniture and walls, none at doors) or "uniform" (every unseen cell alike)
+    obstacle_prior: str = "placed"
     floor_weight: float = 1.0  # scales the relation model's C_of(target | Floor) for a room's floor
     floor_tile: int | None = 6  # a room's floor is searched as squares of this many cells a side
-    find_reward: float = 100.0  # planning reward per target detected in simulation
+    # the high level's objective: "time" (expected steps until each target is found, summed over
+    # the targets; undiscounted) or "finds" (find_reward per target detected in simulation)
+    objective: str = "time"
+    find_reward: float = 100.0  # "finds": planning reward per target detected in simulation
+    # "time": steps one more find is expected to take, charged per missing target where a
+    # simulation stops; None: 1 / the shortlist's best expected finds per step, within [20, 400]
+    leaf_cost: float | None = None
     memory: str | None = None  # path of a memory map M_m biasing the prior in houses seen before
 
 
@@ -93,10 +109,17 @@ class InterPOMDPAgent(Agent):
             raise ConfigError(f"unknown inter-pomdp option(s) {', '.join(bad)}; "
                               f"known: {', '.join(sorted(known))}")
         self.options = replace(options, **overrides)
+        for name, allowed in (("objective", OBJECTIVES), ("obstacle_prior", CLUTTER_MODELS)):
+            if getattr(self.options, name) not in allowed:
+                raise ConfigError(f"inter-pomdp option {name} must be one of {', '.join(allowed)}, "
+                                  f"got {getattr(self.options, name)!r}")
         self.relation_model = make_relation_model(self.options.relations)
         self._mission: _Mission | None = None
         # per Navigate of the last mission: (location, cost the high level planned with, primitives)
         self.navigations: list[tuple[int, float, int]] = []
+        # Senses of the last mission by why they were made: start, arrival (at a Navigate's end),
+        # sense and search (high-level actions), low (the low-level POMCP, for obstacles ahead)
+        self.senses: Counter[str] = Counter()
 
     # -- the mission ------------------------------------------------------------------------------
 
@@ -116,7 +139,8 @@ class InterPOMDPAgent(Agent):
     def run(self, robot: Robot, rng: np.random.Generator) -> None:
         m = self._mission = self._start(robot, rng)
         self.navigations = []
-        self._observe(m, robot.sense())
+        self.senses = Counter()
+        self._observe(m, self._sense(m, "start"))
         while not robot.done:
             remaining = [i for i, t in enumerate(m.targets) if t not in robot.found]
             if not remaining:
@@ -138,7 +162,10 @@ class InterPOMDPAgent(Agent):
         prior = sem.prior(self.relation_model, targets, self.options.floor_weight)
         prior *= self._memory_weights(known, sem, targets)
         beliefs = TargetBeliefs(prior, (), np.zeros((len(targets), 0)))
-        obstacles = ObstacleBelief(occ, rng, self.options.n_particles, self.options.clutter_density,
+        density = self.options.clutter_density
+        if self.options.obstacle_prior != "uniform":
+            density = clutter_prior(known.plan, density, self.options.obstacle_prior)
+        obstacles = ObstacleBelief(occ, rng, self.options.n_particles, density,
                                    self.options.use_particles)
         return _Mission(robot, occ, sem, beliefs, obstacles, rng, targets)
 
@@ -156,6 +183,10 @@ class InterPOMDPAgent(Agent):
         if loc.furniture >= 0:
             return known.furniture[loc.furniture].id
         return f"floor|{known.rooms[loc.room].id}"
+
+    def _sense(self, m: _Mission, why: str) -> Observation:
+        self.senses[why] += 1
+        return m.robot.sense()
 
     # -- bi-level belief update ---------------------------------------------------------------------
 
@@ -292,24 +323,41 @@ class InterPOMDPAgent(Agent):
         found_bits = sum(1 << i for i, t in enumerate(m.targets) if t in robot.found)
         share = np.array([self._view_share(m, c, r, codes) for c, r in zip(candidates, reps,
                                                                             strict=True)])
+        p_sense = np.clip(0.95 * share, 0.05, 0.95)
+        leaf_cost = opts.leaf_cost
+        if leaf_cost is None:  # steps per expected find at the best rate the shortlist offers
+            rate = p_sense * refined[np.ix_(remaining, candidates)].sum(0) / (1.0 + cost[k, :k])
+            leaf_cost = float(np.clip(1.0 / max(rate.max(), 1e-9), 20.0, 400.0))
         costs = HighLevelCosts(np.array(candidates), cost, near, refined[:, candidates],
-                               p_sense=np.clip(0.95 * share, 0.05, 0.95))
-        model = HighLevelModel(costs, len(m.targets), found_bits, find_reward=opts.find_reward)
+                               p_sense=p_sense, leaf_cost=leaf_cost)
+        model = HighLevelModel(costs, len(m.targets), found_bits, find_reward=opts.find_reward,
+                               objective=opts.objective)
         hooks = SearchHooks(
             q_init=model.q_init if opts.use_q_init else None,
             rollout_policy=model.rollout if opts.use_informed_rollout else model.uniform_rollout,
+            leaf_value=model.leaf_value,
         )
-        planner = POUCT(model, opts.high, hooks)
-        action = planner.plan(RootBelief(refined, remaining, np.array(candidates), found_bits),
-                              m.rng, context=opts)
-        self.stats.simulations.append(planner.last_stats.simulations)
-        if action == model.declare:  # never give up while steps remain: take the best other action
-            values = dict(planner.last_stats.action_values)
-            values.pop(model.declare, None)
-            action = max(values, key=values.__getitem__)
+        root = RootBelief(refined, remaining, np.array(candidates), found_bits)
+        action = self._decide(m, model, hooks, root)
         if action < k:
             return ("navigate", (candidates[action], reps[action])), costs
         return ("sense" if action == model.sense else "search", None), costs
+
+    def _decide(self, m: _Mission, model: HighLevelModel, hooks: SearchHooks,
+                root: RootBelief) -> int:
+        """The high-level action: POUCT's best, never Declare while steps remain (giving up is the
+        step limit's job; the planner takes its best other action instead)."""
+        options = self.options.high
+        if model.time:  # it counts steps: a step later costs the same
+            options = replace(options, discount=1.0)
+        planner = POUCT(model, options, hooks)
+        action = planner.plan(root, m.rng, context=self.options)
+        self.stats.simulations.append(planner.last_stats.simulations)
+        if action == model.declare:
+            values = dict(planner.last_stats.action_values)
+            values.pop(model.declare, None)
+            action = max(values, key=values.__getitem__)
+        return action
 
     # -- execution ----------------------------------------------------------------------------------
 
@@ -317,7 +365,7 @@ class InterPOMDPAgent(Agent):
         kind, loc = action
         robot = m.robot
         if kind == "sense":
-            self._observe(m, robot.sense())
+            self._observe(m, self._sense(m, "sense"))
         elif kind == "search":
             m.searched.add(robot.pose.row * robot.known.shape[1] + robot.pose.col)
             for _ in range(3):
@@ -327,7 +375,7 @@ class InterPOMDPAgent(Agent):
                     step(robot, TURN_LEFT, m.occ)
                 if robot.done:
                     return
-                obs = robot.sense()
+                obs = self._sense(m, "search")
                 self._observe(m, obs)
                 if obs.newly_found:  # the high level replans with what is left
                     return
@@ -339,7 +387,7 @@ class InterPOMDPAgent(Agent):
             self.navigations.append((loc, planned, m.moves - start))
             if outcome == REACHED and not robot.done:
                 unseen = m.sem.unseen[loc]
-                self._observe(m, robot.sense())
+                self._observe(m, self._sense(m, "arrival"))
                 if m.sem.unseen[loc] == unseen:  # clutter hides what is left of it from there
                     m.beliefs.penalise(loc)
             elif outcome == FAILED:
@@ -386,7 +434,7 @@ class InterPOMDPAgent(Agent):
             else:
                 action = int(field.policy[s])
             if action == SENSE:
-                obs = robot.sense()
+                obs = self._sense(m, "low")
                 self._observe(m, obs)
                 if obs.newly_found:
                     return INTERRUPTED

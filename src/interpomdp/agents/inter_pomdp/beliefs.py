@@ -63,11 +63,13 @@ class ObstacleBelief:
     unknown cells are correlated; a particle contradicted by what was seen loses its weight, particles
     are resampled when the effective sample size drops, and a share is reinvigorated from the prior.
     With ``particles=False`` the belief is the per-cell histogram (the independent prior), the
-    ablation of the paper's particle representation.
+    ablation of the paper's particle representation. ``density`` is the prior share of a cell holding
+    clutter: one number for every cell, or a map (the clutter model's
+    :func:`~interpomdp.world.episode.clutter_prior`: beside furniture and walls, never at doors).
     """
 
     def __init__(self, occupancy: OccupancyMap, rng: np.random.Generator, n: int = 48,
-                 density: float = 0.03, particles: bool = True):
+                 density: float | np.ndarray = 0.03, particles: bool = True):
         self.occupancy = occupancy
         self.n = n
         self.density = density

@@ -4,8 +4,14 @@ State ``(node, locs, found, sensed, visited)``: the robot's node (a candidate in
 stands now), each remaining target's location (a candidate index, or -1 for "elsewhere"), a bit mask of
 the targets found, and whether the robot has sensed at its node since arriving. Actions: Navigate(k) for
 the ``K`` candidates, then Sense, Search, Declare. Rewards are the paper's (+100 / -100 Declare, -1 per
-Navigate, -10 per collision) with the low-level navigation cost carried by each Navigate, plus
-``find_reward`` per target detected in simulation so a finite horizon sees progress.
+Navigate, -10 per collision) with the low-level navigation cost carried by each Navigate, and one of
+two objectives (``objective``):
+
+- ``"time"``: the expected time until every target is found, summed over the targets: each step
+  (a Navigate's cost, a Sense, a Search) costs once per target still missing, and where a simulation
+  stops, each target still missing costs ``leaf_cost`` more (the steps one more find is expected to
+  take). A place that may hold two targets, or an order of places along a route, shows in Q.
+- ``"finds"``: ``find_reward`` per target detected in simulation, each step costing once.
 """
 
 from __future__ import annotations
@@ -13,6 +19,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+OBJECTIVES = ("time", "finds")
 
 
 @dataclass(frozen=True)
@@ -25,13 +33,14 @@ class HighLevelCosts:
     mass: np.ndarray  # (T, K) refined belief b' of each target at each candidate
     p_sense: np.ndarray  # (K,) chance one Sense on arrival sees a target that is there
     search_cost: float = 12.0
+    leaf_cost: float = 100.0  # "time": expected steps to one more find, charged per missing target
 
 
 class HighLevelModel:
     """Generative model of the high level for :class:`interpomdp.planning.POUCT`."""
 
     def __init__(self, costs: HighLevelCosts, n_targets: int, found: int,
-                 p_search: float = 0.6, find_reward: float = 100.0):
+                 p_search: float = 0.6, find_reward: float = 100.0, objective: str = "finds"):
         self.c = costs
         self.k = len(costs.candidates)
         self.sense, self.search, self.declare = self.k, self.k + 1, self.k + 2
@@ -39,7 +48,11 @@ class HighLevelModel:
         self.all_found = (1 << n_targets) - 1
         self.found0 = found
         self.p_sense, self.p_search = costs.p_sense.tolist(), p_search
-        self.find_reward = find_reward
+        if objective not in OBJECTIVES:
+            raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
+        self.time = objective == "time"
+        # "time": a find saves the rest of that target's search (leaf_cost); "finds": find_reward
+        self.find_reward = costs.leaf_cost if self.time else find_reward
         self._legal: dict[tuple[int, int], list[int]] = {}
 
     def legal_actions(self, state) -> list[int]:
@@ -56,29 +69,46 @@ class HighLevelModel:
             self._legal[key] = acts
         return self._legal[key]
 
+    def _weight(self, found: int) -> float:
+        """What one step costs: once per missing target ("time"), else once."""
+        return float(self.n_targets - bin(found).count("1")) if self.time else 1.0
+
     def step(self, state, action: int, rng: np.random.Generator):
         node, locs, found, _, visited = state
+        w = self._weight(found)
         if action < self.k:
             cost = float(self.c.cost[node, action]) if action != node else 0.0
-            return (action, locs, found, 0, visited | 1 << action), 0, -1.0 - cost, False
+            return (action, locs, found, 0, visited | 1 << action), 0, -w * (1.0 + cost), False
         if action == self.declare:
-            return state, 0, (100.0 if found == self.all_found else -100.0), True
+            return state, 0, self._declare_value(found), True
         if action == self.sense:
             p = self.p_sense[node] if node < self.k else 0.0
             hit = [i for i, loc in locs if loc == node and rng.random() < p]
-            reward = -1.0
+            reward = -w
         else:
             near = self.c.near[node]
             hit = [i for i, loc in locs if loc >= 0 and near[loc] and rng.random() < self.p_search]
-            reward = -self.c.search_cost
+            reward = -w * self.c.search_cost
         new = 0
         for i in hit:
             new |= 1 << i
         new &= ~found
         if new:
             locs = tuple((i, loc) for i, loc in locs if not (new >> i) & 1)
-            reward += self.find_reward * bin(new).count("1")
-        return (node, locs, found | new, 1, visited), new, reward, False
+            if not self.time:
+                reward += self.find_reward * bin(new).count("1")
+        found |= new
+        done = self.time and found == self.all_found  # nothing left to pay for
+        return (node, locs, found, 1, visited), new, reward, done
+
+    def _declare_value(self, found: int) -> float:
+        if self.time:  # each missing target's rest of the search, as at a leaf
+            return -self.c.leaf_cost * self._weight(found)
+        return 100.0 if found == self.all_found else -100.0
+
+    def leaf_value(self, state, depth, context) -> float:
+        """Where a simulation stops: each missing target's expected rest of the search ("time")."""
+        return -self.c.leaf_cost * self._weight(state[2]) if self.time else 0.0
 
     # -- domain knowledge from the low level ------------------------------------------------------
 
@@ -90,16 +120,18 @@ class HighLevelModel:
         """Q_init(h, a) from the low-level costs and b' (the paper's domain-knowledge UCT)."""
         node, _, found, sensed, _ = state
         mass = self.remaining_mass(found)
-        gain = self.find_reward
+        gain, w = self.find_reward, self._weight(found)
         q = np.empty(self.k + 3)
-        q[: self.k] = gain * self.c.p_sense * mass - 1.0 - self.c.cost[node, : self.k]
+        q[: self.k] = gain * self.c.p_sense * mass - w * (1.0 + self.c.cost[node, : self.k])
         if node < self.k:
-            q[node] = -50.0  # staying put is what Sense and Search are for
+            q[node] = -50.0 * w  # staying put is what Sense and Search are for
         here = mass[node] if node < self.k and not sensed else 0.0
-        q[self.sense] = gain * (self.p_sense[node] if node < self.k else 0.0) * here - 1.0
+        q[self.sense] = gain * (self.p_sense[node] if node < self.k else 0.0) * here - w
         q[self.search] = gain * self.p_search * float(mass[self.c.near[node]].sum()) \
-            - self.c.search_cost
-        q[self.declare] = 100.0 if found == self.all_found else -100.0
+            - w * self.c.search_cost
+        if self.time:  # then the leaf: each target still missing after the action costs leaf_cost
+            q += self.leaf_value(state, depth, context)
+        q[self.declare] = self._declare_value(found)
         return q[actions], context.n_init if context is not None else 5.0
 
     def rollout(self, state, depth, context, rng: np.random.Generator) -> int:
