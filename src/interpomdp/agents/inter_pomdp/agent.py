@@ -13,6 +13,7 @@ from interpomdp.agents.base import Agent, step
 from interpomdp.agents.inter_pomdp.beliefs import ObstacleBelief, TargetBeliefs
 from interpomdp.agents.inter_pomdp.high_level import (
     OBJECTIVES,
+    ROLLOUTS,
     HighLevelCosts,
     HighLevelModel,
     RootBelief,
@@ -55,9 +56,15 @@ class InterPOMDPOptions:
     n_init: float = 5.0  # pseudo-count of Q_init
     use_q_init: bool = True  # low-level costs initialise Q of new high-level action nodes
     use_informed_rollout: bool = True  # high-level rollouts follow b' and the costs
+    # how an informed rollout picks the next place: "one-step" (the best one-step value, so the tree
+    # improves on the one-step policy) or "sampled" (in proportion to b' per step of travel)
+    rollout: str = "one-step"
     use_particles: bool = True  # particle obstacle belief (False: the per-cell histogram)
     low_level_pomcp: bool = True  # POMCP over primitives (False: follow the A* field)
     low_q_init: bool = True  # the low-level POMCP's action nodes start from the A* field's values
+    use_search: bool = True  # offer the high level's Search (three more quarter-turn Senses)
+    low_sense_cost: float = 2.0  # the low-level POMCP's price of a Sense (detections are a metric)
+    low_sense_risk: float = 0.15  # expected obstacles ahead at which the low level may Sense
     n_particles: int = 64
     clutter_density: float = 0.03  # prior share of unseen floor cells holding an obstacle
     # where the obstacle prior puts that clutter: "placed" (the episodes' clutter model: beside
@@ -109,7 +116,8 @@ class InterPOMDPAgent(Agent):
             raise ConfigError(f"unknown inter-pomdp option(s) {', '.join(bad)}; "
                               f"known: {', '.join(sorted(known))}")
         self.options = replace(options, **overrides)
-        for name, allowed in (("objective", OBJECTIVES), ("obstacle_prior", CLUTTER_MODELS)):
+        for name, allowed in (("objective", OBJECTIVES), ("obstacle_prior", CLUTTER_MODELS),
+                              ("rollout", ROLLOUTS)):
             if getattr(self.options, name) not in allowed:
                 raise ConfigError(f"inter-pomdp option {name} must be one of {', '.join(allowed)}, "
                                   f"got {getattr(self.options, name)!r}")
@@ -318,8 +326,12 @@ class InterPOMDPAgent(Agent):
         cost = np.where(np.isfinite(cost), cost + 2.0, 1e3)  # + a turn or two to face it
         masks = np.stack([self._viewpoint_mask(m, c, codes).reshape(-1) for c in candidates])
         near = masks[:, nodes].T  # (node, candidate): a Search from the node looks over it
+        seen_from = np.stack([self._viewpoints(m, c, codes)[1].reshape(-1)[nodes]
+                              for c in candidates]).T  # (node, candidate): share a look all round sees
         if here in m.searched:
             near[k] = False  # a second Search from the same spot shows nothing new
+        if not opts.use_search:
+            near[:] = False
         found_bits = sum(1 << i for i, t in enumerate(m.targets) if t in robot.found)
         share = np.array([self._view_share(m, c, r, codes) for c, r in zip(candidates, reps,
                                                                             strict=True)])
@@ -329,7 +341,8 @@ class InterPOMDPAgent(Agent):
             rate = p_sense * refined[np.ix_(remaining, candidates)].sum(0) / (1.0 + cost[k, :k])
             leaf_cost = float(np.clip(1.0 / max(rate.max(), 1e-9), 20.0, 400.0))
         costs = HighLevelCosts(np.array(candidates), cost, near, refined[:, candidates],
-                               p_sense=p_sense, leaf_cost=leaf_cost)
+                               p_sense=p_sense, leaf_cost=leaf_cost,
+                               p_search=np.minimum(0.95 * seen_from, 0.95) * near)
         model = HighLevelModel(costs, len(m.targets), found_bits, find_reward=opts.find_reward,
                                objective=opts.objective)
         hooks = SearchHooks(
@@ -451,7 +464,8 @@ class InterPOMDPAgent(Agent):
         if m.risk_key != m.graph_key:
             p = np.where(m.occ.unknown, m.obstacles.probability(), 0.0)
             m.risk, m.risk_key = risk_ahead(p, m.occ.blocked, depth), m.graph_key
-        model = LowLevelModel(field, layouts, depth, m.risk)
+        model = LowLevelModel(field, layouts, depth, m.risk, sense_cost=self.options.low_sense_cost,
+                              min_risk=self.options.low_sense_risk)
         hooks = SearchHooks(q_init=model.q_init if self.options.low_q_init else None,
                             rollout_policy=model.rollout, leaf_value=model.leaf_value)
         planner = POMCP(model, self.options.low, hooks)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 OBJECTIVES = ("time", "finds")
+ROLLOUTS = ("one-step", "sampled")
 
 
 @dataclass(frozen=True)
@@ -33,6 +34,8 @@ class HighLevelCosts:
     mass: np.ndarray  # (T, K) refined belief b' of each target at each candidate
     p_sense: np.ndarray  # (K,) chance one Sense on arrival sees a target that is there
     search_cost: float = 12.0
+    # (K+1, K): chance a Search from node m sees a target at candidate k (None: p_search where near)
+    p_search: np.ndarray | None = None
     leaf_cost: float = 100.0  # "time": expected steps to one more find, charged per missing target
 
 
@@ -47,7 +50,8 @@ class HighLevelModel:
         self.n_targets = n_targets
         self.all_found = (1 << n_targets) - 1
         self.found0 = found
-        self.p_sense, self.p_search = costs.p_sense.tolist(), p_search
+        self.p_sense = costs.p_sense.tolist()
+        self.search_p = costs.p_search if costs.p_search is not None else p_search * costs.near
         if objective not in OBJECTIVES:
             raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
         self.time = objective == "time"
@@ -86,8 +90,8 @@ class HighLevelModel:
             hit = [i for i, loc in locs if loc == node and rng.random() < p]
             reward = -w
         else:
-            near = self.c.near[node]
-            hit = [i for i, loc in locs if loc >= 0 and near[loc] and rng.random() < self.p_search]
+            p = self.search_p[node]
+            hit = [i for i, loc in locs if loc >= 0 and rng.random() < p[loc]]
             reward = -w * self.c.search_cost
         new = 0
         for i in hit:
@@ -127,21 +131,29 @@ class HighLevelModel:
             q[node] = -50.0 * w  # staying put is what Sense and Search are for
         here = mass[node] if node < self.k and not sensed else 0.0
         q[self.sense] = gain * (self.p_sense[node] if node < self.k else 0.0) * here - w
-        q[self.search] = gain * self.p_search * float(mass[self.c.near[node]].sum()) \
-            - w * self.c.search_cost
+        q[self.search] = gain * float(self.search_p[node] @ mass) - w * self.c.search_cost
         if self.time:  # then the leaf: each target still missing after the action costs leaf_cost
             q += self.leaf_value(state, depth, context)
         q[self.declare] = self._declare_value(found)
         return q[actions], context.n_init if context is not None else 5.0
 
     def rollout(self, state, depth, context, rng: np.random.Generator) -> int:
-        """Informed rollout: declare when done, sense on arrival, else go where b' per cost is high."""
+        """Informed rollout: declare when done, sense on arrival, else go where b' per cost is high
+        (``context.rollout``: "sampled" in proportion to mass per cost, or "one-step": the place of
+        best one-step value, as the `one-step` method would, so the tree improves on that policy)."""
         node, _, found, sensed, visited = state
         if found == self.all_found:
             return self.declare
         if not sensed:
             return self.sense
         mass = self.remaining_mass(found)
+        if context is not None and context.rollout == "one-step":
+            q = self.find_reward * self.c.p_sense * mass - self._weight(found) * \
+                self.c.cost[node, : self.k]
+            q[[k for k in range(self.k) if (visited >> k) & 1 or k == node]] = -np.inf
+            if np.isfinite(q).any():
+                return int(np.argmax(q))
+            return self.uniform_rollout(state, depth, context, rng)
         score = mass / (1.0 + self.c.cost[node, : self.k] / 10.0)
         if visited:  # a rollout looks at each place once
             score = score * [not (visited >> k) & 1 for k in range(self.k)]
