@@ -143,3 +143,13 @@ def test_one_step_never_looks_ahead_and_takes_the_best_q_init_action(grid, monke
     assert len(chosen) == len(stats.simulations)  # one Q_init look per decision, nothing deeper
     with pytest.raises(AssertionError, match="simulated"):
         run_episode(grid, "inter-pomdp", seed=1)  # the full method does simulate
+
+
+@pytest.mark.parametrize("method", ["inter-pomdp", "one-step"])
+def test_never_senses_twice_from_the_same_pose(grid, method):
+    """A second look from where the robot stands sees nothing new (the low level once looped on
+    occluded cells ahead, Sensing until the budget ran out)."""
+    for seed in (0, 1):
+        sim = run_episode(grid, method, seed=seed).simulator
+        looks = [(t, pose) for t, pose, _ in sim.senses]
+        assert all(a != b for a, b in zip(looks, looks[1:])), seed

@@ -34,7 +34,7 @@ from interpomdp.maps.viewpoints import facing, viewpoints
 from interpomdp.planning.model import SearchHooks
 from interpomdp.planning.options import PlannerOptions
 from interpomdp.planning.pouct import POMCP, POUCT
-from interpomdp.sim.robot import TURN_LEFT, Observation, Robot
+from interpomdp.sim.robot import TURN_LEFT, Observation, Pose, Robot
 from interpomdp.world.clutter import CLUTTER_MODELS, clutter_prior
 
 log = logging.getLogger(__name__)
@@ -100,6 +100,7 @@ class _Mission:
     risk: np.ndarray | None = None  # expected obstacles ahead of each pose
     risk_key: tuple | None = None
     moves: int = 0  # motion primitives a Navigate has executed so far
+    sensed_at: Pose | None = None  # the pose of the last Sense (a second one there sees nothing new)
 
 
 class InterPOMDPAgent(Agent):
@@ -194,6 +195,7 @@ class InterPOMDPAgent(Agent):
 
     def _sense(self, m: _Mission, why: str) -> Observation:
         self.senses[why] += 1
+        m.sensed_at = m.robot.pose
         return m.robot.sense()
 
     # -- bi-level belief update ---------------------------------------------------------------------
@@ -400,7 +402,8 @@ class InterPOMDPAgent(Agent):
             self.navigations.append((loc, planned, m.moves - start))
             if outcome == REACHED and not robot.done:
                 unseen = m.sem.unseen[loc]
-                self._observe(m, self._sense(m, "arrival"))
+                if m.sensed_at != robot.pose:  # a look from where it last looked shows nothing new
+                    self._observe(m, self._sense(m, "arrival"))
                 if m.sem.unseen[loc] == unseen:  # clutter hides what is left of it from there
                     m.beliefs.penalise(loc)
             elif outcome == FAILED:
@@ -469,15 +472,18 @@ class InterPOMDPAgent(Agent):
         hooks = SearchHooks(q_init=model.q_init if self.options.low_q_init else None,
                             rollout_policy=model.rollout, leaf_value=model.leaf_value)
         planner = POMCP(model, self.options.low, hooks)
-        return planner.plan(_LowRoot(s, m.obstacles), m.rng, context=self.options.low)
+        # where the robot has just sensed, the cells ahead are as seen as they will get from here
+        credit = depth if m.sensed_at == m.robot.pose else 0
+        return planner.plan(_LowRoot(s, m.obstacles, credit), m.rng, context=self.options.low)
 
 
 class _LowRoot:
     """Root states of the low-level POMCP: the robot's pose and an obstacle layout from the particles."""
 
-    def __init__(self, s: int, obstacles: ObstacleBelief):
+    def __init__(self, s: int, obstacles: ObstacleBelief, credit: int = 0):
         self.s = s
         self.obstacles = obstacles
+        self.credit = credit
 
     def sample(self, rng: np.random.Generator):
-        return (self.s, self.obstacles.sample(rng), 0, ())
+        return (self.s, self.obstacles.sample(rng), self.credit, ())
