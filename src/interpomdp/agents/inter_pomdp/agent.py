@@ -8,6 +8,7 @@ from collections import Counter
 from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
+from scipy import ndimage
 
 from interpomdp.agents.base import Agent, step
 from interpomdp.agents.inter_pomdp.beliefs import ObstacleBelief, TargetBeliefs
@@ -53,6 +54,8 @@ class InterPOMDPOptions:
     low: PlannerOptions = field(default_factory=lambda: PlannerOptions(
         num_sims=24, max_depth=12, discount=0.95, exploration=5.0))
     candidates: int = 8  # Navigate branching: the most promising locations under b'
+    # the room level: the shortlist comes from the rooms of most b' per step of the way (None: all)
+    rooms: int | None = None
     n_init: float = 5.0  # pseudo-count of Q_init
     use_q_init: bool = True  # low-level costs initialise Q of new high-level action nodes
     use_informed_rollout: bool = True  # high-level rollouts follow b' and the costs
@@ -272,6 +275,15 @@ class InterPOMDPAgent(Agent):
         step of the way, each with its vantage point: the reachable viewpoint that sees the most of
         what is left of it per step of the way (the low level then drives to that very cell, so the
         cost the high level plans with is the cost it pays)."""
+        if self.options.rooms is not None:
+            focused = self._shortlist_of(m, mass * self._room_focus(m, mass, from_robot),
+                                         from_robot, codes)
+            if focused[0]:  # else nothing there can be looked at: the whole house
+                return focused
+        return self._shortlist_of(m, mass, from_robot, codes)
+
+    def _shortlist_of(self, m: _Mission, mass: np.ndarray, from_robot: np.ndarray,
+                      codes: np.ndarray) -> tuple[list[int], list[int]]:
         k = self.options.candidates
         reach: dict[int, tuple[int, float]] = {}
         for loc in np.argsort(-mass, kind="stable")[: 4 * k]:
@@ -292,6 +304,19 @@ class InterPOMDPAgent(Agent):
             if loc not in chosen:
                 chosen.append(loc)
         return chosen, [reach[loc][0] for loc in chosen]
+
+    def _room_focus(self, m: _Mission, mass: np.ndarray, from_robot: np.ndarray) -> np.ndarray:
+        """The room level: 1 for the locations of the ``rooms`` rooms of most b' mass per step of the
+        way to them (their nearest floor cell), 0 elsewhere; the shortlist is drawn from those."""
+        plan = m.robot.known.plan
+        n_rooms = len(m.robot.known.rooms)
+        room_of = np.array([loc.room for loc in m.sem.locations])
+        room_mass = np.bincount(room_of[room_of >= 0], mass[room_of >= 0], minlength=n_rooms)
+        dist = np.where(np.isfinite(from_robot), from_robot, np.inf).reshape(plan.shape)
+        to_room = ndimage.minimum(dist, labels=plan.room + 1, index=np.arange(1, n_rooms + 1))
+        rate = room_mass / (1.0 + np.asarray(to_room) / 10.0)
+        best = np.argsort(-rate, kind="stable")[: self.options.rooms]
+        return np.isin(room_of, best[rate[best] > 0]) | (room_of < 0)
 
     def _view_share(self, m: _Mission, loc: int, cell: int, codes: np.ndarray) -> float:
         """The share of a location one look from its viewpoint ``cell`` takes in (at most the fan)."""
