@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 
 import pytest
@@ -152,4 +153,4 @@ def test_never_senses_twice_from_the_same_pose(grid, method):
     for seed in (0, 1):
         sim = run_episode(grid, method, seed=seed).simulator
         looks = [(t, pose) for t, pose, _ in sim.senses]
-        assert all(a != b for a, b in zip(looks, looks[1:])), seed
+        assert all(a != b for a, b in itertools.pairwise(looks)), seed

@@ -8,39 +8,31 @@ from collections import Counter
 from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
-from scipy import ndimage
 
 from interpomdp.agents.base import Agent, step
 from interpomdp.agents.inter_pomdp.beliefs import ObstacleBelief, TargetBeliefs
 from interpomdp.agents.inter_pomdp.high_level import (
     OBJECTIVES,
     ROLLOUTS,
-    HighLevelCosts,
     HighLevelModel,
     RootBelief,
+    high_level_costs,
 )
-from interpomdp.agents.inter_pomdp.low_level import (
-    COLLISION,
-    SENSE,
-    GoalField,
-    LowLevelModel,
-    risk_ahead,
-)
+from interpomdp.agents.inter_pomdp.low_level import SENSE, GoalField, LowLevelModel, LowState
+from interpomdp.agents.inter_pomdp.mission import Mission
 from interpomdp.errors import ConfigError
 from interpomdp.knowledge.relations import make_relation_model
-from interpomdp.maps.navigation import NavGraph
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.maps.semantic import SemanticMap
-from interpomdp.maps.viewpoints import facing, viewpoints
+from interpomdp.maps.viewpoints import facing
 from interpomdp.planning.model import SearchHooks
 from interpomdp.planning.options import PlannerOptions
 from interpomdp.planning.pouct import POMCP, POUCT
-from interpomdp.sim.robot import TURN_LEFT, Observation, Pose, Robot
+from interpomdp.sim.robot import TURN_LEFT, Observation, Robot
 from interpomdp.world.clutter import CLUTTER_MODELS, clutter_prior
 
 log = logging.getLogger(__name__)
 
-MAX_VIEW_TARGETS = 24  # cells of a location sampled to find its viewpoints
 REACHED, FAILED, INTERRUPTED = "reached", "failed", "interrupted"  # how a Navigate ends
 
 
@@ -79,31 +71,11 @@ class InterPOMDPOptions:
     # the targets; undiscounted) or "finds" (find_reward per target detected in simulation)
     objective: str = "time"
     find_reward: float = 100.0  # "finds": planning reward per target detected in simulation
-    # "time": steps one more find is expected to take, charged per missing target where a
-    # simulation stops; None: 1 / the shortlist's best expected finds per step, within [20, 400]
+    # "time": steps the rest of a target's search is expected to take, charged per missing target
+    # where a simulation stops; None: per target, travel / chance of finding it at the shortlist's
+    # best place for it, within [20, 2000]
     leaf_cost: float | None = None
     memory: str | None = None  # path of a memory map M_m biasing the prior in houses seen before
-
-
-@dataclass
-class _Mission:
-    robot: Robot
-    occ: OccupancyMap
-    sem: SemanticMap
-    beliefs: TargetBeliefs
-    obstacles: ObstacleBelief
-    rng: np.random.Generator
-    targets: tuple[str, ...]
-    landmark_types: list[str] = field(default_factory=list)
-    landmarks_used: int = 0  # landmarks of the semantic map already folded into b'
-    searched: set[int] = field(default_factory=set)  # flat cells a Search was made from
-    vp_cache: dict[int, tuple[float, np.ndarray, np.ndarray]] = field(default_factory=dict)
-    graph: NavGraph | None = None
-    graph_key: tuple = ()
-    risk: np.ndarray | None = None  # expected obstacles ahead of each pose
-    risk_key: tuple | None = None
-    moves: int = 0  # motion primitives a Navigate has executed so far
-    sensed_at: Pose | None = None  # the pose of the last Sense (a second one there sees nothing new)
 
 
 class InterPOMDPAgent(Agent):
@@ -126,7 +98,7 @@ class InterPOMDPAgent(Agent):
                 raise ConfigError(f"inter-pomdp option {name} must be one of {', '.join(allowed)}, "
                                   f"got {getattr(self.options, name)!r}")
         self.relation_model = make_relation_model(self.options.relations)
-        self._mission: _Mission | None = None
+        self._mission: Mission | None = None
         # per Navigate of the last mission: (location, cost the high level planned with, primitives)
         self.navigations: list[tuple[int, float, int]] = []
         # Senses of the last mission by why they were made: start, arrival (at a Navigate's end),
@@ -140,8 +112,7 @@ class InterPOMDPAgent(Agent):
         m = self._mission
         if m is None:
             return None
-        missing = [i for i, t in enumerate(m.targets) if t not in m.robot.found] or \
-            list(range(len(m.targets)))
+        missing = m.missing() or list(range(len(m.targets)))
         mass = m.beliefs.refined()[missing].sum(0) / m.sem.size
         heat = np.zeros(m.robot.known.shape)
         for loc in m.sem.locations:
@@ -154,7 +125,7 @@ class InterPOMDPAgent(Agent):
         self.senses = Counter()
         self._observe(m, self._sense(m, "start"))
         while not robot.done:
-            remaining = [i for i, t in enumerate(m.targets) if t not in robot.found]
+            remaining = m.missing()
             if not remaining:
                 robot.declare()
                 break
@@ -166,7 +137,7 @@ class InterPOMDPAgent(Agent):
                 action, plan = self._plan_high(m, remaining)
             self._execute(m, action, plan)
 
-    def _start(self, robot: Robot, rng: np.random.Generator) -> _Mission:
+    def _start(self, robot: Robot, rng: np.random.Generator) -> Mission:
         known = robot.known
         occ = OccupancyMap(known)
         sem = SemanticMap(known, self.options.floor_tile)
@@ -179,7 +150,7 @@ class InterPOMDPAgent(Agent):
             density = clutter_prior(known.plan, density, self.options.obstacle_prior)
         obstacles = ObstacleBelief(occ, rng, self.options.n_particles, density,
                                    self.options.use_particles)
-        return _Mission(robot, occ, sem, beliefs, obstacles, rng, targets)
+        return Mission(robot, occ, sem, beliefs, obstacles, rng, targets)
 
     def _memory_weights(self, known, sem: SemanticMap, targets) -> np.ndarray:
         if not self.options.memory:
@@ -196,14 +167,14 @@ class InterPOMDPAgent(Agent):
             return known.furniture[loc.furniture].id
         return f"floor|{known.rooms[loc.room].id}"
 
-    def _sense(self, m: _Mission, why: str) -> Observation:
+    def _sense(self, m: Mission, why: str) -> Observation:
         self.senses[why] += 1
         m.sensed_at = m.robot.pose
         return m.robot.sense()
 
     # -- bi-level belief update ---------------------------------------------------------------------
 
-    def _observe(self, m: _Mission, obs: Observation) -> None:
+    def _observe(self, m: Mission, obs: Observation) -> None:
         m.occ.update_sense(obs)
         share = m.sem.observe(obs.seen, obs.landmarks)
         m.beliefs.sense_update(share)
@@ -220,7 +191,7 @@ class InterPOMDPAgent(Agent):
         if obs.newly_found and self.options.memory:
             self._remember(m, obs)
 
-    def _add_landmark_types(self, m: _Mission, new_types: list[str]) -> None:
+    def _add_landmark_types(self, m: Mission, new_types: list[str]) -> None:
         m.landmark_types.extend(new_types)
         try:
             rel = self.relation_model.relations(m.targets, m.sem.furniture_types,
@@ -232,7 +203,7 @@ class InterPOMDPAgent(Agent):
         m.beliefs.landmark_index = {t: j for j, t in enumerate(m.landmark_types)}
         m.beliefs.c_oo = c_oo
 
-    def _remember(self, m: _Mission, obs: Observation) -> None:
+    def _remember(self, m: Mission, obs: Observation) -> None:
         from interpomdp.knowledge.memory import MemoryMap
 
         memory = MemoryMap(self.options.memory)
@@ -246,94 +217,16 @@ class InterPOMDPAgent(Agent):
 
     # -- low-level costs, propagated up -------------------------------------------------------------
 
-    def _nav_graph(self, m: _Mission) -> NavGraph:
-        key = (m.occ.version, m.obstacles.version)
-        if m.graph is None or key != m.graph_key:
-            extra = COLLISION * np.where(m.occ.unknown, m.obstacles.probability(), 0.0)
-            m.graph = NavGraph(m.occ.blocked, extra)
-            m.graph_key = key
-        return m.graph
-
-    def _viewpoint_mask(self, m: _Mission, loc: int, codes: np.ndarray) -> np.ndarray:
-        return self._viewpoints(m, loc, codes)[0] & ~m.occ.blocked
-
-    def _viewpoints(self, m: _Mission, loc: int, codes: np.ndarray):
-        """(mask, share): where the unseen part of a location can be seen from, and what share of it
-        each cell sees; recomputed when more of the location has been seen."""
-        unseen = float(m.sem.unseen[loc])
-        cached = m.vp_cache.get(loc)
-        if cached is None or cached[0] != unseen:
-            cells = m.sem.unseen_cells(loc)
-            mask, coverage = viewpoints(codes, cells, ~m.occ.static_blocked,
-                                        m.robot.known.depth_cells, max_targets=MAX_VIEW_TARGETS)
-            cached = m.vp_cache[loc] = (unseen, mask, coverage / min(len(cells), MAX_VIEW_TARGETS))
-        return cached[1], cached[2]
-
-    def _shortlist(self, m: _Mission, mass: np.ndarray, from_robot: np.ndarray,
-                   codes: np.ndarray) -> tuple[list[int], list[int]]:
-        """The Navigate branching: half the most likely locations under b', half the most likely per
-        step of the way, each with its vantage point: the reachable viewpoint that sees the most of
-        what is left of it per step of the way (the low level then drives to that very cell, so the
-        cost the high level plans with is the cost it pays)."""
-        if self.options.rooms is not None:
-            focused = self._shortlist_of(m, mass * self._room_focus(m, mass, from_robot),
-                                         from_robot, codes)
-            if focused[0]:  # else nothing there can be looked at: the whole house
-                return focused
-        return self._shortlist_of(m, mass, from_robot, codes)
-
-    def _shortlist_of(self, m: _Mission, mass: np.ndarray, from_robot: np.ndarray,
-                      codes: np.ndarray) -> tuple[list[int], list[int]]:
-        k = self.options.candidates
-        reach: dict[int, tuple[int, float]] = {}
-        for loc in np.argsort(-mass, kind="stable")[: 4 * k]:
-            if mass[loc] <= 1e-9:
-                break
-            mask, share = self._viewpoints(m, int(loc), codes)
-            vp = np.flatnonzero((mask & ~m.occ.blocked).reshape(-1))
-            vp = vp[np.isfinite(from_robot[vp])]
-            if vp.size:
-                best = int(vp[np.argmax(share.reshape(-1)[vp] / (1.0 + from_robot[vp] / 10.0))])
-                reach[int(loc)] = (best, float(from_robot[best]))
-        by_mass = sorted(reach, key=lambda loc: -mass[loc])
-        by_rate = sorted(reach, key=lambda loc: -mass[loc] / (1.0 + reach[loc][1] / 10.0))
-        chosen: list[int] = []
-        for loc in [*by_mass[: k // 2], *by_rate, *by_mass]:
-            if len(chosen) == k:
-                break
-            if loc not in chosen:
-                chosen.append(loc)
-        return chosen, [reach[loc][0] for loc in chosen]
-
-    def _room_focus(self, m: _Mission, mass: np.ndarray, from_robot: np.ndarray) -> np.ndarray:
-        """The room level: 1 for the locations of the ``rooms`` rooms of most b' mass per step of the
-        way to them (their nearest floor cell), 0 elsewhere; the shortlist is drawn from those."""
-        plan = m.robot.known.plan
-        n_rooms = len(m.robot.known.rooms)
-        room_of = np.array([loc.room for loc in m.sem.locations])
-        room_mass = np.bincount(room_of[room_of >= 0], mass[room_of >= 0], minlength=n_rooms)
-        dist = np.where(np.isfinite(from_robot), from_robot, np.inf).reshape(plan.shape)
-        to_room = ndimage.minimum(dist, labels=plan.room + 1, index=np.arange(1, n_rooms + 1))
-        rate = room_mass / (1.0 + np.asarray(to_room) / 10.0)
-        best = np.argsort(-rate, kind="stable")[: self.options.rooms]
-        return np.isin(room_of, best[rate[best] > 0]) | (room_of < 0)
-
-    def _view_share(self, m: _Mission, loc: int, cell: int, codes: np.ndarray) -> float:
-        """The share of a location one look from its viewpoint ``cell`` takes in (at most the fan)."""
-        share = float(self._viewpoints(m, loc, codes)[1].reshape(-1)[cell])
-        return min(1.0, share)
-
-    def _plan_high(self, m: _Mission, remaining: list[int]):
+    def _plan_high(self, m: Mission, remaining: list[int]):
         opts = self.options
-        robot, known = m.robot, m.robot.known
         refined = m.beliefs.refined()
-        graph = self._nav_graph(m)
-        here = robot.pose.row * known.shape[1] + robot.pose.col
+        graph = m.nav_graph()
+        here = m.here
         from_robot = graph.cell_distances(np.array([here]))[0]
         codes = m.occ.visibility_codes()
         # a location is open while any of it is unseen: b' already weighs what is left of it
         mass = refined[remaining].sum(0) * (m.sem.unseen >= 1)
-        candidates, reps = self._shortlist(m, mass, from_robot, codes)
+        candidates, reps = m.shortlist(mass, from_robot, codes, opts.candidates, opts.rooms)
         if not candidates:
             # everything reachable has been looked at in vain: look again, the second time closer
             log.info("no unseen location left for %s; searching everything again",
@@ -343,33 +236,15 @@ class InterPOMDPAgent(Agent):
             m.beliefs.reset_seen(np.ones(len(m.sem)))
             m.searched.clear()
             return ("search", None), None
-        k = len(candidates)
-        nodes = np.array([*reps, here])
-        dist = graph.cell_distances(nodes[:k])
-        cost = np.zeros((k + 1, k + 1))
-        cost[:k, :k] = dist[:, nodes[:k]]
-        cost[k, :k] = from_robot[nodes[:k]]
-        cost[:k, k] = dist[:, here]
-        cost = np.where(np.isfinite(cost), cost + 2.0, 1e3)  # + a turn or two to face it
-        masks = np.stack([self._viewpoint_mask(m, c, codes).reshape(-1) for c in candidates])
-        near = masks[:, nodes].T  # (node, candidate): a Search from the node looks over it
-        seen_from = np.stack([self._viewpoints(m, c, codes)[1].reshape(-1)[nodes]
-                              for c in candidates]).T  # (node, candidate): share a look all round sees
-        if here in m.searched:
-            near[k] = False  # a second Search from the same spot shows nothing new
-        if not opts.use_search:
-            near[:] = False
-        found_bits = sum(1 << i for i, t in enumerate(m.targets) if t in robot.found)
-        share = np.array([self._view_share(m, c, r, codes) for c, r in zip(candidates, reps,
-                                                                            strict=True)])
-        p_sense = np.clip(0.95 * share, 0.05, 0.95)
-        leaf_cost = opts.leaf_cost
-        if leaf_cost is None:  # steps per expected find at the best rate the shortlist offers
-            rate = p_sense * refined[np.ix_(remaining, candidates)].sum(0) / (1.0 + cost[k, :k])
-            leaf_cost = float(np.clip(1.0 / max(rate.max(), 1e-9), 20.0, 400.0))
-        costs = HighLevelCosts(np.array(candidates), cost, near, refined[:, candidates],
-                               p_sense=p_sense, leaf_cost=leaf_cost,
-                               p_search=np.minimum(0.95 * seen_from, 0.95) * near)
+        costs = high_level_costs(
+            graph, here, from_robot, candidates, reps,
+            view_masks=np.stack([m.viewpoint_mask(c, codes).reshape(-1) for c in candidates]),
+            view_share=np.array([m.view_share(c, r, codes) for c, r in zip(candidates, reps,
+                                                                          strict=True)]),
+            refined=refined, searched_here=here in m.searched,
+            view_all_round=np.stack([m.viewpoints(c, codes)[1].reshape(-1) for c in candidates]),
+            leaf_cost=opts.leaf_cost, search=opts.use_search)
+        found_bits = sum(1 << i for i, t in enumerate(m.targets) if t in m.robot.found)
         model = HighLevelModel(costs, len(m.targets), found_bits, find_reward=opts.find_reward,
                                objective=opts.objective)
         hooks = SearchHooks(
@@ -379,11 +254,11 @@ class InterPOMDPAgent(Agent):
         )
         root = RootBelief(refined, remaining, np.array(candidates), found_bits)
         action = self._decide(m, model, hooks, root)
-        if action < k:
+        if action < model.k:
             return ("navigate", (candidates[action], reps[action])), costs
         return ("sense" if action == model.sense else "search", None), costs
 
-    def _decide(self, m: _Mission, model: HighLevelModel, hooks: SearchHooks,
+    def _decide(self, m: Mission, model: HighLevelModel, hooks: SearchHooks,
                 root: RootBelief) -> int:
         """The high-level action: POUCT's best, never Declare while steps remain (giving up is the
         step limit's job; the planner takes its best other action instead)."""
@@ -401,13 +276,13 @@ class InterPOMDPAgent(Agent):
 
     # -- execution ----------------------------------------------------------------------------------
 
-    def _execute(self, m: _Mission, action, costs) -> None:
+    def _execute(self, m: Mission, action, costs) -> None:
         kind, loc = action
         robot = m.robot
         if kind == "sense":
             self._observe(m, self._sense(m, "sense"))
         elif kind == "search":
-            m.searched.add(robot.pose.row * robot.known.shape[1] + robot.pose.col)
+            m.searched.add(m.here)
             for _ in range(3):
                 for _ in range(2):
                     if robot.done:
@@ -436,7 +311,7 @@ class InterPOMDPAgent(Agent):
                 m.beliefs.penalise(loc)
                 m.vp_cache.pop(loc, None)
 
-    def _navigate(self, m: _Mission, loc: int, vantage: int) -> str:
+    def _navigate(self, m: Mission, loc: int, vantage: int) -> str:
         """Drive to the vantage cell the high level planned with, facing what is left of ``loc``;
         if clutter turns up on it, to any of the location's best viewpoints instead. Returns
         ``REACHED``, ``FAILED`` (no way there, or the budget ran out) or ``INTERRUPTED`` (a Sense on
@@ -453,7 +328,7 @@ class InterPOMDPAgent(Agent):
             if goal[p.row, p.col, p.heading]:
                 return REACHED
             key = (occ.version, m.graph_key)
-            graph = self._nav_graph(m)
+            graph = m.nav_graph()
             if field is None or key != field_key:
                 goal &= ~occ.blocked[:, :, None]
                 if not goal.any():  # clutter on the vantage point: any good viewpoint will do
@@ -486,13 +361,10 @@ class InterPOMDPAgent(Agent):
                     m.obstacles.update()
         return FAILED
 
-    def _plan_low(self, m: _Mission, field: GoalField, s: int) -> int:
-        layouts = m.obstacles.belief.states
+    def _plan_low(self, m: Mission, field: GoalField, s: int) -> int:
         depth = int(m.robot.known.depth_cells)
-        if m.risk_key != m.graph_key:
-            p = np.where(m.occ.unknown, m.obstacles.probability(), 0.0)
-            m.risk, m.risk_key = risk_ahead(p, m.occ.blocked, depth), m.graph_key
-        model = LowLevelModel(field, layouts, depth, m.risk, sense_cost=self.options.low_sense_cost,
+        model = LowLevelModel(field, m.obstacles.belief.states, depth, m.risk_ahead(),
+                              sense_cost=self.options.low_sense_cost,
                               min_risk=self.options.low_sense_risk)
         hooks = SearchHooks(q_init=model.q_init if self.options.low_q_init else None,
                             rollout_policy=model.rollout, leaf_value=model.leaf_value)
@@ -511,4 +383,4 @@ class _LowRoot:
         self.credit = credit
 
     def sample(self, rng: np.random.Generator):
-        return (self.s, self.obstacles.sample(rng), self.credit, ())
+        return LowState(self.s, self.obstacles.sample(rng), self.credit, ())

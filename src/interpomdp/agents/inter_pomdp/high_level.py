@@ -1,27 +1,44 @@
 """The high-level POMDP: where the remaining targets are, over a shortlist of search locations.
 
-State ``(node, locs, found, sensed, visited)``: the robot's node (a candidate index, or ``K`` for where it
-stands now), each remaining target's location (a candidate index, or -1 for "elsewhere"), a bit mask of
-the targets found, and whether the robot has sensed at its node since arriving. Actions: Navigate(k) for
-the ``K`` candidates, then Sense, Search, Declare. Rewards are the paper's (+100 / -100 Declare, -1 per
-Navigate, -10 per collision) with the low-level navigation cost carried by each Navigate, and one of
-two objectives (``objective``):
+State :class:`HighState` ``(node, locs, found, sensed, visited)``: the robot's node (a candidate index,
+or ``K`` for where it stands now), each remaining target's location (a candidate index, or -1 for
+"elsewhere"), a bit mask of the targets found, whether the robot has sensed at its node since arriving,
+and the candidates visited in this simulation. Actions: Navigate(k) for the ``K`` candidates, then
+Sense, Search, Declare. Rewards are the paper's (+100 / -100 Declare, -1 per Navigate, -10 per
+collision) with the low-level navigation cost carried by each Navigate, and one of two objectives
+(``objective``):
 
 - ``"time"``: the expected time until every target is found, summed over the targets: each step
   (a Navigate's cost, a Sense, a Search) costs once per target still missing, and where a simulation
-  stops, each target still missing costs ``leaf_cost`` more (the steps one more find is expected to
-  take). A place that may hold two targets, or an order of places along a route, shows in Q.
+  stops, each target still missing costs its ``leaf_cost`` more (the steps the rest of its search is
+  expected to take). A place that may hold two targets, or an order of places along a route, shows
+  in Q.
 - ``"finds"``: ``find_reward`` per target detected in simulation, each step costing once.
+
+:func:`high_level_costs` assembles what the low level hands up for one decision.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
+from interpomdp.maps.navigation import NavGraph
+
 OBJECTIVES = ("time", "finds")
 ROLLOUTS = ("one-step", "sampled")
+
+
+class HighState(NamedTuple):
+    """A high-level model state."""
+
+    node: int  # a candidate index, or K: where the robot stands now
+    locs: tuple[tuple[int, int], ...]  # (target index, candidate index or -1) of each remaining target
+    found: int  # bit mask of the targets found
+    sensed: int  # 1 once the robot has sensed at its node since arriving
+    visited: int  # bit mask of the candidates navigated to in this simulation
 
 
 @dataclass(frozen=True)
@@ -33,10 +50,52 @@ class HighLevelCosts:
     near: np.ndarray  # (K+1, K) bool: Search from node m looks over candidate k
     mass: np.ndarray  # (T, K) refined belief b' of each target at each candidate
     p_sense: np.ndarray  # (K,) chance one Sense on arrival sees a target that is there
-    search_cost: float = 12.0
     # (K+1, K): chance a Search from node m sees a target at candidate k (None: p_search where near)
     p_search: np.ndarray | None = None
-    leaf_cost: float = 100.0  # "time": expected steps to one more find, charged per missing target
+    search_cost: float = 12.0
+    # (T,) "time": per target, the steps the rest of its search is expected to take
+    leaf_cost: np.ndarray | None = None
+
+
+def high_level_costs(graph: NavGraph, here: int, from_robot: np.ndarray, candidates: list[int],
+                     vantage: list[int], view_masks: np.ndarray, view_share: np.ndarray,
+                     refined: np.ndarray, searched_here: bool, view_all_round: np.ndarray,
+                     leaf_cost: float | None = None,
+                     search: bool = True) -> HighLevelCosts:
+    """The low level's costs for one high-level decision.
+
+    Nodes are the candidates' vantage cells and, last, the robot's cell ``here``; ``cost`` is the
+    navigation-graph distance between them plus a turn or two to face the location (1e3 where there is
+    no way). ``view_masks`` (K, cells) are the cells each candidate can be seen from: a Search from a
+    node looks over the candidates whose mask holds it, except from a cell already searched from.
+    ``view_share`` is the share of each candidate one look from its vantage cell takes in;
+    ``view_all_round`` (K, cells) the share of it a look all round from a cell takes in, which gives a
+    Search its chance of seeing a target at each candidate (``search=False``: no Search at all).
+    ``leaf_cost`` None: per target, the expected steps of a search that keeps going at the best rate
+    the shortlist offers it (travel / chance of finding it there), within [20, 2000].
+    """
+    k = len(candidates)
+    nodes = np.array([*vantage, here])
+    dist = graph.cell_distances(nodes[:k])
+    cost = np.zeros((k + 1, k + 1))
+    cost[:k, :k] = dist[:, nodes[:k]]
+    cost[k, :k] = from_robot[nodes[:k]]
+    cost[:k, k] = dist[:, here]
+    cost = np.where(np.isfinite(cost), cost + 2.0, 1e3)  # + a turn or two to face it
+    near = view_masks[:, nodes].T  # (node, candidate): a Search from the node looks over it
+    if searched_here:
+        near[k] = False  # a second Search from the same spot shows nothing new
+    if not search:
+        near[:] = False
+    p_sense = np.clip(0.95 * view_share, 0.05, 0.95)
+    if leaf_cost is None:
+        rate = p_sense * refined[:, candidates] / (1.0 + cost[k, :k])
+        leaf = np.clip(1.0 / np.maximum(rate.max(1), 1e-9), 20.0, 2000.0)
+    else:
+        leaf = np.full(len(refined), float(leaf_cost))
+    return HighLevelCosts(np.array(candidates), cost, near, refined[:, candidates],
+                          p_sense=p_sense, leaf_cost=leaf,
+                          p_search=np.minimum(0.95 * view_all_round[:, nodes].T, 0.95) * near)
 
 
 class HighLevelModel:
@@ -55,8 +114,9 @@ class HighLevelModel:
         if objective not in OBJECTIVES:
             raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
         self.time = objective == "time"
-        # "time": a find saves the rest of that target's search (leaf_cost); "finds": find_reward
-        self.find_reward = costs.leaf_cost if self.time else find_reward
+        # what a find of each target is worth: the rest of its search ("time"), or find_reward
+        self.worth = costs.leaf_cost if self.time else np.full(n_targets, find_reward)
+        self.find_reward = find_reward
         self._legal: dict[tuple[int, int], list[int]] = {}
 
     def legal_actions(self, state) -> list[int]:
@@ -82,7 +142,8 @@ class HighLevelModel:
         w = self._weight(found)
         if action < self.k:
             cost = float(self.c.cost[node, action]) if action != node else 0.0
-            return (action, locs, found, 0, visited | 1 << action), 0, -w * (1.0 + cost), False
+            nxt = HighState(action, locs, found, 0, visited | 1 << action)
+            return nxt, 0, -w * (1.0 + cost), False
         if action == self.declare:
             return state, 0, self._declare_value(found), True
         if action == self.sense:
@@ -103,18 +164,25 @@ class HighLevelModel:
                 reward += self.find_reward * bin(new).count("1")
         found |= new
         done = self.time and found == self.all_found  # nothing left to pay for
-        return (node, locs, found, 1, visited), new, reward, done
+        return HighState(node, locs, found, 1, visited), new, reward, done
 
     def _declare_value(self, found: int) -> float:
         if self.time:  # each missing target's rest of the search, as at a leaf
-            return -self.c.leaf_cost * self._weight(found)
+            return self.leaf_value(HighState(0, (), found, 0, 0), 0, None)
         return 100.0 if found == self.all_found else -100.0
 
     def leaf_value(self, state, depth, context) -> float:
         """Where a simulation stops: each missing target's expected rest of the search ("time")."""
-        return -self.c.leaf_cost * self._weight(state[2]) if self.time else 0.0
+        if not self.time:
+            return 0.0
+        return -float(sum(self.worth[i] for i in range(self.n_targets) if not (state.found >> i) & 1))
 
     # -- domain knowledge from the low level ------------------------------------------------------
+
+    def worth_mass(self, found: int) -> np.ndarray:
+        """(K,) what finding the missing targets at each candidate is worth, weighted by b'."""
+        rows = [i for i in range(self.n_targets) if not (found >> i) & 1]
+        return self.worth[rows] @ self.c.mass[rows] if rows else np.zeros(self.k)
 
     def remaining_mass(self, found: int) -> np.ndarray:
         rows = [i for i in range(self.n_targets) if not (found >> i) & 1]
@@ -123,15 +191,15 @@ class HighLevelModel:
     def q_init(self, state, depth, actions, context):
         """Q_init(h, a) from the low-level costs and b' (the paper's domain-knowledge UCT)."""
         node, _, found, sensed, _ = state
-        mass = self.remaining_mass(found)
-        gain, w = self.find_reward, self._weight(found)
+        mass = self.worth_mass(found)
+        w = self._weight(found)
         q = np.empty(self.k + 3)
-        q[: self.k] = gain * self.c.p_sense * mass - w * (1.0 + self.c.cost[node, : self.k])
+        q[: self.k] = self.c.p_sense * mass - w * (1.0 + self.c.cost[node, : self.k])
         if node < self.k:
             q[node] = -50.0 * w  # staying put is what Sense and Search are for
         here = mass[node] if node < self.k and not sensed else 0.0
-        q[self.sense] = gain * (self.p_sense[node] if node < self.k else 0.0) * here - w
-        q[self.search] = gain * float(self.search_p[node] @ mass) - w * self.c.search_cost
+        q[self.sense] = (self.p_sense[node] if node < self.k else 0.0) * here - w
+        q[self.search] = float(self.search_p[node] @ mass) - w * self.c.search_cost
         if self.time:  # then the leaf: each target still missing after the action costs leaf_cost
             q += self.leaf_value(state, depth, context)
         q[self.declare] = self._declare_value(found)
@@ -148,7 +216,7 @@ class HighLevelModel:
             return self.sense
         mass = self.remaining_mass(found)
         if context is not None and context.rollout == "one-step":
-            q = self.find_reward * self.c.p_sense * mass - self._weight(found) * \
+            q = self.c.p_sense * self.worth_mass(found) - self._weight(found) * \
                 self.c.cost[node, : self.k]
             q[[k for k in range(self.k) if (visited >> k) & 1 or k == node]] = -np.inf
             if np.isfinite(q).any():
@@ -185,4 +253,4 @@ class RootBelief:
         locs = tuple(
             (i, int(self.slot[np.searchsorted(self.cum[j], u[j], side="right")]))
             for j, i in enumerate(self.remaining))
-        return (self.k, locs, self.found, 1, 0)  # the robot has just sensed where it stands
+        return HighState(self.k, locs, self.found, 1, 0)  # the robot has just sensed where it stands
