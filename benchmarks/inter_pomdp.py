@@ -49,6 +49,11 @@ ABLATIONS = {
     "histogram-obstacles": {"use_particles": False},
     "no-low-level-pomcp": {"low_level_pomcp": False},
     "no-low-level-q-init": {"low_q_init": False},
+    "uniform-obstacle-prior": {"obstacle_prior": "uniform"},
+    "time-objective": {"objective": "time"},
+    "one-step-rollout": {"rollout": "one-step"},
+    "no-search": {"use_search": False},
+    "room-level": {"rooms": 2},
 }
 METRICS = ("nav_steps", "collisions", "detections")
 

@@ -154,3 +154,38 @@ def test_never_senses_twice_from_the_same_pose(grid, method):
         sim = run_episode(grid, method, seed=seed).simulator
         looks = [(t, pose) for t, pose, _ in sim.senses]
         assert all(a != b for a, b in itertools.pairwise(looks)), seed
+
+
+def _two_place_model(objective):
+    import numpy as np
+
+    from interpomdp.agents.inter_pomdp.high_level import HighLevelCosts, HighLevelModel
+
+    # node 0 and 1: two places; node 2: where the robot stands. Place 1 may hold both targets.
+    cost = np.array([[0.0, 5.0, 10.0], [5.0, 0.0, 20.0], [10.0, 20.0, 0.0]])
+    mass = np.array([[0.5, 0.5], [0.0, 1.0]])
+    costs = HighLevelCosts(np.array([7, 9]), cost, np.zeros((3, 2), bool), mass,
+                           p_sense=np.array([0.9, 0.9]), leaf_cost=np.array([50.0, 80.0]))
+    return HighLevelModel(costs, n_targets=2, found=0, objective=objective)
+
+
+def test_the_time_objective_charges_each_step_once_per_missing_target():
+    import numpy as np
+
+    from interpomdp.agents.inter_pomdp.high_level import HighState
+
+    model = _two_place_model("time")
+    start = HighState(2, ((0, 1), (1, 1)), 0, 1, 0)
+    there, _, reward, done = model.step(start, 1, np.random.default_rng(0))
+    assert reward == -2 * 21.0 and not done  # 20 steps and a turn, paid by both missing targets
+    assert model.leaf_value(there, 1, None) == -130.0  # the rest of both searches
+    rng = np.random.default_rng(1)
+    outcomes = [model.step(there, model.sense, rng) for _ in range(200)]
+    assert any(done for _, _, _, done in outcomes)  # both found there: nothing left to pay
+    assert all(r == -2.0 for _, _, r, _ in outcomes)
+    # Q_init: one step then the leaf; place 1 may end both searches, which is worth its extra travel
+    values, _ = model.q_init(start, 0, [0, 1], None)
+    expected = [0.9 * 50 * 0.5 - 2 * 11 - 130, 0.9 * (50 * 0.5 + 80 * 1.0) - 2 * 21 - 130]
+    assert np.allclose(values, expected) and values[1] > values[0]
+    finds = _two_place_model("finds")
+    assert finds.step(start, 1, rng)[2] == -21.0 and finds.leaf_value(there, 1, None) == 0.0

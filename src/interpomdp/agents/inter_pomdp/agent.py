@@ -40,7 +40,7 @@ REACHED, FAILED, INTERRUPTED = "reached", "failed", "interrupted"  # how a Navig
 class InterPOMDPOptions:
     """Inter-POMDP's settings; the three ``use_*`` switches are the paper's ablations."""
 
-    relations: str = "commonsense"  # relation backend: commonsense | llm | learned
+    relations: str = "commonsense"  # commonsense | llm | learned | procthor-tables (privileged)
     high: PlannerOptions = field(default_factory=lambda: PlannerOptions(
         num_sims=200, max_depth=8, discount=0.95, exploration=30.0))
     low: PlannerOptions = field(default_factory=lambda: PlannerOptions(
@@ -51,9 +51,9 @@ class InterPOMDPOptions:
     n_init: float = 5.0  # pseudo-count of Q_init
     use_q_init: bool = True  # low-level costs initialise Q of new high-level action nodes
     use_informed_rollout: bool = True  # high-level rollouts follow b' and the costs
-    # how an informed rollout picks the next place: "one-step" (the best one-step value, so the tree
-    # improves on the one-step policy) or "sampled" (in proportion to b' per step of travel)
-    rollout: str = "one-step"
+    # how an informed rollout picks the next place: "sampled" (in proportion to b' per step of
+    # travel) or "one-step" (the best one-step value, so the tree improves on the one-step policy)
+    rollout: str = "sampled"
     use_particles: bool = True  # particle obstacle belief (False: the per-cell histogram)
     low_level_pomcp: bool = True  # POMCP over primitives (False: follow the A* field)
     low_q_init: bool = True  # the low-level POMCP's action nodes start from the A* field's values
@@ -67,9 +67,9 @@ class InterPOMDPOptions:
     obstacle_prior: str = "placed"
     floor_weight: float = 1.0  # scales the relation model's C_of(target | Floor) for a room's floor
     floor_tile: int | None = 6  # a room's floor is searched as squares of this many cells a side
-    # the high level's objective: "time" (expected steps until each target is found, summed over
-    # the targets; undiscounted) or "finds" (find_reward per target detected in simulation)
-    objective: str = "time"
+    # the high level's objective: "finds" (find_reward per target detected in simulation) or "time"
+    # (expected steps until each target is found, summed over the targets; undiscounted)
+    objective: str = "finds"
     find_reward: float = 100.0  # "finds": planning reward per target detected in simulation
     # "time": steps the rest of a target's search is expected to take, charged per missing target
     # where a simulation stops; None: per target, travel / chance of finding it at the shortlist's
