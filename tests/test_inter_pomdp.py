@@ -189,3 +189,12 @@ def test_the_time_objective_charges_each_step_once_per_missing_target():
     assert np.allclose(values, expected) and values[1] > values[0]
     finds = _two_place_model("finds")
     assert finds.step(start, 1, rng)[2] == -21.0 and finds.leaf_value(there, 1, None) == 0.0
+
+
+def test_a_bad_choice_of_objective_rollout_or_obstacle_prior_is_a_clear_error():
+    from interpomdp.agents import make_agent
+    from interpomdp.errors import ConfigError
+
+    for name, value in (("objective", "tme"), ("rollout", "greedy"), ("obstacle_prior", "x")):
+        with pytest.raises(ConfigError, match=f"option {name}="):
+            make_agent("inter-pomdp", **{name: value})

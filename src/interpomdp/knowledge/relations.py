@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from interpomdp.errors import ConfigError
+from interpomdp.errors import ConfigError, did_you_mean
 from interpomdp.knowledge.household import ROOM_TYPES, ObjectAttributes
 from interpomdp.world.house import House
 
@@ -157,4 +157,5 @@ def make_relation_model(backend: str = "commonsense", **options) -> RelationMode
         from interpomdp.knowledge.procthor_tables import ProcTHORTablesModel
 
         return ProcTHORTablesModel(**options)
-    raise ConfigError(f"unknown relation backend {backend!r} (choose from {', '.join(BACKENDS)})")
+    raise ConfigError(f"unknown relation backend {backend!r}{did_you_mean(backend, BACKENDS)}; "
+                      f"choose from {', '.join(BACKENDS)}")

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
-from interpomdp.errors import ConfigError
+from interpomdp.errors import ConfigError, did_you_mean
 from interpomdp.world.grid import FloorPlan
 
 CLUTTER_MODELS = ("placed", "uniform")
@@ -31,7 +31,8 @@ DOOR_CLEAR = 2  # cells kept free of clutter round a door or passage ("placed")
 def placement_masks(plan: FloorPlan, model: str) -> dict[str, np.ndarray]:
     """Where each kind of placement may put a piece: cells clear of doors, by what they stand beside."""
     if model not in CLUTTER_MODELS:
-        raise ConfigError(f"clutter_model must be one of {', '.join(CLUTTER_MODELS)}, got {model!r}")
+        raise ConfigError(f"clutter_model {model!r} is not one of {', '.join(CLUTTER_MODELS)}"
+                          f"{did_you_mean(str(model), CLUTTER_MODELS)}")
     free = plan.free
     if model == "uniform":
         return {"open": free & ~ndimage.binary_dilation(plan.opening)}

@@ -20,7 +20,7 @@ from interpomdp.agents.inter_pomdp.high_level import (
 )
 from interpomdp.agents.inter_pomdp.low_level import SENSE, GoalField, LowLevelModel, LowState
 from interpomdp.agents.inter_pomdp.mission import Mission
-from interpomdp.errors import ConfigError
+from interpomdp.errors import ConfigError, did_you_mean
 from interpomdp.knowledge.relations import make_relation_model
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.maps.semantic import SemanticMap
@@ -95,8 +95,9 @@ class InterPOMDPAgent(Agent):
         for name, allowed in (("objective", OBJECTIVES), ("obstacle_prior", CLUTTER_MODELS),
                               ("rollout", ROLLOUTS)):
             if getattr(self.options, name) not in allowed:
-                raise ConfigError(f"inter-pomdp option {name} must be one of {', '.join(allowed)}, "
-                                  f"got {getattr(self.options, name)!r}")
+                value = getattr(self.options, name)
+                raise ConfigError(f"inter-pomdp option {name}={value!r} is not one of "
+                                  f"{', '.join(allowed)}{did_you_mean(str(value), allowed)}")
         self.relation_model = make_relation_model(self.options.relations)
         self._mission: Mission | None = None
         # per Navigate of the last mission: (location, cost the high level planned with, primitives)
