@@ -29,7 +29,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--method", default="inter-pomdp", metavar="NAME",
                    help=f"search method: {', '.join(AGENTS)}")
     p.add_argument("--relations", default="commonsense", metavar="BACKEND",
-                   help="relation backend for inter-pomdp: commonsense | llm | learned")
+                   help="relation backend for inter-pomdp / one-step: commonsense | llm | learned | "
+                        "procthor-tables (privileged: ProcTHOR's own placement tables, for analysis)")
     p.add_argument("--seed", type=int, default=0, help="episode seed (clutter, targets, start)")
     p.add_argument("--render", metavar="FILE", help="write FILE.png, FILE.gif or FILE.mp4")
     p.add_argument("--trace", metavar="FILE.jsonl",
@@ -46,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--targets is empty")
     episode = EpisodeConfig(num_targets=len(targets) if targets else args.num_targets,
                             target_types=targets)
-    options = {"relations": args.relations} if args.method == "inter-pomdp" else {}
+    options = {"relations": args.relations} if args.method in ("inter-pomdp", "one-step") else {}
     config = replace(RunConfig(), episode=episode, agent_options=options)
     grid = load_grid(args.house, args.generate)
     # a picture draws the beliefs the trace records; without --trace it is kept in memory only

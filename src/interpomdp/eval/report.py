@@ -19,7 +19,7 @@ METRICS = ("collisions", "nav_steps", "detections")
 METRIC_NAMES = {"collisions": "Collision Counts", "nav_steps": "Navigation Steps",
                 "detections": "Detection Counts"}
 METHOD_NAMES = {"csg-tl": "CSG-TL", "cos-pomdp": "COS-POMDP", "inter-pomdp": "Inter-POMDP",
-                "oracle": "Oracle", "greedy": "Greedy", "random": "Random"}
+                "oracle": "Oracle", "greedy": "Greedy", "random": "Random", "one-step": "One-step"}
 HOUSES_PER_TABLE = 3  # Table I shows three scenes side by side
 
 
