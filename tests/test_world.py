@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import json
 from collections import Counter
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ from house_fixtures import (
     HOUSES_DIR,
     TRAIN_1,
     asset_types,
+    json_paths,
     real_house_params,
     requires_real_houses,
     two_room_house,
@@ -184,26 +186,22 @@ def test_a_house_too_large_to_rasterise_is_refused():
     for room in data["rooms"]:
         for p in room["floorPolygon"]:
             p["x"], p["z"] = p["x"] * 100, p["z"] * 200  # 800 m x 600 m
-    with pytest.raises(HouseError, match="too large for a grid"):
-        HouseGrid.from_house(house_from_json(data, name="huge"))
+    with pytest.raises(HouseError, match="wider than any house"):
+        house_from_json(data, name="huge")
+    house = house_from_json(two_room_house(), name="huge")
+    wide = replace(house, rooms=tuple(replace(r, polygon=r.polygon * [15, 40]) for r in house.rooms))
+    with pytest.raises(HouseError, match="too large for a grid"):  # 120 m x 120 m at 5 cm
+        HouseGrid.from_house(wide, cell=0.05)
 
 
 FUZZ_VALUES = [None, "abc", -1, 0, 1e308, float("nan"), [], {}, [1, 2], {"x": 1}, True, 10**400,
                "", [{}]]
 
 
-def _paths(x, prefix=()):
-    if prefix:
-        yield prefix
-    items = x.items() if isinstance(x, dict) else enumerate(x) if isinstance(x, list) else ()
-    for k, v in items:
-        yield from _paths(v, (*prefix, k))
-
-
 @requires_real_houses
 def test_random_corruptions_of_a_real_house_fail_only_with_house_errors():
     base = json.loads((HOUSES_DIR / "zgao_houses_20_house_1.json").read_text(encoding="utf-8"))
-    paths = list(_paths(base))
+    paths = list(json_paths(base))
     rng = np.random.default_rng(2)
     for _ in range(80):
         data = copy.deepcopy(base)
