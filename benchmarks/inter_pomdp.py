@@ -38,9 +38,10 @@ import numpy as np
 
 from interpomdp.agents.inter_pomdp.agent import InterPOMDPOptions
 from interpomdp.eval.bench import house_grid, house_refs, parse_rooms
-from interpomdp.eval.runner import RunConfig, load_grid, run_episode
+from interpomdp.eval.runner import RunConfig, run_episode
 from interpomdp.world.clutter import CLUTTER_MODELS
 from interpomdp.world.episode import EpisodeConfig
+from interpomdp.world.houses import load_grid
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "procthor" / "houses"
 ABLATIONS = {

@@ -10,13 +10,13 @@ import pytest
 
 from house_fixtures import REPO, TRAIN_1, hand_episode, requires_real_houses, two_room_house
 from interpomdp.errors import ConfigError
-from interpomdp.eval.runner import RunConfig, episode_for, load_grid
 from interpomdp.maps.occupancy import OccupancyMap
-from interpomdp.sim.robot import KnownMap, Robot, SensorSpec
+from interpomdp.robot import KnownMap, Robot, SensorSpec
 from interpomdp.sim.simulator import EpisodeOver, SimConfig, Simulator, robot_for
-from interpomdp.world.episode import Episode, EpisodeConfig
+from interpomdp.world.episode import SIM_STREAM, Episode, EpisodeConfig, episode_for, seed_stream
 from interpomdp.world.grid import FloorPlan, HouseGrid
 from interpomdp.world.house import House
+from interpomdp.world.houses import load_grid
 from interpomdp.world.procthor import house_from_json
 
 # cells of two_room_house() at 0.25 m: room 1 is columns 2-16, room 2 columns 18-32, rows 2-12;
@@ -237,7 +237,7 @@ def _episode_bytes(ep: Episode) -> tuple:
 
 
 def _replay(ep: Episode, seed: int) -> list:
-    sim = Simulator(ep, SimConfig(detect_prob=0.7), np.random.default_rng([seed, 2]))
+    sim = Simulator(ep, SimConfig(detect_prob=0.7), seed_stream(seed, SIM_STREAM))
     robot = robot_for(sim)
     record = []
     for k in range(60):
@@ -254,7 +254,7 @@ def _replay(ep: Episode, seed: int) -> list:
                          ["two-rooms", pytest.param("train_1", marks=requires_real_houses)])
 def test_the_same_seed_gives_the_same_episode_byte_for_byte(grid, source):
     g = grid if source == "two-rooms" else load_grid(TRAIN_1)
-    config = RunConfig(episode=EpisodeConfig(num_targets=1 if source == "two-rooms" else 3))
+    config = EpisodeConfig(num_targets=1 if source == "two-rooms" else 3)
     a, b = episode_for(g, 11, config), episode_for(g, 11, config)
     assert _episode_bytes(a) == _episode_bytes(b)
     assert _replay(a, 11) == _replay(b, 11)
@@ -290,13 +290,12 @@ def test_placed_clutter_keeps_doors_clear_and_stands_beside_furniture_and_walls(
 
 
 def test_uniform_clutter_is_the_older_model_and_a_bad_model_is_refused(grid):
-    config = RunConfig(episode=EpisodeConfig(num_targets=1, clutter_model="uniform"))
-    e = episode_for(grid, 3, config)
+    e = episode_for(grid, 3, EpisodeConfig(num_targets=1, clutter_model="uniform"))
     near_door = np.argwhere(grid.opening)
     assert (e.obstacle >= 0).sum() >= (grid.obstacle >= 0).sum()
     assert near_door.size == 0 or not (e.obstacle[grid.opening] >= len(grid.house.obstacles)).any()
     with pytest.raises(ConfigError, match="clutter_model"):
-        episode_for(grid, 3, RunConfig(episode=EpisodeConfig(num_targets=1, clutter_model="x")))
+        episode_for(grid, 3, EpisodeConfig(num_targets=1, clutter_model="x"))
 
 
 # -- no ground truth through the robot interface ---------------------------------------------------

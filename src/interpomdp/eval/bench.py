@@ -32,10 +32,11 @@ from pathlib import Path
 from interpomdp.agents import AGENTS, agent_class
 from interpomdp.errors import ConfigError, InterPOMDPError, did_you_mean
 from interpomdp.eval.executors import DASHBOARD, dask_client, run_dask, run_serial
-from interpomdp.eval.runner import RunConfig, episode_for, load_grid, run_episode
+from interpomdp.eval.runner import RunConfig, run_episode
 from interpomdp.sim.simulator import SimConfig
-from interpomdp.world.episode import EpisodeConfig
-from interpomdp.world.grid import HouseGrid
+from interpomdp.world.episode import EpisodeConfig, episode_for
+from interpomdp.world.grid import CELL_M, HouseGrid
+from interpomdp.world.houses import load_grid
 
 log = logging.getLogger(__name__)
 
@@ -56,7 +57,7 @@ class BenchConfig:
     trials: int = 5
     num_targets: int = 3
     step_limit: int = 2000
-    cell: float = 0.25
+    cell: float = CELL_M
     methods: tuple[str, ...] = DEFAULT_METHODS
     agent_options: dict = field(default_factory=dict)  # method -> constructor options
     trace_dir: str | None = None  # write each episode's trace here (see interpomdp.eval.trace)
@@ -180,7 +181,7 @@ def parse_rooms(text: str) -> tuple[int, int]:
 
 
 @functools.lru_cache(maxsize=8)
-def house_grid(ref: str, cell: float = 0.25) -> HouseGrid:
+def house_grid(ref: str, cell: float = CELL_M) -> HouseGrid:
     """The rasterised house of a reference (cached per process: workers reuse it across trials)."""
     prefix = next((p for p in (GENERATED_PREFIX, LEGACY_PREFIX) if ref.startswith(p)), None)
     if prefix is None:
@@ -399,7 +400,7 @@ def check_bench(houses: Sequence[str], config: BenchConfig) -> None:
     for ref in houses:
         grid = house_grid(ref, config.cell)
         for trial in range(config.trials):
-            episode = episode_for(grid, trial, config.run_config(config.methods[0]))
+            episode = episode_for(grid, trial, config.run_config(config.methods[0]).episode_config)
             first = first or episode
     for method in config.methods:
         cls = agent_class(base_method(method))

@@ -21,14 +21,14 @@ from interpomdp.agents.inter_pomdp.high_level import (
 from interpomdp.agents.inter_pomdp.low_level import SENSE, GoalField, LowLevelModel, LowState
 from interpomdp.agents.inter_pomdp.mission import Mission
 from interpomdp.errors import ConfigError, did_you_mean
-from interpomdp.knowledge.relations import make_relation_model
+from interpomdp.knowledge.registry import make_relation_model
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.maps.semantic import SemanticMap
 from interpomdp.maps.viewpoints import facing
 from interpomdp.planning.model import SearchHooks
 from interpomdp.planning.options import PlannerOptions
 from interpomdp.planning.pouct import POMCP, POUCT
-from interpomdp.sim.robot import TURN_LEFT, Observation, Robot
+from interpomdp.robot import TURN_LEFT, Observation, Robot
 from interpomdp.world.clutter import CLUTTER_MODELS, clutter_prior
 
 log = logging.getLogger(__name__)

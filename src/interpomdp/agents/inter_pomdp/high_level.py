@@ -26,6 +26,7 @@ from typing import NamedTuple
 import numpy as np
 
 from interpomdp.maps.navigation import NavGraph
+from interpomdp.robot import REWARD_ACTION, declare_reward
 
 OBJECTIVES = ("time", "finds")
 ROLLOUTS = ("one-step", "sampled")
@@ -143,13 +144,13 @@ class HighLevelModel:
         if action < self.k:
             cost = float(self.c.cost[node, action]) if action != node else 0.0
             nxt = HighState(action, locs, found, 0, visited | 1 << action)
-            return nxt, 0, -w * (1.0 + cost), False
+            return nxt, 0, w * (REWARD_ACTION - cost), False
         if action == self.declare:
             return state, 0, self._declare_value(found), True
         if action == self.sense:
             p = self.p_sense[node] if node < self.k else 0.0
             hit = [i for i, loc in locs if loc == node and rng.random() < p]
-            reward = -w
+            reward = w * REWARD_ACTION
         else:
             p = self.search_p[node]
             hit = [i for i, loc in locs if loc >= 0 and rng.random() < p[loc]]
@@ -169,7 +170,7 @@ class HighLevelModel:
     def _declare_value(self, found: int) -> float:
         if self.time:  # each missing target's rest of the search, as at a leaf
             return self.leaf_value(HighState(0, (), found, 0, 0), 0, None)
-        return 100.0 if found == self.all_found else -100.0
+        return declare_reward(found == self.all_found)
 
     def leaf_value(self, state, depth, context) -> float:
         """Where a simulation stops: each missing target's expected rest of the search ("time")."""
@@ -194,11 +195,11 @@ class HighLevelModel:
         mass = self.worth_mass(found)
         w = self._weight(found)
         q = np.empty(self.k + 3)
-        q[: self.k] = self.c.p_sense * mass - w * (1.0 + self.c.cost[node, : self.k])
+        q[: self.k] = self.c.p_sense * mass + w * (REWARD_ACTION - self.c.cost[node, : self.k])
         if node < self.k:
             q[node] = -50.0 * w  # staying put is what Sense and Search are for
         here = mass[node] if node < self.k and not sensed else 0.0
-        q[self.sense] = (self.p_sense[node] if node < self.k else 0.0) * here - w
+        q[self.sense] = (self.p_sense[node] if node < self.k else 0.0) * here + w * REWARD_ACTION
         q[self.search] = float(self.search_p[node] @ mass) - w * self.c.search_cost
         if self.time:  # then the leaf: each target still missing after the action costs leaf_cost
             q += self.leaf_value(state, depth, context)
