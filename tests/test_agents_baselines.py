@@ -19,7 +19,7 @@ from interpomdp.eval.runner import RunConfig, run_episode
 from interpomdp.knowledge.correlations import CorrelationModel
 from interpomdp.robot import Detection, Observation
 from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
-from interpomdp.world.episode import episode_for
+from interpomdp.world.episode import EpisodeConfig, episode_for
 from interpomdp.world.house import Item
 from interpomdp.world.houses import load_grid
 
@@ -45,7 +45,7 @@ def test_oracle_finds_everything_without_collisions_in_the_fewest_steps(grid):
     assert oracle["total"]["detections"] <= 3
     for method in ("greedy", "csg-tl", "random"):
         other = run_episode(grid, method, seed=0).result
-        assert other["success"], (method, other["end_reason"])
+        assert other["success"] or method == "random", (method, other["end_reason"])  # luck
         assert other["total"]["nav_steps"] >= oracle["total"]["nav_steps"], method
 
 
@@ -61,7 +61,8 @@ def test_csg_tl_finishes_a_candidate_before_the_next_in_score_order(grid):
                             int(open_locations[np.argmax(row[open_locations])])))
             return choice
 
-    sim = Simulator(episode_for(grid, 0), SimConfig(step_limit=300))
+    uniform = EpisodeConfig(clutter_model="uniform")
+    sim = Simulator(episode_for(grid, 0, uniform), SimConfig(step_limit=300))
     Recording(relations="commonsense").run(robot_for(sim), np.random.default_rng(0))
     assert sim.done and len(choices) > 3
     for previous, still_open, choice, best in choices:

@@ -32,7 +32,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--method", default="inter-pomdp", metavar="NAME",
                    help=f"search method: {', '.join(AGENTS)}")
     p.add_argument("--relations", default="commonsense", metavar="BACKEND",
-                   help="relation backend for inter-pomdp: commonsense | llm | learned")
+                   help="relation backend for inter-pomdp / one-step: commonsense | llm | learned | "
+                        "procthor-tables (privileged: ProcTHOR's own placement tables, for analysis)")
     p.add_argument("--model", metavar="FILE",
                    help="checkpoint of the learned relation model (default: "
                         "$INTERPOMDP_RELATION_MODEL, else the one shipped with interpomdp)")
@@ -77,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--targets is empty")
     episode = EpisodeConfig(num_targets=len(targets) if targets else args.num_targets,
                             target_types=targets)
-    options = {"relations": args.relations} if args.method == "inter-pomdp" else {}
+    options = {"relations": args.relations} if args.method in ("inter-pomdp", "one-step") else {}
     config = replace(RunConfig(), episode=episode, agent_options=options)
     grid = load_grid(args.house, args.generate)
     # a picture draws the beliefs the trace records; without --trace it is kept in memory only

@@ -12,6 +12,8 @@ RELATION_MODELS: dict[str, str] = {
     "commonsense": "interpomdp.knowledge.commonsense:CommonsenseModel",
     "llm": "interpomdp.knowledge.llm:LLMRelationModel",
     "learned": "interpomdp.knowledge.learned:LearnedRelationModel.load",
+    # privileged: ProcTHOR's own placement tables, for analysis only (never a default)
+    "procthor-tables": "interpomdp.knowledge.procthor_tables:ProcTHORTablesModel",
 }
 
 

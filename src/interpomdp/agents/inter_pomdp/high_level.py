@@ -5,9 +5,17 @@ or ``K`` for where it stands now), each remaining target's location (a candidate
 "elsewhere"), a bit mask of the targets found, whether the robot has sensed at its node since arriving,
 and the candidates visited in this simulation. Actions: Navigate(k) for the ``K`` candidates, then
 Sense, Search, Declare. Rewards are the paper's (+100 / -100 Declare, -1 per Navigate, -10 per
-collision) with the low-level navigation cost carried by each Navigate, plus ``find_reward`` per target
-detected in simulation so a finite horizon sees progress. :func:`high_level_costs` assembles what the
-low level hands up for one decision.
+collision) with the low-level navigation cost carried by each Navigate, and one of two objectives
+(``objective``):
+
+- ``"time"``: the expected time until every target is found, summed over the targets: each step
+  (a Navigate's cost, a Sense, a Search) costs once per target still missing, and where a simulation
+  stops, each target still missing costs its ``leaf_cost`` more (the steps the rest of its search is
+  expected to take). A place that may hold two targets, or an order of places along a route, shows
+  in Q.
+- ``"finds"``: ``find_reward`` per target detected in simulation, each step costing once.
+
+:func:`high_level_costs` assembles what the low level hands up for one decision.
 """
 
 from __future__ import annotations
@@ -19,6 +27,9 @@ import numpy as np
 
 from interpomdp.maps.navigation import NavGraph
 from interpomdp.robot import REWARD_ACTION, declare_reward
+
+OBJECTIVES = ("time", "finds")
+ROLLOUTS = ("one-step", "sampled")
 
 
 class HighState(NamedTuple):
@@ -40,19 +51,29 @@ class HighLevelCosts:
     near: np.ndarray  # (K+1, K) bool: Search from node m looks over candidate k
     mass: np.ndarray  # (T, K) refined belief b' of each target at each candidate
     p_sense: np.ndarray  # (K,) chance one Sense on arrival sees a target that is there
+    # (K+1, K): chance a Search from node m sees a target at candidate k (None: p_search where near)
+    p_search: np.ndarray | None = None
     search_cost: float = 12.0
+    # (T,) "time": per target, the steps the rest of its search is expected to take
+    leaf_cost: np.ndarray | None = None
 
 
 def high_level_costs(graph: NavGraph, here: int, from_robot: np.ndarray, candidates: list[int],
                      vantage: list[int], view_masks: np.ndarray, view_share: np.ndarray,
-                     refined: np.ndarray, searched_here: bool) -> HighLevelCosts:
+                     refined: np.ndarray, searched_here: bool, view_all_round: np.ndarray,
+                     leaf_cost: float | None = None,
+                     search: bool = True) -> HighLevelCosts:
     """The low level's costs for one high-level decision.
 
     Nodes are the candidates' vantage cells and, last, the robot's cell ``here``; ``cost`` is the
     navigation-graph distance between them plus a turn or two to face the location (1e3 where there is
     no way). ``view_masks`` (K, cells) are the cells each candidate can be seen from: a Search from a
     node looks over the candidates whose mask holds it, except from a cell already searched from.
-    ``view_share`` is the share of each candidate one look from its vantage cell takes in.
+    ``view_share`` is the share of each candidate one look from its vantage cell takes in;
+    ``view_all_round`` (K, cells) the share of it a look all round from a cell takes in, which gives a
+    Search its chance of seeing a target at each candidate (``search=False``: no Search at all).
+    ``leaf_cost`` None: per target, the expected steps of a search that keeps going at the best rate
+    the shortlist offers it (travel / chance of finding it there), within [20, 2000].
     """
     k = len(candidates)
     nodes = np.array([*vantage, here])
@@ -65,22 +86,37 @@ def high_level_costs(graph: NavGraph, here: int, from_robot: np.ndarray, candida
     near = view_masks[:, nodes].T  # (node, candidate): a Search from the node looks over it
     if searched_here:
         near[k] = False  # a second Search from the same spot shows nothing new
+    if not search:
+        near[:] = False
+    p_sense = np.clip(0.95 * view_share, 0.05, 0.95)
+    if leaf_cost is None:
+        rate = p_sense * refined[:, candidates] / (1.0 + cost[k, :k])
+        leaf = np.clip(1.0 / np.maximum(rate.max(1), 1e-9), 20.0, 2000.0)
+    else:
+        leaf = np.full(len(refined), float(leaf_cost))
     return HighLevelCosts(np.array(candidates), cost, near, refined[:, candidates],
-                          p_sense=np.clip(0.95 * view_share, 0.05, 0.95))
+                          p_sense=p_sense, leaf_cost=leaf,
+                          p_search=np.minimum(0.95 * view_all_round[:, nodes].T, 0.95) * near)
 
 
 class HighLevelModel:
     """Generative model of the high level for :class:`interpomdp.planning.POUCT`."""
 
     def __init__(self, costs: HighLevelCosts, n_targets: int, found: int,
-                 p_search: float = 0.6, find_reward: float = 100.0):
+                 p_search: float = 0.6, find_reward: float = 100.0, objective: str = "finds"):
         self.c = costs
         self.k = len(costs.candidates)
         self.sense, self.search, self.declare = self.k, self.k + 1, self.k + 2
         self.n_targets = n_targets
         self.all_found = (1 << n_targets) - 1
         self.found0 = found
-        self.p_sense, self.p_search = costs.p_sense.tolist(), p_search
+        self.p_sense = costs.p_sense.tolist()
+        self.search_p = costs.p_search if costs.p_search is not None else p_search * costs.near
+        if objective not in OBJECTIVES:
+            raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
+        self.time = objective == "time"
+        # what a find of each target is worth: the rest of its search ("time"), or find_reward
+        self.worth = costs.leaf_cost if self.time else np.full(n_targets, find_reward)
         self.find_reward = find_reward
         self._legal: dict[tuple[int, int], list[int]] = {}
 
@@ -98,31 +134,56 @@ class HighLevelModel:
             self._legal[key] = acts
         return self._legal[key]
 
+    def _weight(self, found: int) -> float:
+        """What one step costs: once per missing target ("time"), else once."""
+        return float(self.n_targets - bin(found).count("1")) if self.time else 1.0
+
     def step(self, state, action: int, rng: np.random.Generator):
         node, locs, found, _, visited = state
+        w = self._weight(found)
         if action < self.k:
             cost = float(self.c.cost[node, action]) if action != node else 0.0
-            return HighState(action, locs, found, 0, visited | 1 << action), 0, REWARD_ACTION - cost, False
+            nxt = HighState(action, locs, found, 0, visited | 1 << action)
+            return nxt, 0, w * (REWARD_ACTION - cost), False
         if action == self.declare:
-            return state, 0, declare_reward(found == self.all_found), True
+            return state, 0, self._declare_value(found), True
         if action == self.sense:
             p = self.p_sense[node] if node < self.k else 0.0
             hit = [i for i, loc in locs if loc == node and rng.random() < p]
-            reward = REWARD_ACTION
+            reward = w * REWARD_ACTION
         else:
-            near = self.c.near[node]
-            hit = [i for i, loc in locs if loc >= 0 and near[loc] and rng.random() < self.p_search]
-            reward = -self.c.search_cost
+            p = self.search_p[node]
+            hit = [i for i, loc in locs if loc >= 0 and rng.random() < p[loc]]
+            reward = -w * self.c.search_cost
         new = 0
         for i in hit:
             new |= 1 << i
         new &= ~found
         if new:
             locs = tuple((i, loc) for i, loc in locs if not (new >> i) & 1)
-            reward += self.find_reward * bin(new).count("1")
-        return HighState(node, locs, found | new, 1, visited), new, reward, False
+            if not self.time:
+                reward += self.find_reward * bin(new).count("1")
+        found |= new
+        done = self.time and found == self.all_found  # nothing left to pay for
+        return HighState(node, locs, found, 1, visited), new, reward, done
+
+    def _declare_value(self, found: int) -> float:
+        if self.time:  # each missing target's rest of the search, as at a leaf
+            return self.leaf_value(HighState(0, (), found, 0, 0), 0, None)
+        return declare_reward(found == self.all_found)
+
+    def leaf_value(self, state, depth, context) -> float:
+        """Where a simulation stops: each missing target's expected rest of the search ("time")."""
+        if not self.time:
+            return 0.0
+        return -float(sum(self.worth[i] for i in range(self.n_targets) if not (state.found >> i) & 1))
 
     # -- domain knowledge from the low level ------------------------------------------------------
+
+    def worth_mass(self, found: int) -> np.ndarray:
+        """(K,) what finding the missing targets at each candidate is worth, weighted by b'."""
+        rows = [i for i in range(self.n_targets) if not (found >> i) & 1]
+        return self.worth[rows] @ self.c.mass[rows] if rows else np.zeros(self.k)
 
     def remaining_mass(self, found: int) -> np.ndarray:
         rows = [i for i in range(self.n_targets) if not (found >> i) & 1]
@@ -131,27 +192,37 @@ class HighLevelModel:
     def q_init(self, state, depth, actions, context):
         """Q_init(h, a) from the low-level costs and b' (the paper's domain-knowledge UCT)."""
         node, _, found, sensed, _ = state
-        mass = self.remaining_mass(found)
-        gain = self.find_reward
+        mass = self.worth_mass(found)
+        w = self._weight(found)
         q = np.empty(self.k + 3)
-        q[: self.k] = gain * self.c.p_sense * mass + REWARD_ACTION - self.c.cost[node, : self.k]
+        q[: self.k] = self.c.p_sense * mass + w * (REWARD_ACTION - self.c.cost[node, : self.k])
         if node < self.k:
-            q[node] = -50.0  # staying put is what Sense and Search are for
+            q[node] = -50.0 * w  # staying put is what Sense and Search are for
         here = mass[node] if node < self.k and not sensed else 0.0
-        q[self.sense] = gain * (self.p_sense[node] if node < self.k else 0.0) * here + REWARD_ACTION
-        q[self.search] = gain * self.p_search * float(mass[self.c.near[node]].sum()) \
-            - self.c.search_cost
-        q[self.declare] = declare_reward(found == self.all_found)
+        q[self.sense] = (self.p_sense[node] if node < self.k else 0.0) * here + w * REWARD_ACTION
+        q[self.search] = float(self.search_p[node] @ mass) - w * self.c.search_cost
+        if self.time:  # then the leaf: each target still missing after the action costs leaf_cost
+            q += self.leaf_value(state, depth, context)
+        q[self.declare] = self._declare_value(found)
         return q[actions], context.n_init if context is not None else 5.0
 
     def rollout(self, state, depth, context, rng: np.random.Generator) -> int:
-        """Informed rollout: declare when done, sense on arrival, else go where b' per cost is high."""
+        """Informed rollout: declare when done, sense on arrival, else go where b' per cost is high
+        (``context.rollout``: "sampled" in proportion to mass per cost, or "one-step": the place of
+        best one-step value, as the `one-step` method would, so the tree improves on that policy)."""
         node, _, found, sensed, visited = state
         if found == self.all_found:
             return self.declare
         if not sensed:
             return self.sense
         mass = self.remaining_mass(found)
+        if context is not None and context.rollout == "one-step":
+            q = self.c.p_sense * self.worth_mass(found) - self._weight(found) * \
+                self.c.cost[node, : self.k]
+            q[[k for k in range(self.k) if (visited >> k) & 1 or k == node]] = -np.inf
+            if np.isfinite(q).any():
+                return int(np.argmax(q))
+            return self.uniform_rollout(state, depth, context, rng)
         score = mass / (1.0 + self.c.cost[node, : self.k] / 10.0)
         if visited:  # a rollout looks at each place once
             score = score * [not (visited >> k) & 1 for k in range(self.k)]

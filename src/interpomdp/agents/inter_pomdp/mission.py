@@ -7,14 +7,20 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy import ndimage
 
 from interpomdp.agents.inter_pomdp.beliefs import ObstacleBelief, TargetBeliefs
 from interpomdp.agents.inter_pomdp.low_level import COLLISION, risk_ahead
 from interpomdp.maps.navigation import NavGraph
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.maps.semantic import SemanticMap
+<<<<<<< HEAD
 from interpomdp.maps.vantage import TRAVEL_SCALE, VantagePoints
 from interpomdp.robot import Robot
+=======
+from interpomdp.maps.viewpoints import viewpoints
+from interpomdp.robot import Pose, Robot
+>>>>>>> main
 
 
 @dataclass
@@ -35,6 +41,7 @@ class Mission:
     risk: np.ndarray | None = None  # expected obstacles ahead of each pose
     risk_key: tuple | None = None
     moves: int = 0  # motion primitives a Navigate has executed so far
+    sensed_at: Pose | None = None  # the pose of the last Sense (a second one there sees nothing new)
 
     def __post_init__(self) -> None:
         self.vantage = VantagePoints(self.sem, self.occ)
@@ -73,12 +80,49 @@ class Mission:
         """The share of a location one look from its viewpoint ``cell`` takes in (at most the fan)."""
         return min(1.0, float(self.vantage.views(loc)[1].reshape(-1)[cell]))
 
+<<<<<<< HEAD
     def shortlist(self, mass: np.ndarray, from_robot: np.ndarray,
                   k: int) -> tuple[list[int], list[int]]:
         """The Navigate branching: half the ``k`` most likely locations under b', half the most likely
         per step of the way, each with its vantage point (:mod:`interpomdp.maps.vantage`: the low
         level then drives to that very cell, so the cost the high level plans with is the cost it
         pays)."""
+=======
+    def shortlist(self, mass: np.ndarray, from_robot: np.ndarray, codes: np.ndarray,
+                  k: int, rooms: int | None = None) -> tuple[list[int], list[int]]:
+        """The Navigate branching: half the ``k`` most likely locations under b', half the most likely
+        per step of the way, each with its vantage point: the reachable viewpoint that sees the most of
+        what is left of it per step of the way (the low level then drives to that very cell, so the
+        cost the high level plans with is the cost it pays).
+
+        ``rooms``: the room level; the shortlist comes from the ``rooms`` rooms of most b' per step
+        of the way to them (their nearest floor cell), or from the whole house when nothing there can
+        be looked at.
+        """
+        if rooms is not None:
+            focused = self._shortlist(mass * self.room_focus(mass, from_robot, rooms), from_robot,
+                                      codes, k)
+            if focused[0]:
+                return focused
+        return self._shortlist(mass, from_robot, codes, k)
+
+    def room_focus(self, mass: np.ndarray, from_robot: np.ndarray, rooms: int) -> np.ndarray:
+        """Per location: whether it lies in one of the ``rooms`` rooms of most mass per step of the
+        way (or in no room)."""
+        plan = self.robot.known.plan
+        n_rooms = len(self.robot.known.rooms)
+        room_of = np.array([loc.room for loc in self.sem.locations])
+        inside = room_of >= 0
+        room_mass = np.bincount(room_of[inside], mass[inside], minlength=n_rooms)
+        to_room = ndimage.minimum(from_robot.reshape(plan.shape), labels=plan.room + 1,
+                                  index=np.arange(1, n_rooms + 1))
+        rate = room_mass / (1.0 + np.asarray(to_room) / 10.0)
+        best = np.argsort(-rate, kind="stable")[:rooms]
+        return np.isin(room_of, best[rate[best] > 0]) | ~inside
+
+    def _shortlist(self, mass: np.ndarray, from_robot: np.ndarray, codes: np.ndarray,
+                   k: int) -> tuple[list[int], list[int]]:
+>>>>>>> main
         reach: dict[int, tuple[int, float]] = {}
         for loc in np.argsort(-mass, kind="stable")[: 4 * k]:
             if mass[loc] <= 1e-9:
