@@ -4,12 +4,8 @@ beliefs and all maps, repeat until every target is found, then Declare."""
 from __future__ import annotations
 
 import logging
-<<<<<<< HEAD
-from dataclasses import dataclass, field
-=======
 from collections import Counter
-from dataclasses import dataclass, field, fields, replace
->>>>>>> main
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -70,11 +66,7 @@ class InterPOMDPOptions:
     # furniture and walls, none at doors) or "uniform" (every unseen cell alike)
     obstacle_prior: str = "placed"
     floor_weight: float = 1.0  # scales the relation model's C_of(target | Floor) for a room's floor
-<<<<<<< HEAD
     floor_tile: int | None = FLOOR_TILE  # a room's floor is searched as squares of this many cells a side
-    find_reward: float = 100.0  # planning reward per target detected in simulation
-=======
-    floor_tile: int | None = 6  # a room's floor is searched as squares of this many cells a side
     # the high level's objective: "finds" (find_reward per target detected in simulation) or "time"
     # (expected steps until each target is found, summed over the targets; undiscounted)
     objective: str = "finds"
@@ -83,7 +75,6 @@ class InterPOMDPOptions:
     # where a simulation stops; None: per target, travel / chance of finding it at the shortlist's
     # best place for it, within [20, 2000]
     leaf_cost: float | None = None
->>>>>>> main
     memory: str | None = None  # path of a memory map M_m biasing the prior in houses seen before
 
 
@@ -94,23 +85,13 @@ class InterPOMDPAgent(Agent):
 
     def __init__(self, options: InterPOMDPOptions | None = None, **overrides):
         super().__init__()
-<<<<<<< HEAD
         self.options = with_overrides(options or InterPOMDPOptions(), overrides, self.name)
-=======
-        options = options or InterPOMDPOptions()
-        known = {f.name for f in fields(InterPOMDPOptions)}
-        bad = sorted(set(overrides) - known)
-        if bad:
-            raise ConfigError(f"unknown inter-pomdp option(s) {', '.join(bad)}; "
-                              f"known: {', '.join(sorted(known))}")
-        self.options = replace(options, **overrides)
         for name, allowed in (("objective", OBJECTIVES), ("obstacle_prior", CLUTTER_MODELS),
                               ("rollout", ROLLOUTS)):
             if getattr(self.options, name) not in allowed:
                 value = getattr(self.options, name)
                 raise ConfigError(f"inter-pomdp option {name}={value!r} is not one of "
                                   f"{', '.join(allowed)}{did_you_mean(str(value), allowed)}")
->>>>>>> main
         self.relation_model = make_relation_model(self.options.relations)
         self._mission: Mission | None = None
         # per Navigate of the last mission: (location, cost the high level planned with, primitives)
@@ -237,13 +218,10 @@ class InterPOMDPAgent(Agent):
         graph = m.nav_graph()
         here = m.here
         from_robot = graph.cell_distances(np.array([here]))[0]
+        codes = m.occ.visibility_codes()
         # a location is open while any of it is unseen: b' already weighs what is left of it
         mass = refined[remaining].sum(0) * (m.sem.unseen >= 1)
-<<<<<<< HEAD
-        candidates, reps = m.shortlist(mass, from_robot, opts.candidates)
-=======
         candidates, reps = m.shortlist(mass, from_robot, codes, opts.candidates, opts.rooms)
->>>>>>> main
         if not candidates:
             # everything reachable has been looked at in vain: look again, the second time closer
             log.info("no unseen location left for %s; searching everything again",
@@ -255,19 +233,12 @@ class InterPOMDPAgent(Agent):
             return ("search", None), None
         costs = high_level_costs(
             graph, here, from_robot, candidates, reps,
-<<<<<<< HEAD
-            view_masks=np.stack([m.viewpoint_mask(c).reshape(-1) for c in candidates]),
-            view_share=np.array([m.view_share(c, r) for c, r in zip(candidates, reps,
-                                                                    strict=True)]),
-            refined=refined, searched_here=here in m.searched)
-=======
             view_masks=np.stack([m.viewpoint_mask(c, codes).reshape(-1) for c in candidates]),
             view_share=np.array([m.view_share(c, r, codes) for c, r in zip(candidates, reps,
                                                                           strict=True)]),
             refined=refined, searched_here=here in m.searched,
             view_all_round=np.stack([m.viewpoints(c, codes)[1].reshape(-1) for c in candidates]),
             leaf_cost=opts.leaf_cost, search=opts.use_search)
->>>>>>> main
         found_bits = sum(1 << i for i, t in enumerate(m.targets) if t in m.robot.found)
         model = HighLevelModel(costs, len(m.targets), found_bits, find_reward=opts.find_reward,
                                objective=opts.objective)

@@ -14,13 +14,8 @@ from interpomdp.agents.inter_pomdp.low_level import COLLISION, risk_ahead
 from interpomdp.maps.navigation import NavGraph
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.maps.semantic import SemanticMap
-<<<<<<< HEAD
-from interpomdp.maps.vantage import TRAVEL_SCALE, VantagePoints
-from interpomdp.robot import Robot
-=======
-from interpomdp.maps.viewpoints import viewpoints
+from interpomdp.maps.vantage import VantagePoints
 from interpomdp.robot import Pose, Robot
->>>>>>> main
 
 
 @dataclass
@@ -72,22 +67,20 @@ class Mission:
             self.risk_key = self.graph_key
         return self.risk
 
-    def viewpoint_mask(self, loc: int) -> np.ndarray:
+    def viewpoints(self, loc: int, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(mask, share): where the unseen part of a location can be seen from, and what share of it
+        each cell sees (:class:`~interpomdp.maps.vantage.VantagePoints`, which reads the codes from
+        the occupancy map: ``codes`` are those)."""
+        return self.vantage.views(loc)
+
+    def viewpoint_mask(self, loc: int, codes: np.ndarray) -> np.ndarray:
         """The free cells a location's unseen part can be seen from."""
-        return self.vantage.views(loc)[0] & ~self.occ.blocked
+        return self.viewpoints(loc, codes)[0] & ~self.occ.blocked
 
-    def view_share(self, loc: int, cell: int) -> float:
+    def view_share(self, loc: int, cell: int, codes: np.ndarray) -> float:
         """The share of a location one look from its viewpoint ``cell`` takes in (at most the fan)."""
-        return min(1.0, float(self.vantage.views(loc)[1].reshape(-1)[cell]))
+        return min(1.0, float(self.viewpoints(loc, codes)[1].reshape(-1)[cell]))
 
-<<<<<<< HEAD
-    def shortlist(self, mass: np.ndarray, from_robot: np.ndarray,
-                  k: int) -> tuple[list[int], list[int]]:
-        """The Navigate branching: half the ``k`` most likely locations under b', half the most likely
-        per step of the way, each with its vantage point (:mod:`interpomdp.maps.vantage`: the low
-        level then drives to that very cell, so the cost the high level plans with is the cost it
-        pays)."""
-=======
     def shortlist(self, mass: np.ndarray, from_robot: np.ndarray, codes: np.ndarray,
                   k: int, rooms: int | None = None) -> tuple[list[int], list[int]]:
         """The Navigate branching: half the ``k`` most likely locations under b', half the most likely
@@ -122,16 +115,15 @@ class Mission:
 
     def _shortlist(self, mass: np.ndarray, from_robot: np.ndarray, codes: np.ndarray,
                    k: int) -> tuple[list[int], list[int]]:
->>>>>>> main
         reach: dict[int, tuple[int, float]] = {}
         for loc in np.argsort(-mass, kind="stable")[: 4 * k]:
             if mass[loc] <= 1e-9:
                 break
-            best = self.vantage.best(int(loc), from_robot)
+            best = self.vantage.best(int(loc), from_robot)  # the rule every method uses
             if best is not None:
                 reach[int(loc)] = (best[0], best[2])
         by_mass = sorted(reach, key=lambda loc: -mass[loc])
-        by_rate = sorted(reach, key=lambda loc: -mass[loc] / (1.0 + reach[loc][1] / TRAVEL_SCALE))
+        by_rate = sorted(reach, key=lambda loc: -mass[loc] / (1.0 + reach[loc][1] / 10.0))
         chosen: list[int] = []
         for loc in [*by_mass[: k // 2], *by_rate, *by_mass]:
             if len(chosen) == k:
