@@ -219,11 +219,14 @@ def test_cos_pomdp_replans_after_every_primitive_with_an_observation(grid, monke
 
 
 def test_cos_pomdp_a_detection_on_the_way_ends_the_subgoal(grid, monkeypatch):
-    events, _ = _cos_events(grid, monkeypatch, seed=0, step_limit=600)
-    detections = [i for i, e in enumerate(events) if e == "sense:True"]
+    detections = 0
+    for seed in range(4):
+        events, _ = _cos_events(grid, monkeypatch, seed=seed, step_limit=600)
+        for i, e in enumerate(events):
+            if e == "sense:True":
+                detections += 1
+                assert events[i + 1:i + 2] in ([], ["decide"])  # next comes a new decision
     assert detections
-    for i in detections:
-        assert events[i + 1:i + 2] in ([], ["decide"])  # the next thing is a new decision
 
 
 def test_cos_pomdp_topological_pomdp_lumps_cells_exactly_and_its_sampler_is_steady():
