@@ -21,30 +21,41 @@ As the original (``cospomdp_complete``):
   succeed, the first move that brings the robot closer to the target on the graph, and Stay when the
   target would be seen (``n_init`` 10, ``v_init`` 100). Depth 20, 150 simulations, discount 0.95,
   exploration 100.
-- The tree is rebuilt and the high level replanned after every primitive; the subgoal it picks is
-  kept while it picks the same one. A MoveTopo drives the shortest path on the agent's map, replanning
-  after a collision; Stay hands each primitive to a local POUCT over the primitives with the same belief;
-  a detection of the target or of a correlated class ends the subgoal.
+- Execution: a subgoal (a place) is followed primitive by primitive, its path replanned after a
+  collision; Stay hands each primitive to a local POUCT over the primitives with the same belief
+  (only moves that change the pose are legal); a detection of the target or of a correlated class
+  ends the subgoal.
 
 Deviations, each because our setting differs (also in ``docs/baselines.md``):
 
 - Observations: the original's detector runs on every camera frame; here a look is a Sense, which
   costs a step and counts as a detection for every method alike. COS-POMDP senses on arriving at a
-  place (facing where its belief is densest), for a Done (the detector confirms or refutes it) and
-  on the way whenever the view holds at least ``sense_share`` of the belief mass that the best view
-  from a place holds (an informative frame); the alternatives measured are in ``docs/baselines.md``.
+  place (facing where its belief is densest: the original's MoveTopo arrives facing the target) and
+  for a Done (the detector confirms or refutes it). Sensing also on the way at informative views
+  (``sense_share``) or at nearly every primitive (``sense_share=0``) was measured and found worse
+  (``docs/results.md``).
+- Replanning: the original rebuilds its tree after every primitive because every primitive brings an
+  observation; here the tree is rebuilt after every primitive that brought one (a Sense) and when a
+  subgoal ends. In between the problem is the same, and redrawing its decision only makes a
+  150-simulation search flip between far places (``replan_every_primitive=True`` does it the
+  original way; measured in ``docs/results.md``). A Stay's local search lasts its horizon (20
+  primitives) at most.
 - Detector: ours is perfect (TP 1, no false positives), so a seen cell loses all its mass; each
   correlated likelihood keeps ``false_rate`` of an uninformative one, as the original's detector
-  (false positives) keeps one misleading reading from zeroing cells.
+  (false positives) keeps one misleading reading from zeroing cells. Cells a Sense should have seen
+  from a pose but did not (unknown clutter in the way) count as out of view from that pose.
 - Multi-object: one target after another in mission order, each with at most its share of the steps
   left (``steps_per_target``; the original caps a search at 100 steps in one room); a target given up is
   searched again, with what is left, once the others are done.
+- Search region: the object cells the camera can see from somewhere reachable.
 - Coverage of the graph: the belief mass within camera range of some place (the original's node
   "covers" only the cells mapped to its own cell, so it resampled at almost every step).
 - Components of the graph that the nearest-neighbour links leave apart are joined by their shortest
   link (in a many-room house the original's graph is often split between rooms).
 - The high level's observation is the target's alone (the original's planner also samples the
   correlated classes' observations; they change its tree's branching, not its model of the target).
+- A Done with nothing of the belief in view would only give up the target: the best other action is
+  taken instead.
 
 The high level is planned by the compiled POUCT (:class:`~interpomdp.planning.compiled.TabularPOUCT`)
 on an exact lumping of the topological POMDP: target cells seen from the same places, with the same
@@ -106,8 +117,9 @@ class COSPOMDPOptions:
     cover_threshold: float = 0.5  # resample the graph when it covers less belief mass
     steps_per_target: int | None = None  # None: the steps left shared evenly by the targets left
     replan_every_primitive: bool = False  # False: after every primitive that brought an observation
-    sense_share: float | None = 0.5  # Sense on the way when the view holds this share of the
-    # belief mass the best place's view holds (None: only at places and for a Done; 0: always)
+    # Sense on the way when the view holds this share of the belief mass the best place's view
+    # holds (None: only at places and for a Done, as measured best; 0: whenever it holds any)
+    sense_share: float | None = None
     false_rate: float = 0.1  # uninformative share of each correlated likelihood
     training_houses: str | None = None  # real houses for the correlation model ($INTERPOMDP_HOUSES)
 
@@ -450,6 +462,7 @@ class _Mission:
     correlations: CorrelationModel
     footprints: dict[str, np.ndarray]  # furniture classes on the known map
     history: list[Observation] = field(default_factory=list)
+    hidden: dict = field(default_factory=dict)  # pose -> cells its last Sense did not see
     graph_seed: int = 0
     graphs: int = 0  # topological graphs sampled (all targets)
     replans: int = 0  # high-level decisions (all targets)
@@ -618,8 +631,12 @@ class COSPOMDPAgent(Agent):
         """One Sense; True when it detected the target or a correlated class."""
         if m.robot.done or m.robot.steps_left < 2:
             return False
+        pose = m.robot.pose
+        predicted = self.fan.visible_cells(self._codes(), pose.row, pose.col, pose.heading)
         obs = m.driver.sense()
         m.history.append(obs)
+        # what its map said it would see but did not (unknown clutter in the way) stays hidden
+        m.hidden[pose] = np.setdiff1d(predicted, obs.seen)
         belief.update(obs, target)
         watched = {target, *(c for c, *_ in belief.classes)}
         return any(d.type in watched for d in (*obs.targets, *obs.landmarks))
@@ -628,6 +645,9 @@ class COSPOMDPAgent(Agent):
         """(n_space,) bool: the belief's cells the camera sees from the robot's pose now."""
         pose = self.robot_pose
         seen = self.fan.visible_cells(self._codes(), pose.row, pose.col, pose.heading)
+        hidden = self._mission.hidden.get(pose)
+        if hidden is not None:
+            seen = np.setdiff1d(seen, hidden)
         idx = belief.index[seen]
         out = np.zeros(belief.flat.size, bool)
         out[idx[idx >= 0]] = True
