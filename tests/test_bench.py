@@ -256,3 +256,23 @@ def test_local_dask_cluster_listens_on_loopback_only():
                      for c in p.net_connections(kind="tcp") if c.status == psutil.CONN_LISTEN]
     assert len(listening) >= 3  # the scheduler, two workers (and their nannies)
     assert all(addr.ip.startswith("127.") for addr in listening), listening
+
+
+def test_a_dashboard_asked_for_without_bokeh_is_a_warning_not_a_listener(caplog):
+    pytest.importorskip("distributed")
+    psutil = pytest.importorskip("psutil")
+    import importlib.util
+
+    if importlib.util.find_spec("bokeh") is not None:
+        pytest.skip("bokeh is installed: the dashboard would open as asked")
+    from interpomdp.eval.executors import dask_client
+
+    links = []
+    with caplog.at_level(logging.WARNING, logger="interpomdp"), \
+            dask_client(workers=1, dashboard="0.0.0.0:0", on_dashboard=links.append) as client:
+        assert client.run(lambda: 1)
+        me = psutil.Process()
+        listening = [c.laddr for p in (me, *me.children(recursive=True))
+                     for c in p.net_connections(kind="tcp") if c.status == psutil.CONN_LISTEN]
+    assert "needs the 'bokeh' package" in caplog.text and links == []
+    assert all(addr.ip.startswith("127.") for addr in listening), listening

@@ -65,7 +65,9 @@ def dask_client(workers: int | None = None, scheduler: str | None = None,
     if workers is None or workers < 1:
         raise ConfigError(f"a local cluster needs at least one worker, got {workers}")
     if dashboard is not None and importlib.util.find_spec("bokeh") is None:
-        log.info("no Dask dashboard: it needs the 'bokeh' package")
+        # asked for by address: say so; the default dashboard is a convenience
+        log.log(logging.INFO if dashboard == DASHBOARD else logging.WARNING,
+                "no Dask dashboard: it needs the 'bokeh' package (pip install bokeh)")
         dashboard = None
     logging.getLogger("distributed").setLevel(logging.WARNING)
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host=LOOPBACK,
