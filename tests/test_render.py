@@ -75,9 +75,10 @@ def test_unwritable_output_is_a_clear_error(house, tmp_path):
 
 
 def test_episode_pictures_explain_every_mark_and_videos_play_at_their_frame_rate(tmp_path):
-    from interpomdp.eval.runner import load_grid, run_episode
+    from interpomdp.eval.runner import run_episode
     from interpomdp.eval.trace import TraceRecorder
     from interpomdp.viz.episode import _belief_at, _beliefs, _legend, render_episode
+    from interpomdp.world.houses import load_grid
 
     outcome = run_episode(load_grid(), "inter-pomdp", 0, trace=TraceRecorder())
     house = outcome.simulator.episode.grid.house

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 from interpomdp.errors import ConfigError
-from interpomdp.knowledge import BACKENDS, ROOM_TYPES, evaluate_receptacles, make_relation_model
+from interpomdp.knowledge import RELATION_MODELS, ROOM_TYPES, evaluate_receptacles, make_relation_model
 from interpomdp.world.house import House
 from interpomdp.world.procthor import load_house
 
@@ -57,7 +57,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _backend_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--backend", default="commonsense", metavar="NAME",
-                        help=f"relation backend: {', '.join(BACKENDS)}")
+                        help=f"relation backend: {', '.join(RELATION_MODELS)}")
     parser.add_argument("--model", type=Path, metavar="FILE",
                         help="checkpoint of the learned backend (from 'interpomdp relations train')")
 

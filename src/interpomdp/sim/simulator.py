@@ -2,7 +2,7 @@
 
 :class:`Simulator` owns the ground truth (an :class:`~interpomdp.world.episode.Episode`) and keeps the
 metrics. Agents never get it: they get :func:`robot_for`'s :class:`SimulatedRobot`, which implements
-:class:`~interpomdp.sim.robot.Robot` and exposes nothing else.
+:class:`~interpomdp.robot.Robot` and exposes nothing else.
 """
 
 from __future__ import annotations
@@ -12,8 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from interpomdp.errors import InterPOMDPError
-from interpomdp.sim.metrics import Metrics
-from interpomdp.sim.robot import (
+from interpomdp.robot import (
     Detection,
     FurnitureInfo,
     KnownMap,
@@ -23,8 +22,9 @@ from interpomdp.sim.robot import (
     RoomInfo,
     SensorSpec,
 )
+from interpomdp.sim.metrics import Metrics
 from interpomdp.world.episode import Episode
-from interpomdp.world.visibility import FanSensor
+from interpomdp.world.visibility import DEPTH_M, FOV_DEG, FanSensor
 
 
 class EpisodeOver(InterPOMDPError):
@@ -36,6 +36,12 @@ class SimConfig:
     sensor: SensorSpec = field(default_factory=SensorSpec)
     step_limit: int = 2000  # motion primitives plus Senses; then the mission ends in failure
     detect_prob: float = 1.0  # < 1: a noisy detector that misses each visible object with 1 - p
+
+
+def sensor_config(fov_deg: float = FOV_DEG, depth_m: float = DEPTH_M) -> SimConfig:
+    """A simulator configuration with a camera of ``fov_deg`` and ``depth_m``, targets found within
+    the camera's depth."""
+    return SimConfig(sensor=SensorSpec(fov_deg=fov_deg, depth_m=depth_m, found_m=depth_m))
 
 
 class Simulator:
@@ -167,7 +173,7 @@ class Simulator:
 
 
 class SimulatedRobot:
-    """The :class:`~interpomdp.sim.robot.Robot` of a simulator: actions and what they return, no more."""
+    """The :class:`~interpomdp.robot.Robot` of a simulator: actions and what they return, no more."""
 
     __slots__ = ("__sim",)
 
