@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 
 import pytest
@@ -118,3 +119,83 @@ def test_low_level_q_init_follows_the_shortest_path_and_credits_a_sense_with_the
     risky = LowLevelModel(field, layouts, 8, np.full((6, 10, 8), 1.0))  # one obstacle expected ahead
     q, _ = risky.q_init((s, 0, 0, ()), 0, actions, low)
     assert int(np.argmax(q)) == 3  # a look first: it saves an expected collision for one Sense
+
+
+def test_one_step_never_looks_ahead_and_takes_the_best_q_init_action(grid, monkeypatch):
+    from interpomdp.agents.inter_pomdp.high_level import HighLevelModel
+
+    def no_simulation(*args, **kwargs):
+        raise AssertionError("one-step simulated a high-level step")
+
+    chosen = []
+    q_init = HighLevelModel.q_init
+
+    def recording(self, state, depth, actions, context):
+        values, n = q_init(self, state, depth, actions, context)
+        chosen.append(actions[int(values.argmax())])
+        return values, n
+
+    monkeypatch.setattr(HighLevelModel, "step", no_simulation)
+    monkeypatch.setattr(HighLevelModel, "rollout", no_simulation)
+    monkeypatch.setattr(HighLevelModel, "q_init", recording)
+    outcome = run_episode(grid, "one-step", seed=1)
+    assert outcome.result["success"], outcome.result["end_reason"]
+    stats = outcome.agent.stats
+    assert stats.simulations and set(stats.simulations) == {0}
+    assert len(chosen) == len(stats.simulations)  # one Q_init look per decision, nothing deeper
+    with pytest.raises(AssertionError, match="simulated"):
+        run_episode(grid, "inter-pomdp", seed=1)  # the full method does simulate
+
+
+@pytest.mark.parametrize("method", ["inter-pomdp", "one-step"])
+def test_never_senses_twice_from_the_same_pose(grid, method):
+    """A second look from where the robot stands sees nothing new (the low level once looped on
+    occluded cells ahead, Sensing until the budget ran out)."""
+    for seed in (0, 1):
+        sim = run_episode(grid, method, seed=seed).simulator
+        looks = [(t, pose) for t, pose, _ in sim.senses]
+        assert all(a != b for a, b in itertools.pairwise(looks)), seed
+
+
+def _two_place_model(objective):
+    import numpy as np
+
+    from interpomdp.agents.inter_pomdp.high_level import HighLevelCosts, HighLevelModel
+
+    # node 0 and 1: two places; node 2: where the robot stands. Place 1 may hold both targets.
+    cost = np.array([[0.0, 5.0, 10.0], [5.0, 0.0, 20.0], [10.0, 20.0, 0.0]])
+    mass = np.array([[0.5, 0.5], [0.0, 1.0]])
+    costs = HighLevelCosts(np.array([7, 9]), cost, np.zeros((3, 2), bool), mass,
+                           p_sense=np.array([0.9, 0.9]), leaf_cost=np.array([50.0, 80.0]))
+    return HighLevelModel(costs, n_targets=2, found=0, objective=objective)
+
+
+def test_the_time_objective_charges_each_step_once_per_missing_target():
+    import numpy as np
+
+    from interpomdp.agents.inter_pomdp.high_level import HighState
+
+    model = _two_place_model("time")
+    start = HighState(2, ((0, 1), (1, 1)), 0, 1, 0)
+    there, _, reward, done = model.step(start, 1, np.random.default_rng(0))
+    assert reward == -2 * 21.0 and not done  # 20 steps and a turn, paid by both missing targets
+    assert model.leaf_value(there, 1, None) == -130.0  # the rest of both searches
+    rng = np.random.default_rng(1)
+    outcomes = [model.step(there, model.sense, rng) for _ in range(200)]
+    assert any(done for _, _, _, done in outcomes)  # both found there: nothing left to pay
+    assert all(r == -2.0 for _, _, r, _ in outcomes)
+    # Q_init: one step then the leaf; place 1 may end both searches, which is worth its extra travel
+    values, _ = model.q_init(start, 0, [0, 1], None)
+    expected = [0.9 * 50 * 0.5 - 2 * 11 - 130, 0.9 * (50 * 0.5 + 80 * 1.0) - 2 * 21 - 130]
+    assert np.allclose(values, expected) and values[1] > values[0]
+    finds = _two_place_model("finds")
+    assert finds.step(start, 1, rng)[2] == -21.0 and finds.leaf_value(there, 1, None) == 0.0
+
+
+def test_a_bad_choice_of_objective_rollout_or_obstacle_prior_is_a_clear_error():
+    from interpomdp.agents import make_agent
+    from interpomdp.errors import ConfigError
+
+    for name, value in (("objective", "tme"), ("rollout", "greedy"), ("obstacle_prior", "x")):
+        with pytest.raises(ConfigError, match=f"option {name}="):
+            make_agent("inter-pomdp", **{name: value})

@@ -4,16 +4,23 @@ beliefs and all maps, repeat until every target is found, then Declare."""
 from __future__ import annotations
 
 import logging
+from collections import Counter
 from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
 from interpomdp.agents.base import Agent, step
 from interpomdp.agents.inter_pomdp.beliefs import ObstacleBelief, TargetBeliefs
-from interpomdp.agents.inter_pomdp.high_level import HighLevelModel, RootBelief, high_level_costs
+from interpomdp.agents.inter_pomdp.high_level import (
+    OBJECTIVES,
+    ROLLOUTS,
+    HighLevelModel,
+    RootBelief,
+    high_level_costs,
+)
 from interpomdp.agents.inter_pomdp.low_level import SENSE, GoalField, LowLevelModel, LowState
 from interpomdp.agents.inter_pomdp.mission import Mission
-from interpomdp.errors import ConfigError
+from interpomdp.errors import ConfigError, did_you_mean
 from interpomdp.knowledge.registry import make_relation_model
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.maps.semantic import SemanticMap
@@ -22,6 +29,7 @@ from interpomdp.planning.model import SearchHooks
 from interpomdp.planning.options import PlannerOptions
 from interpomdp.planning.pouct import POMCP, POUCT
 from interpomdp.robot import TURN_LEFT, Observation, Robot
+from interpomdp.world.clutter import CLUTTER_MODELS, clutter_prior
 
 log = logging.getLogger(__name__)
 
@@ -32,23 +40,41 @@ REACHED, FAILED, INTERRUPTED = "reached", "failed", "interrupted"  # how a Navig
 class InterPOMDPOptions:
     """Inter-POMDP's settings; the three ``use_*`` switches are the paper's ablations."""
 
-    relations: str = "commonsense"  # relation backend: commonsense | llm | learned
+    relations: str = "commonsense"  # commonsense | llm | learned | procthor-tables (privileged)
     high: PlannerOptions = field(default_factory=lambda: PlannerOptions(
         num_sims=200, max_depth=8, discount=0.95, exploration=30.0))
     low: PlannerOptions = field(default_factory=lambda: PlannerOptions(
         num_sims=24, max_depth=12, discount=0.95, exploration=5.0))
     candidates: int = 8  # Navigate branching: the most promising locations under b'
+    # the room level: the shortlist comes from the rooms of most b' per step of the way (None: all)
+    rooms: int | None = None
     n_init: float = 5.0  # pseudo-count of Q_init
     use_q_init: bool = True  # low-level costs initialise Q of new high-level action nodes
     use_informed_rollout: bool = True  # high-level rollouts follow b' and the costs
+    # how an informed rollout picks the next place: "sampled" (in proportion to b' per step of
+    # travel) or "one-step" (the best one-step value, so the tree improves on the one-step policy)
+    rollout: str = "sampled"
     use_particles: bool = True  # particle obstacle belief (False: the per-cell histogram)
     low_level_pomcp: bool = True  # POMCP over primitives (False: follow the A* field)
     low_q_init: bool = True  # the low-level POMCP's action nodes start from the A* field's values
+    use_search: bool = True  # offer the high level's Search (three more quarter-turn Senses)
+    low_sense_cost: float = 2.0  # the low-level POMCP's price of a Sense (detections are a metric)
+    low_sense_risk: float = 0.15  # expected obstacles ahead at which the low level may Sense
     n_particles: int = 64
     clutter_density: float = 0.03  # prior share of unseen floor cells holding an obstacle
+    # where the obstacle prior puts that clutter: "placed" (the episodes' clutter model: beside
+    # furniture and walls, none at doors) or "uniform" (every unseen cell alike)
+    obstacle_prior: str = "placed"
     floor_weight: float = 1.0  # scales the relation model's C_of(target | Floor) for a room's floor
     floor_tile: int | None = 6  # a room's floor is searched as squares of this many cells a side
-    find_reward: float = 100.0  # planning reward per target detected in simulation
+    # the high level's objective: "finds" (find_reward per target detected in simulation) or "time"
+    # (expected steps until each target is found, summed over the targets; undiscounted)
+    objective: str = "finds"
+    find_reward: float = 100.0  # "finds": planning reward per target detected in simulation
+    # "time": steps the rest of a target's search is expected to take, charged per missing target
+    # where a simulation stops; None: per target, travel / chance of finding it at the shortlist's
+    # best place for it, within [20, 2000]
+    leaf_cost: float | None = None
     memory: str | None = None  # path of a memory map M_m biasing the prior in houses seen before
 
 
@@ -66,10 +92,19 @@ class InterPOMDPAgent(Agent):
             raise ConfigError(f"unknown inter-pomdp option(s) {', '.join(bad)}; "
                               f"known: {', '.join(sorted(known))}")
         self.options = replace(options, **overrides)
+        for name, allowed in (("objective", OBJECTIVES), ("obstacle_prior", CLUTTER_MODELS),
+                              ("rollout", ROLLOUTS)):
+            if getattr(self.options, name) not in allowed:
+                value = getattr(self.options, name)
+                raise ConfigError(f"inter-pomdp option {name}={value!r} is not one of "
+                                  f"{', '.join(allowed)}{did_you_mean(str(value), allowed)}")
         self.relation_model = make_relation_model(self.options.relations)
         self._mission: Mission | None = None
         # per Navigate of the last mission: (location, cost the high level planned with, primitives)
         self.navigations: list[tuple[int, float, int]] = []
+        # Senses of the last mission by why they were made: start, arrival (at a Navigate's end),
+        # sense and search (high-level actions), low (the low-level POMCP, for obstacles ahead)
+        self.senses: Counter[str] = Counter()
 
     # -- the mission ------------------------------------------------------------------------------
 
@@ -88,7 +123,8 @@ class InterPOMDPAgent(Agent):
     def run(self, robot: Robot, rng: np.random.Generator) -> None:
         m = self._mission = self._start(robot, rng)
         self.navigations = []
-        self._observe(m, robot.sense())
+        self.senses = Counter()
+        self._observe(m, self._sense(m, "start"))
         while not robot.done:
             remaining = m.missing()
             if not remaining:
@@ -110,7 +146,10 @@ class InterPOMDPAgent(Agent):
         prior = sem.prior(self.relation_model, targets, self.options.floor_weight)
         prior *= self._memory_weights(known, sem, targets)
         beliefs = TargetBeliefs(prior, (), np.zeros((len(targets), 0)))
-        obstacles = ObstacleBelief(occ, rng, self.options.n_particles, self.options.clutter_density,
+        density = self.options.clutter_density
+        if self.options.obstacle_prior != "uniform":
+            density = clutter_prior(known.plan, density, self.options.obstacle_prior)
+        obstacles = ObstacleBelief(occ, rng, self.options.n_particles, density,
                                    self.options.use_particles)
         return Mission(robot, occ, sem, beliefs, obstacles, rng, targets)
 
@@ -128,6 +167,11 @@ class InterPOMDPAgent(Agent):
         if loc.furniture >= 0:
             return known.furniture[loc.furniture].id
         return f"floor|{known.rooms[loc.room].id}"
+
+    def _sense(self, m: Mission, why: str) -> Observation:
+        self.senses[why] += 1
+        m.sensed_at = m.robot.pose
+        return m.robot.sense()
 
     # -- bi-level belief update ---------------------------------------------------------------------
 
@@ -183,7 +227,7 @@ class InterPOMDPAgent(Agent):
         codes = m.occ.visibility_codes()
         # a location is open while any of it is unseen: b' already weighs what is left of it
         mass = refined[remaining].sum(0) * (m.sem.unseen >= 1)
-        candidates, reps = m.shortlist(mass, from_robot, codes, opts.candidates)
+        candidates, reps = m.shortlist(mass, from_robot, codes, opts.candidates, opts.rooms)
         if not candidates:
             # everything reachable has been looked at in vain: look again, the second time closer
             log.info("no unseen location left for %s; searching everything again",
@@ -198,24 +242,38 @@ class InterPOMDPAgent(Agent):
             view_masks=np.stack([m.viewpoint_mask(c, codes).reshape(-1) for c in candidates]),
             view_share=np.array([m.view_share(c, r, codes) for c, r in zip(candidates, reps,
                                                                           strict=True)]),
-            refined=refined, searched_here=here in m.searched)
+            refined=refined, searched_here=here in m.searched,
+            view_all_round=np.stack([m.viewpoints(c, codes)[1].reshape(-1) for c in candidates]),
+            leaf_cost=opts.leaf_cost, search=opts.use_search)
         found_bits = sum(1 << i for i, t in enumerate(m.targets) if t in m.robot.found)
-        model = HighLevelModel(costs, len(m.targets), found_bits, find_reward=opts.find_reward)
+        model = HighLevelModel(costs, len(m.targets), found_bits, find_reward=opts.find_reward,
+                               objective=opts.objective)
         hooks = SearchHooks(
             q_init=model.q_init if opts.use_q_init else None,
             rollout_policy=model.rollout if opts.use_informed_rollout else model.uniform_rollout,
+            leaf_value=model.leaf_value,
         )
-        planner = POUCT(model, opts.high, hooks)
-        action = planner.plan(RootBelief(refined, remaining, np.array(candidates), found_bits),
-                              m.rng, context=opts)
-        self.stats.simulations.append(planner.last_stats.simulations)
-        if action == model.declare:  # never give up while steps remain: take the best other action
-            values = dict(planner.last_stats.action_values)
-            values.pop(model.declare, None)
-            action = max(values, key=values.__getitem__)
+        root = RootBelief(refined, remaining, np.array(candidates), found_bits)
+        action = self._decide(m, model, hooks, root)
         if action < model.k:
             return ("navigate", (candidates[action], reps[action])), costs
         return ("sense" if action == model.sense else "search", None), costs
+
+    def _decide(self, m: Mission, model: HighLevelModel, hooks: SearchHooks,
+                root: RootBelief) -> int:
+        """The high-level action: POUCT's best, never Declare while steps remain (giving up is the
+        step limit's job; the planner takes its best other action instead)."""
+        options = self.options.high
+        if model.time:  # it counts steps: a step later costs the same
+            options = replace(options, discount=1.0)
+        planner = POUCT(model, options, hooks)
+        action = planner.plan(root, m.rng, context=self.options)
+        self.stats.simulations.append(planner.last_stats.simulations)
+        if action == model.declare:
+            values = dict(planner.last_stats.action_values)
+            values.pop(model.declare, None)
+            action = max(values, key=values.__getitem__)
+        return action
 
     # -- execution ----------------------------------------------------------------------------------
 
@@ -223,7 +281,7 @@ class InterPOMDPAgent(Agent):
         kind, loc = action
         robot = m.robot
         if kind == "sense":
-            self._observe(m, robot.sense())
+            self._observe(m, self._sense(m, "sense"))
         elif kind == "search":
             m.searched.add(m.here)
             for _ in range(3):
@@ -233,7 +291,7 @@ class InterPOMDPAgent(Agent):
                     step(robot, TURN_LEFT, m.occ)
                 if robot.done:
                     return
-                obs = robot.sense()
+                obs = self._sense(m, "search")
                 self._observe(m, obs)
                 if obs.newly_found:  # the high level replans with what is left
                     return
@@ -245,7 +303,8 @@ class InterPOMDPAgent(Agent):
             self.navigations.append((loc, planned, m.moves - start))
             if outcome == REACHED and not robot.done:
                 unseen = m.sem.unseen[loc]
-                self._observe(m, robot.sense())
+                if m.sensed_at != robot.pose:  # a look from where it last looked shows nothing new
+                    self._observe(m, self._sense(m, "arrival"))
                 if m.sem.unseen[loc] == unseen:  # clutter hides what is left of it from there
                     m.beliefs.penalise(loc)
             elif outcome == FAILED:
@@ -292,7 +351,7 @@ class InterPOMDPAgent(Agent):
             else:
                 action = int(field.policy[s])
             if action == SENSE:
-                obs = robot.sense()
+                obs = self._sense(m, "low")
                 self._observe(m, obs)
                 if obs.newly_found:
                     return INTERRUPTED
@@ -305,19 +364,24 @@ class InterPOMDPAgent(Agent):
 
     def _plan_low(self, m: Mission, field: GoalField, s: int) -> int:
         depth = int(m.robot.known.depth_cells)
-        model = LowLevelModel(field, m.obstacles.belief.states, depth, m.risk_ahead())
+        model = LowLevelModel(field, m.obstacles.belief.states, depth, m.risk_ahead(),
+                              sense_cost=self.options.low_sense_cost,
+                              min_risk=self.options.low_sense_risk)
         hooks = SearchHooks(q_init=model.q_init if self.options.low_q_init else None,
                             rollout_policy=model.rollout, leaf_value=model.leaf_value)
         planner = POMCP(model, self.options.low, hooks)
-        return planner.plan(_LowRoot(s, m.obstacles), m.rng, context=self.options.low)
+        # where the robot has just sensed, the cells ahead are as seen as they will get from here
+        credit = depth if m.sensed_at == m.robot.pose else 0
+        return planner.plan(_LowRoot(s, m.obstacles, credit), m.rng, context=self.options.low)
 
 
 class _LowRoot:
     """Root states of the low-level POMCP: the robot's pose and an obstacle layout from the particles."""
 
-    def __init__(self, s: int, obstacles: ObstacleBelief):
+    def __init__(self, s: int, obstacles: ObstacleBelief, credit: int = 0):
         self.s = s
         self.obstacles = obstacles
+        self.credit = credit
 
     def sample(self, rng: np.random.Generator):
-        return LowState(self.s, self.obstacles.sample(rng), 0, ())
+        return LowState(self.s, self.obstacles.sample(rng), self.credit, ())
