@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import logging
 from collections import Counter
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from interpomdp.agents.base import Agent, step
+from interpomdp.agents.base import Agent, step, with_overrides
 from interpomdp.agents.inter_pomdp.beliefs import ObstacleBelief, TargetBeliefs
 from interpomdp.agents.inter_pomdp.high_level import (
     OBJECTIVES,
@@ -23,7 +23,7 @@ from interpomdp.agents.inter_pomdp.mission import Mission
 from interpomdp.errors import ConfigError, did_you_mean
 from interpomdp.knowledge.registry import make_relation_model
 from interpomdp.maps.occupancy import OccupancyMap
-from interpomdp.maps.semantic import SemanticMap
+from interpomdp.maps.semantic import FLOOR_TILE, SemanticMap
 from interpomdp.maps.viewpoints import facing
 from interpomdp.planning.model import SearchHooks
 from interpomdp.planning.options import PlannerOptions
@@ -66,7 +66,7 @@ class InterPOMDPOptions:
     # furniture and walls, none at doors) or "uniform" (every unseen cell alike)
     obstacle_prior: str = "placed"
     floor_weight: float = 1.0  # scales the relation model's C_of(target | Floor) for a room's floor
-    floor_tile: int | None = 6  # a room's floor is searched as squares of this many cells a side
+    floor_tile: int | None = FLOOR_TILE  # a room's floor is searched as squares of this many cells a side
     # the high level's objective: "finds" (find_reward per target detected in simulation) or "time"
     # (expected steps until each target is found, summed over the targets; undiscounted)
     objective: str = "finds"
@@ -85,13 +85,7 @@ class InterPOMDPAgent(Agent):
 
     def __init__(self, options: InterPOMDPOptions | None = None, **overrides):
         super().__init__()
-        options = options or InterPOMDPOptions()
-        known = {f.name for f in fields(InterPOMDPOptions)}
-        bad = sorted(set(overrides) - known)
-        if bad:
-            raise ConfigError(f"unknown inter-pomdp option(s) {', '.join(bad)}; "
-                              f"known: {', '.join(sorted(known))}")
-        self.options = replace(options, **overrides)
+        self.options = with_overrides(options or InterPOMDPOptions(), overrides, self.name)
         for name, allowed in (("objective", OBJECTIVES), ("obstacle_prior", CLUTTER_MODELS),
                               ("rollout", ROLLOUTS)):
             if getattr(self.options, name) not in allowed:
@@ -310,7 +304,7 @@ class InterPOMDPAgent(Agent):
             elif outcome == FAILED:
                 # no way to see it from here and now: stop proposing it until the map changes
                 m.beliefs.penalise(loc)
-                m.vp_cache.pop(loc, None)
+                m.vantage.forget(loc)
 
     def _navigate(self, m: Mission, loc: int, vantage: int) -> str:
         """Drive to the vantage cell the high level planned with, facing what is left of ``loc``;

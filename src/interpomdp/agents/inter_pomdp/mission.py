@@ -14,10 +14,8 @@ from interpomdp.agents.inter_pomdp.low_level import COLLISION, risk_ahead
 from interpomdp.maps.navigation import NavGraph
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.maps.semantic import SemanticMap
-from interpomdp.maps.viewpoints import viewpoints
+from interpomdp.maps.vantage import VantagePoints
 from interpomdp.robot import Pose, Robot
-
-MAX_VIEW_TARGETS = 24  # cells of a location sampled to find its viewpoints
 
 
 @dataclass
@@ -32,13 +30,16 @@ class Mission:
     landmark_types: list[str] = field(default_factory=list)
     landmarks_used: int = 0  # landmarks of the semantic map already folded into b'
     searched: set[int] = field(default_factory=set)  # flat cells a Search was made from
-    vp_cache: dict[int, tuple[float, np.ndarray, np.ndarray]] = field(default_factory=dict)
+    vantage: VantagePoints = field(init=False)
     graph: NavGraph | None = None
     graph_key: tuple = ()
     risk: np.ndarray | None = None  # expected obstacles ahead of each pose
     risk_key: tuple | None = None
     moves: int = 0  # motion primitives a Navigate has executed so far
     sensed_at: Pose | None = None  # the pose of the last Sense (a second one there sees nothing new)
+
+    def __post_init__(self) -> None:
+        self.vantage = VantagePoints(self.sem, self.occ)
 
     @property
     def here(self) -> int:
@@ -68,16 +69,9 @@ class Mission:
 
     def viewpoints(self, loc: int, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(mask, share): where the unseen part of a location can be seen from, and what share of it
-        each cell sees; recomputed when more of the location has been seen."""
-        unseen = float(self.sem.unseen[loc])
-        cached = self.vp_cache.get(loc)
-        if cached is None or cached[0] != unseen:
-            cells = self.sem.unseen_cells(loc)
-            mask, coverage = viewpoints(codes, cells, ~self.occ.static_blocked,
-                                        self.robot.known.depth_cells, max_targets=MAX_VIEW_TARGETS)
-            cached = self.vp_cache[loc] = (unseen, mask,
-                                           coverage / min(len(cells), MAX_VIEW_TARGETS))
-        return cached[1], cached[2]
+        each cell sees (:class:`~interpomdp.maps.vantage.VantagePoints`, which reads the codes from
+        the occupancy map: ``codes`` are those)."""
+        return self.vantage.views(loc)
 
     def viewpoint_mask(self, loc: int, codes: np.ndarray) -> np.ndarray:
         """The free cells a location's unseen part can be seen from."""
@@ -125,12 +119,9 @@ class Mission:
         for loc in np.argsort(-mass, kind="stable")[: 4 * k]:
             if mass[loc] <= 1e-9:
                 break
-            mask, share = self.viewpoints(int(loc), codes)
-            vp = np.flatnonzero((mask & ~self.occ.blocked).reshape(-1))
-            vp = vp[np.isfinite(from_robot[vp])]
-            if vp.size:
-                best = int(vp[np.argmax(share.reshape(-1)[vp] / (1.0 + from_robot[vp] / 10.0))])
-                reach[int(loc)] = (best, float(from_robot[best]))
+            best = self.vantage.best(int(loc), from_robot)  # the rule every method uses
+            if best is not None:
+                reach[int(loc)] = (best[0], best[2])
         by_mass = sorted(reach, key=lambda loc: -mass[loc])
         by_rate = sorted(reach, key=lambda loc: -mass[loc] / (1.0 + reach[loc][1] / 10.0))
         chosen: list[int] = []
