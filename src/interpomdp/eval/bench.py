@@ -16,6 +16,7 @@ options are checked before the first episode runs (:func:`check_bench`).
 
 from __future__ import annotations
 
+import dataclasses
 import fcntl
 import functools
 import inspect
@@ -99,14 +100,21 @@ def base_method(label: str) -> str:
 
 def _check_options(method: str, options: dict) -> None:
     """Reject an option the method's constructor does not take, before any episode runs."""
-    params = inspect.signature(agent_class(method).__init__).parameters
+    cls = agent_class(method)
+    params = inspect.signature(cls.__init__).parameters
+    defaults = {k: p.default for k, p in params.items()
+                if p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL) and k not in ("self", "episode")}
     if any(p.kind is p.VAR_KEYWORD for p in params.values()):
-        return
+        if not hasattr(cls, "OPTIONS"):  # an options dataclass names what the overrides may be
+            return
+        defaults.update({f.name: f.default for f in dataclasses.fields(cls.OPTIONS)})
     for key, value in options.items():
-        if key not in params or key in ("self", "episode"):
-            known = ", ".join(k for k in params if k not in ("self", "episode")) or "none"
+        if key not in defaults:
+            known = ", ".join(defaults) or "none"
             raise ConfigError(f"method {method!r} has no option {key!r} (its options: {known})")
-        default = params[key].default
+        default = defaults[key]
+        if default is dataclasses.MISSING:
+            default = None
         if not _same_kind(value, default):
             raise ConfigError(f"method {method!r} option {key!r}: expected a "
                               f"{type(default).__name__} like its default {default!r}, got "

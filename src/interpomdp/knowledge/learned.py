@@ -35,6 +35,7 @@ from interpomdp.knowledge.scene_graph import (
     FURNITURE,
     default_vocabulary,
     scene_graph,
+    text_features,
     token_ids,
 )
 from interpomdp.world.assets import DATA_DIR
@@ -42,7 +43,7 @@ from interpomdp.world.house import House
 
 log = logging.getLogger(__name__)
 
-CHECKPOINT_FORMAT = "interpomdp-relations-gatv2/1"
+CHECKPOINT_FORMAT = "interpomdp-relations-gatv2/2"  # /2: text node features
 MODEL_ENV = "INTERPOMDP_RELATION_MODEL"  # default checkpoint of the learned model
 SHIPPED_MODEL = DATA_DIR.parent / "models" / "csg-gatv2.pt"  # trained at the paper's settings
 
@@ -312,7 +313,7 @@ def train_relation_model(
     with gatv2.torch_threads(config.threads):
         start, cpu_start = time.perf_counter(), time.process_time()
         samples = _samples(houses, vocabulary, config, rng)
-        net = gatv2.RelationNet(len(vocabulary), config.dim, config.heads, config.layers)
+        net = gatv2.RelationNet(text_features(vocabulary), config.dim, config.heads, config.layers)
         history = gatv2.train(net, samples, config.epochs, config.batch_size, config.lr, rng)
         c_of, c_room = _type_tables(net, houses, vocabulary)
         seconds, cpu_seconds = time.perf_counter() - start, time.process_time() - cpu_start
