@@ -362,9 +362,9 @@ class TabularPOUCT:
         path_v = np.empty(depth, np.int64)
         path_r = np.empty(depth)
         budget = opts.num_sims if opts.num_sims is not None else math.inf
-        deadline = math.inf if opts.time_limit_s is None else time.perf_counter() + opts.time_limit_s
-        batch = _MIN_BATCH if opts.time_limit_s is not None else _MAX_BATCH
         start = time.perf_counter()
+        deadline = math.inf if opts.time_limit_s is None else start + opts.time_limit_s
+        batch = _MIN_BATCH if opts.time_limit_s is not None else _MAX_BATCH
         sims = deepest = 0
         while sims < budget:
             n = int(min(batch, budget - sims))

@@ -79,8 +79,8 @@ class POUCT:
         """
         opts = self.options
         max_sims = opts.num_sims if opts.num_sims is not None else math.inf
-        deadline = time.perf_counter() + opts.time_limit_s if opts.time_limit_s is not None else math.inf
         start = time.perf_counter()
+        deadline = start + opts.time_limit_s if opts.time_limit_s is not None else math.inf
         sims = 0
         deepest = 0
         while True:
