@@ -687,6 +687,11 @@ class COSPOMDPAgent(Agent):
             planner = POUCT(model, self.options.planner)
             action = planner.plan(_LocalRoot(belief.belief, m.robot.pose), m.rng)
             self.stats.simulations.append(planner.last_stats.simulations)
+            if action == model.done and not belief.probs[self._in_view(belief)].any():
+                # as at the high level: a Done with nothing of the belief in view would only give up
+                values = planner.root_action_values()
+                values.pop(model.done, None)
+                action = max(values, key=values.__getitem__) if values else TURN_LEFT
         return None if action == model.done else action
 
     def _graph(self, m: _Mission, belief: CorrelationalBelief) -> TopoGraph:
