@@ -184,8 +184,8 @@ def aggregate_figure(records: Sequence[dict], methods: Sequence[str], num_target
     for j, m in enumerate(methods):
         outcomes = [bool(r["success"]) for r in records if r["method"] == m]
         rate, lo, hi = _wilson(sum(outcomes), len(outcomes))
-        success.bar(j, 100 * rate, 0.7, yerr=[[100 * max(rate - lo, 0.0)], [100 * max(hi - rate, 0.0)]], capsize=3,
-                    color=colors(j))
+        err = [[100 * max(rate - lo, 0.0)], [100 * max(hi - rate, 0.0)]]  # rounding: never < 0
+        success.bar(j, 100 * rate, 0.7, yerr=err, capsize=3, color=colors(j))
         success.text(j, 2, f"{100 * rate:.0f}%", ha="center", va="bottom", fontsize=7, weight="bold",
                      color="white" if rate >= 0.1 else "black")  # inside its bar, where there is one
     success.set_title("Success rate (%)")
