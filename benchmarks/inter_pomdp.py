@@ -55,6 +55,10 @@ ABLATIONS = {
     "one-step-rollout": {"rollout": "one-step"},
     "no-search": {"use_search": False},
     "room-level": {"rooms": 2},
+    "line-of-sight-vantage": {"vantage_views": 0},
+    "passing-senses": {"passing_sense": 0.15},
+    "search-view-mass": {"min_view_mass": 0.02},
+    "prior-floor": {"prior_floor": 0.02},
 }
 METRICS = ("nav_steps", "collisions", "detections")
 

@@ -199,3 +199,60 @@ def test_a_bad_choice_of_objective_rollout_or_obstacle_prior_is_a_clear_error():
     for name, value in (("objective", "tme"), ("rollout", "greedy"), ("obstacle_prior", "x")):
         with pytest.raises(ConfigError, match=f"option {name}="):
             make_agent("inter-pomdp", **{name: value})
+
+
+def test_view_mass_is_what_a_sense_from_a_pose_would_take_in_of_the_belief(grid):
+    import numpy as np
+
+    from interpomdp.agents.inter_pomdp import InterPOMDPAgent
+    from interpomdp.robot import Pose
+    from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
+    from interpomdp.world.episode import episode_for
+
+    robot = robot_for(Simulator(episode_for(grid, 0), SimConfig(), np.random.default_rng(0)))
+    m = InterPOMDPAgent()._start(robot, np.random.default_rng(0))
+    everyone = list(range(len(m.targets)))
+    p = robot.pose
+    looks = [m.view_mass(Pose(p.row, p.col, h), everyone) for h in range(8)]
+    assert max(looks) > 0 and m.view_mass(p, []) == 0.0
+    best = Pose(p.row, p.col, int(np.argmax(looks)))
+    seen = m.fan.visible_cells(m.occ.visibility_codes(), best.row, best.col, best.heading)
+    m.sem.observe(seen)  # once what that view takes in has been seen, it is worth nothing more
+    assert m.view_mass(best, everyone) == 0.0
+
+
+def test_passing_senses_and_a_search_only_where_its_view_is_worth_it(grid):
+    runs = {opts: run_episode(grid, "inter-pomdp", seed=1, config=RunConfig(agent_options=dict(opts)))
+            for opts in [(), (("passing_sense", 0.05),), (("min_view_mass", 10.0),)]}
+    default, passing, choosy = (runs[k] for k in runs)
+    assert all(r.result["success"] for r in runs.values())
+    assert "passing" not in default.agent.senses and passing.agent.senses["passing"] > 0
+    assert choosy.agent.senses["search"] == 0  # no view was worth a look: no Search Senses
+    looks = [(t, pose) for t, pose, _ in passing.simulator.senses]
+    assert all(a != b for a, b in itertools.pairwise(looks))
+
+
+def test_vantage_views_pick_a_pose_whose_fan_sees_the_location(grid):
+    """The all-round line-of-sight share can promise a view the fan, facing the place, does not
+    give; with ``vantage_views`` each shortlisted place's vantage pose is checked with the fan."""
+    import numpy as np
+
+    from interpomdp.agents.inter_pomdp import InterPOMDPAgent
+    from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
+    from interpomdp.world.episode import episode_for
+
+    robot = robot_for(Simulator(episode_for(grid, 0), SimConfig(), np.random.default_rng(0)))
+    m = InterPOMDPAgent()._start(robot, np.random.default_rng(0))
+    cols = robot.known.shape[1]
+    here = robot.pose.row * cols + robot.pose.col
+    from_robot = m.nav_graph().cell_distances(np.array([here]))[0]
+    mass = m.beliefs.refined().sum(0)
+    codes = m.occ.visibility_codes()
+    candidates, reps = m.shortlist(mass, from_robot, codes, 8, by_view=6)
+    assert candidates and all(loc in m.view_pose for loc in candidates)
+    for loc, cell in zip(candidates, reps, strict=True):
+        r, c = divmod(cell, cols)
+        seen = m.fan.visible_cells(codes, r, c, m.heading_at(loc, cell))
+        cells = m.sem.unseen_cells(loc)
+        share = np.isin(cells[:, 0] * cols + cells[:, 1], seen).mean()
+        assert share > 0 and m.view_share(loc, cell, codes) == share

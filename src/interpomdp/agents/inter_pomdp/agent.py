@@ -24,16 +24,16 @@ from interpomdp.errors import ConfigError, did_you_mean
 from interpomdp.knowledge.registry import make_relation_model
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.maps.semantic import FLOOR_TILE, SemanticMap
-from interpomdp.maps.viewpoints import facing
 from interpomdp.planning.model import SearchHooks
 from interpomdp.planning.options import PlannerOptions
 from interpomdp.planning.pouct import POMCP, POUCT
-from interpomdp.robot import TURN_LEFT, Observation, Robot
+from interpomdp.robot import TURN_LEFT, Observation, Pose, Robot
 from interpomdp.world.clutter import CLUTTER_MODELS, clutter_prior
 
 log = logging.getLogger(__name__)
 
-REACHED, FAILED, INTERRUPTED = "reached", "failed", "interrupted"  # how a Navigate ends
+# how a Navigate ends: at its goal, given up, cut short by a find, or its location seen on the way
+REACHED, FAILED, INTERRUPTED, SEEN = "reached", "failed", "interrupted", "seen"
 
 
 @dataclass(frozen=True)
@@ -60,11 +60,24 @@ class InterPOMDPOptions:
     use_search: bool = True  # offer the high level's Search (three more quarter-turn Senses)
     low_sense_cost: float = 2.0  # the low-level POMCP's price of a Sense (detections are a metric)
     low_sense_risk: float = 0.15  # expected obstacles ahead at which the low level may Sense
+    # a Sense on the way of a Navigate wherever a look from the pose is expected to detect at least
+    # this many of the missing targets (b' x the share of each location's unseen part the fan takes
+    # in); None: never
+    passing_sense: float | None = None
+    # a Search's quarter-turn Sense only where its view is expected to detect at least this many
+    # missing targets (0: every quarter turn)
+    min_view_mass: float = 0.0
+    # a location's vantage point is, of its this many best viewpoints by its own share, the one
+    # whose look takes in the most of the missing targets' belief anywhere in view (0: own share)
+    vantage_views: int = 6
     n_particles: int = 64
     clutter_density: float = 0.03  # prior share of unseen floor cells holding an obstacle
     # where the obstacle prior puts that clutter: "placed" (the episodes' clutter model: beside
     # furniture and walls, none at doors) or "uniform" (every unseen cell alike)
     obstacle_prior: str = "placed"
+    # no location's prior affinity for a target below this share of its highest (0: the relation
+    # model's own, down to 1e-6)
+    prior_floor: float = 0.0
     floor_weight: float = 1.0  # scales the relation model's C_of(target | Floor) for a room's floor
     floor_tile: int | None = FLOOR_TILE  # a room's floor is searched as squares of this many cells a side
     # the high level's objective: "finds" (find_reward per target detected in simulation) or "time"
@@ -139,7 +152,8 @@ class InterPOMDPAgent(Agent):
         targets = known.target_types
         prior = sem.prior(self.relation_model, targets, self.options.floor_weight)
         prior *= self._memory_weights(known, sem, targets)
-        beliefs = TargetBeliefs(prior, (), np.zeros((len(targets), 0)))
+        beliefs = TargetBeliefs(prior, (), np.zeros((len(targets), 0)),
+                                floor=self.options.prior_floor)
         density = self.options.clutter_density
         if self.options.obstacle_prior != "uniform":
             density = clutter_prior(known.plan, density, self.options.obstacle_prior)
@@ -221,7 +235,8 @@ class InterPOMDPAgent(Agent):
         codes = m.occ.visibility_codes()
         # a location is open while any of it is unseen: b' already weighs what is left of it
         mass = refined[remaining].sum(0) * (m.sem.unseen >= 1)
-        candidates, reps = m.shortlist(mass, from_robot, codes, opts.candidates, opts.rooms)
+        candidates, reps = m.shortlist(mass, from_robot, codes, opts.candidates, opts.rooms,
+                                       opts.vantage_views)
         if not candidates:
             # everything reachable has been looked at in vain: look again, the second time closer
             log.info("no unseen location left for %s; searching everything again",
@@ -278,17 +293,7 @@ class InterPOMDPAgent(Agent):
             self._observe(m, self._sense(m, "sense"))
         elif kind == "search":
             m.searched.add(m.here)
-            for _ in range(3):
-                for _ in range(2):
-                    if robot.done:
-                        return
-                    step(robot, TURN_LEFT, m.occ)
-                if robot.done:
-                    return
-                obs = self._sense(m, "search")
-                self._observe(m, obs)
-                if obs.newly_found:  # the high level replans with what is left
-                    return
+            self._search(m)
         else:
             loc, vantage = loc
             start = m.moves
@@ -306,16 +311,41 @@ class InterPOMDPAgent(Agent):
                 m.beliefs.penalise(loc)
                 m.vantage.forget(loc)
 
+    def _search(self, m: Mission) -> None:
+        """Three more quarter turns, a Sense after each whose view is worth it (``min_view_mass``);
+        no turning past the last one that is."""
+        robot, p = m.robot, m.robot.pose
+        missing = m.missing()
+        worth = [m.view_mass(Pose(p.row, p.col, (p.heading + 2 * q) % 8), missing)
+                 >= self.options.min_view_mass for q in (1, 2, 3)]
+        for q in range(1, 4):
+            if not any(worth[q - 1:]):
+                return
+            for _ in range(2):
+                if robot.done:
+                    return
+                step(robot, TURN_LEFT, m.occ)
+            if robot.done:
+                return
+            if not worth[q - 1]:
+                continue
+            obs = self._sense(m, "search")
+            self._observe(m, obs)
+            if obs.newly_found:  # the high level replans with what is left
+                return
+            missing = m.missing()
+
     def _navigate(self, m: Mission, loc: int, vantage: int) -> str:
         """Drive to the vantage cell the high level planned with, facing what is left of ``loc``;
         if clutter turns up on it, to any of the location's best viewpoints instead. Returns
-        ``REACHED``, ``FAILED`` (no way there, or the budget ran out) or ``INTERRUPTED`` (a Sense on
-        the way found a target, so the high level replans)."""
+        ``REACHED``, ``FAILED`` (no way there, or the budget ran out), ``INTERRUPTED`` (a Sense on
+        the way found a target, so the high level replans) or ``SEEN`` (a look on the way,
+        ``passing_sense``, took in what was left of the location)."""
         robot, occ, opts = m.robot, m.occ, self.options
         codes = occ.visibility_codes()
         goal = np.zeros((*robot.known.shape, 8), bool)
         r, c = divmod(vantage, robot.known.shape[1])
-        goal[r, c, facing((r, c), m.sem.unseen_cells(loc))] = True
+        goal[r, c, m.heading_at(loc, vantage)] = True
         field_key, field = None, None
         budget = None
         while not robot.done:
@@ -339,6 +369,15 @@ class InterPOMDPAgent(Agent):
             budget -= 1
             if budget < 0:
                 return FAILED
+            if (opts.passing_sense is not None and m.sensed_at != p
+                    and m.view_mass(p, m.missing()) >= opts.passing_sense):
+                obs = self._sense(m, "passing")
+                self._observe(m, obs)
+                if obs.newly_found:
+                    return INTERRUPTED
+                if m.sem.unseen[loc] < 1:  # the look on the way took in what was left of it
+                    return SEEN
+                continue
             if opts.low_level_pomcp:
                 with self.stats.timed("low"):
                     action = self._plan_low(m, field, s)
