@@ -93,6 +93,59 @@ def test_greedy_goes_where_a_look_finds_the_most_per_step_of_travel(grid):
     assert picks and all(choice == best for choice, best in picks)
 
 
+def test_greedy_trades_probability_against_the_steps_of_travel(grid):
+    picks = []
+
+    class Recording(GreedyAgent):
+        def choose(self, open_locations):
+            choice = super().choose(open_locations)
+            mass, from_robot = self.belief().sum(axis=0), self.from_robot()
+            likeliest = int(open_locations[np.argmax(mass[open_locations])])
+            steps = {loc: self.vantage.best(loc, from_robot)[2] for loc in (choice, likeliest)}
+            picks.append((mass[choice], steps[choice], mass[likeliest], steps[likeliest]))
+            return choice
+
+    sim = Simulator(episode_for(grid, 2), SimConfig(step_limit=300))
+    Recording().run(robot_for(sim), np.random.default_rng(0))
+    # it often passes the likeliest location over for a less likely one nearer by
+    nearer = [p for p in picks if p[0] < p[2]]
+    assert len(nearer) >= 2 and all(step < far for _, step, _, far in nearer)
+
+
+@pytest.mark.parametrize("reopen", [True, False])
+def test_a_look_blocked_by_clutter_found_near_it_leaves_the_location_open(grid, reopen):
+    blocked = []  # (location, obstacles found near it by the look, dropped after it)
+
+    class Recording(GreedyAgent):
+        def choose(self, open_locations):
+            self.looking = super().choose(open_locations)
+            return self.looking
+
+        def _sense(self):
+            loc = self.looking
+            if loc is None:  # walking up to a sighting
+                return super()._sense()
+            unseen, near = self.semantic.unseen[loc], self.vantage.near_obstacles(loc)
+            obs = super()._sense()
+            if self.semantic.unseen[loc] >= unseen:
+                blocked.append((loc, self.vantage.near_obstacles(loc) > near))
+            return obs
+
+        def _next_visit(self):
+            self.looking, n = None, len(blocked)
+            more = super()._next_visit()
+            if len(blocked) > n:
+                blocked[-1] += (bool(self.dead[blocked[-1][0]]),)
+            return more
+
+    sim = Simulator(episode_for(grid, 6), SimConfig(step_limit=600))
+    agent = Recording(reopen=reopen)
+    agent.run(robot_for(sim), np.random.default_rng(0))
+    assert sim.metrics.success and any(found for _, found, _ in blocked)
+    for _, found, dropped in blocked:
+        assert dropped == (not (reopen and found))  # nothing new and no new clutter: dropped
+
+
 def test_the_location_visitors_look_from_the_vantage_points_inter_pomdp_uses(grid):
     sim = Simulator(episode_for(grid, 0), SimConfig(step_limit=300))
     agent = GreedyAgent()

@@ -117,12 +117,14 @@ class CSGTLAgent(LocationVisitor):
     Args:
         relations: relation backend for the link scores (``learned`` by default).
         model_path: checkpoint of the learned model (default ``$INTERPOMDP_RELATION_MODEL``).
+        reopen: see :class:`~interpomdp.agents.visiting.LocationVisitor`.
     """
 
     name = "csg-tl"
 
-    def __init__(self, relations: str = "learned", model_path: str | None = None):
-        super().__init__()
+    def __init__(self, relations: str = "learned", model_path: str | None = None,
+                 reopen: bool = True):
+        super().__init__(reopen)
         self.relations = relations
         self.model_path = model_path
 

@@ -25,12 +25,13 @@ class GreedyAgent(LocationVisitor):
 
     Args:
         relations: relation backend of the prior (``commonsense`` by default).
+        reopen: see :class:`~interpomdp.agents.visiting.LocationVisitor`.
     """
 
     name = "greedy"
 
-    def __init__(self, relations: str = "commonsense"):
-        super().__init__()
+    def __init__(self, relations: str = "commonsense", reopen: bool = True):
+        super().__init__(reopen)
         self.relations = relations
 
     def setup(self, known) -> None:

@@ -9,8 +9,10 @@ one Sense and a margin) is refused, so the agent can still declare.
 :class:`LocationVisitor` is the skeleton of Greedy, Random and CSG-TL: each decision picks one
 search location (a furniture item or a 1.5 m tile of a room's floor, as Inter-POMDP's), drives to its
 vantage point (:mod:`interpomdp.maps.vantage`, Inter-POMDP's rule) facing its unseen part and senses
-once. A location whose Sense showed nothing new of it is dropped. A target seen beyond the found
-distance (the camera reports it as a landmark) is walked up to and sensed again first.
+once. A location whose Sense showed nothing new of it is dropped, unless that look (or a collision on
+the way) found obstacles near it: then its viewpoints are recomputed around them and it stays open.
+A target seen beyond the found distance (the camera reports it as a landmark) is walked up to and
+sensed again first.
 """
 
 from __future__ import annotations
@@ -108,7 +110,16 @@ class LocationVisitor(Agent):
 
     Subclasses implement :meth:`choose`; the loop, the bookkeeping of what has been seen, and the
     end of the mission are here.
+
+    Args:
+        reopen: a location whose look showed nothing new of it, or whose vantage point could not be
+            reached, stays open when obstacles turned up near it meanwhile (its viewpoints are
+            recomputed around them); False drops it at once.
     """
+
+    def __init__(self, reopen: bool = True):
+        super().__init__()
+        self.reopen = reopen
 
     def run(self, robot: Robot, rng: np.random.Generator) -> None:
         known = robot.known
@@ -162,13 +173,18 @@ class LocationVisitor(Agent):
         if goal is None:
             self.dead[choice] = True
             return True
+        near = self.vantage.near_obstacles(choice)
         if not self.driver.drive(goal):
-            self.dead[choice] = True  # unreachable, too far for the budget left, or kept colliding
+            # unreachable, too far for the budget left, or kept colliding; an obstacle bumped into
+            # near it may only have moved its vantage point
+            if not (self.reopen and self.vantage.near_obstacles(choice) > near):
+                self.dead[choice] = True
             return not self.robot.done and self.driver.affordable(0)
         before = self.semantic.unseen[choice]
         self._sense()
-        if self.semantic.unseen[choice] >= before:  # the view was blocked: do not come back
-            self.dead[choice] = True
+        if self.semantic.unseen[choice] >= before and not (
+                self.reopen and self.vantage.near_obstacles(choice) > near):
+            self.dead[choice] = True  # the view was blocked by what was known: do not come back
         return True
 
     def from_robot(self) -> np.ndarray:
