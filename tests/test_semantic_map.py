@@ -69,3 +69,27 @@ def test_a_location_with_one_unseen_cell_is_still_offered(grid):
     kind, (where, vantage) = action
     assert (kind, where) == ("navigate", small.index)
     assert m.viewpoint_mask(small.index, codes).reshape(-1)[vantage]  # it sees that cell
+
+
+def test_vantage_points_move_when_an_obstacle_turns_up_near_the_location(grid):
+    from interpomdp.maps.occupancy import OccupancyMap
+    from interpomdp.maps.vantage import VantagePoints
+
+    known = robot_for(Simulator(episode_for(grid, 0), SimConfig(), np.random.default_rng(0))).known
+    sem, occ = SemanticMap(known, floor_tile=6), OccupancyMap(known)
+    vantage = VantagePoints(sem, occ)
+    loc = next(loc.index for loc in sem.locations if loc.type == "Fridge")
+    mask, _ = vantage.views(loc)
+    # clutter found on the free cell nearest the fridge hides it from the cells behind
+    free = np.argwhere(mask & ~occ.static_blocked)
+    cells = sem.locations[loc].cells
+    near = free[np.argmin(np.abs(free[:, None] - cells[None]).sum(-1).min(1))]
+    far = np.argwhere(~occ.static_blocked)[0]
+    assert np.abs(far - cells).sum(1).min() > 3 * known.depth_cells
+    occ.obstacle[tuple(far)] = True
+    occ.version += 1
+    assert vantage.views(loc)[0] is mask  # far away: nothing to recompute
+    occ.obstacle[tuple(near)] = True
+    occ.version += 1
+    moved, _ = vantage.views(loc)
+    assert vantage.near_obstacles(loc) == 1 and moved.sum() < mask.sum()

@@ -7,16 +7,18 @@ table when no trained model is available, with a logged note). A candidate's sco
 link times its room link (CSG-TL's room-level hierarchy); a room's floor is a candidate too.
 Targets are searched one after another in mission order, sharing everything seen: for the current
 target the robot visits the candidates in descending score and stays on a candidate, looking at it
-from vantage point after vantage point, until all its cells are seen (or a look shows nothing new of
-it), as the original searches a candidate's surroundings before the next; shortest paths on the known
-map, replanning after collisions. Navigation cost never enters the choice: that is the method.
+from vantage point after vantage point, until all its cells are seen (or it is dropped: a look showed
+nothing new of it and found no obstacle near it, or no vantage point can be reached), as the original
+searches a candidate's surroundings before the next; shortest paths on the known map, replanning after
+collisions. Navigation cost never enters the choice: that is the method.
 
 Deviations from the original (also in ``docs/baselines.md``): node features are a hashed bag of words
 of each type's name and attribute text, not a pretrained encoder's embedding of LLM descriptions
 (:mod:`interpomdp.knowledge.scene_graph` says why); relation phrases are one-hot (six fixed
 relations, so a learned embedding of each phrase); the graph has no wall or corner nodes (our known
 map has rooms and furniture only); a room's floor is searched as 1.5 m tiles, scored from the
-commonsense table (the scene graph has no floor node).
+commonsense table (the scene graph has no floor node); where the robot stands to look at a candidate
+is the vantage rule every method shares (:mod:`interpomdp.maps.vantage`).
 """
 
 from __future__ import annotations
@@ -37,8 +39,6 @@ from interpomdp.world.house import Connection, House, Item, Room
 
 log = logging.getLogger(__name__)
 _warned: set[str] = set()
-
-
 
 
 def scene_graph_model(backend: str = "learned", path: str | None = None) -> RelationModel:
