@@ -56,9 +56,8 @@ ABLATIONS = {
     "no-search": {"use_search": False},
     "room-level": {"rooms": 2},
     "line-of-sight-vantage": {"vantage_views": 0},
-    "passing-senses": {"passing_sense": 0.15},
-    "search-view-mass": {"min_view_mass": 0.02},
-    "prior-floor": {"prior_floor": 0.02},
+    "no-passing-senses": {"passing_sense": None},
+    "every-search-sense": {"min_view_mass": 0.0},
 }
 METRICS = ("nav_steps", "collisions", "detections")
 

@@ -223,10 +223,11 @@ def test_view_mass_is_what_a_sense_from_a_pose_would_take_in_of_the_belief(grid)
 
 def test_passing_senses_and_a_search_only_where_its_view_is_worth_it(grid):
     runs = {opts: run_episode(grid, "inter-pomdp", seed=1, config=RunConfig(agent_options=dict(opts)))
-            for opts in [(), (("passing_sense", 0.05),), (("min_view_mass", 10.0),)]}
-    default, passing, choosy = (runs[k] for k in runs)
+            for opts in [(("passing_sense", None),), (("passing_sense", 0.05),),
+                         (("min_view_mass", 10.0),)]}
+    never, passing, choosy = (runs[k] for k in runs)
     assert all(r.result["success"] for r in runs.values())
-    assert "passing" not in default.agent.senses and passing.agent.senses["passing"] > 0
+    assert "passing" not in never.agent.senses and passing.agent.senses["passing"] > 0
     assert choosy.agent.senses["search"] == 0  # no view was worth a look: no Search Senses
     looks = [(t, pose) for t, pose, _ in passing.simulator.senses]
     assert all(a != b for a, b in itertools.pairwise(looks))

@@ -63,10 +63,10 @@ class InterPOMDPOptions:
     # a Sense on the way of a Navigate wherever a look from the pose is expected to detect at least
     # this many of the missing targets (b' x the share of each location's unseen part the fan takes
     # in); None: never
-    passing_sense: float | None = None
+    passing_sense: float | None = 0.15
     # a Search's quarter-turn Sense only where its view is expected to detect at least this many
     # missing targets (0: every quarter turn)
-    min_view_mass: float = 0.0
+    min_view_mass: float = 0.02
     # a location's vantage point is, of its this many best viewpoints by its own share, the one
     # whose look takes in the most of the missing targets' belief anywhere in view (0: own share)
     vantage_views: int = 6
@@ -75,9 +75,6 @@ class InterPOMDPOptions:
     # where the obstacle prior puts that clutter: "placed" (the episodes' clutter model: beside
     # furniture and walls, none at doors) or "uniform" (every unseen cell alike)
     obstacle_prior: str = "placed"
-    # no location's prior affinity for a target below this share of its highest (0: the relation
-    # model's own, down to 1e-6)
-    prior_floor: float = 0.0
     floor_weight: float = 1.0  # scales the relation model's C_of(target | Floor) for a room's floor
     floor_tile: int | None = FLOOR_TILE  # a room's floor is searched as squares of this many cells a side
     # the high level's objective: "finds" (find_reward per target detected in simulation) or "time"
@@ -152,8 +149,7 @@ class InterPOMDPAgent(Agent):
         targets = known.target_types
         prior = sem.prior(self.relation_model, targets, self.options.floor_weight)
         prior *= self._memory_weights(known, sem, targets)
-        beliefs = TargetBeliefs(prior, (), np.zeros((len(targets), 0)),
-                                floor=self.options.prior_floor)
+        beliefs = TargetBeliefs(prior, (), np.zeros((len(targets), 0)))
         density = self.options.clutter_density
         if self.options.obstacle_prior != "uniform":
             density = clutter_prior(known.plan, density, self.options.obstacle_prior)

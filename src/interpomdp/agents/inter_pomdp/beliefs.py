@@ -15,13 +15,11 @@ class TargetBeliefs:
 
     ``prior[i, l]``: affinity of target ``i`` for location ``l`` (C_of times room affinity, times the
     memory map's preference); ``c_oo[i, j]``: affinity of target ``i`` for landmark type ``j``.
-    ``floor``: no location's affinity falls below this share of the target's highest one (the
-    relation model can be wrong: an object may stand where it says such objects never do).
     """
 
     def __init__(self, prior: np.ndarray, landmark_types: tuple[str, ...], c_oo: np.ndarray,
-                 landmark_gain: float = 4.0, p_detect: float = 0.95, floor: float = 0.0):
-        self.prior = np.maximum(prior, np.maximum(floor * prior.max(1, keepdims=True), 1e-6))
+                 landmark_gain: float = 4.0, p_detect: float = 0.95):
+        self.prior = np.maximum(prior, 1e-6)
         self.b = np.ones_like(self.prior) / self.prior.shape[1]
         self.landmark_index = {t: j for j, t in enumerate(landmark_types)}
         self.c_oo = c_oo
