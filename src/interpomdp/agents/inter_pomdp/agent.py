@@ -315,7 +315,7 @@ class InterPOMDPAgent(Agent):
         worth = [m.view_mass(Pose(p.row, p.col, (p.heading + 2 * q) % 8), missing)
                  >= self.options.min_view_mass for q in (1, 2, 3)]
         for q in range(1, 4):
-            if not any(worth[q - 1:]):
+            if not any(worth[q - 1:]) or robot.steps_left <= 4:
                 return
             for _ in range(2):
                 if robot.done:
@@ -345,6 +345,8 @@ class InterPOMDPAgent(Agent):
         field_key, field = None, None
         budget = None
         while not robot.done:
+            if robot.steps_left <= 2:  # what is left is for the Declare
+                return FAILED
             p = robot.pose
             if goal[p.row, p.col, p.heading]:
                 return REACHED
