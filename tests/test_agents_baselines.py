@@ -20,6 +20,7 @@ from interpomdp.knowledge.correlations import CorrelationModel
 from interpomdp.robot import Detection, Observation
 from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
 from interpomdp.world.episode import EpisodeConfig, episode_for
+from interpomdp.world.grid import HEADINGS
 from interpomdp.world.house import Item
 from interpomdp.world.houses import load_grid
 
@@ -262,3 +263,40 @@ def test_cos_pomdp_topological_pomdp_lumps_cells_exactly_and_its_sampler_is_stea
     mass[15, 15] += 1e-3  # a small change of the belief moves few places
     b = sample_places(mass, nearest, (3, 3), 20, 4.0, seed=7)
     assert len({tuple(p) for p in a} & {tuple(p) for p in b}) >= len(a) - 2
+
+
+def test_cos_pomdp_local_rollouts_follow_the_original_action_prior():
+    from interpomdp.agents.cos_pomdp import LocalModel
+    from interpomdp.robot import MOVE_AHEAD, TURN_LEFT, TURN_RIGHT
+
+    blocked = np.zeros((20, 20), bool)
+    coords = np.array([[10, 19], [10, 11]])  # out of view ahead of a robot facing +col; just ahead
+    model = LocalModel(blocked, coords, depth=8.0, fov_deg=90.0)
+    rng = np.random.default_rng(0)
+    east = next(h for h in range(8) if tuple(HEADINGS[h]) == (0, 1))
+    west = (east + 4) % 8
+    # the target far ahead: the move that brings the robot closer, never a turn
+    assert {model.rollout((10, 10, east, 0), 0, None, rng) for _ in range(30)} == {MOVE_AHEAD}
+    # in view: Done (when it would succeed) or the move closer
+    picks = {model.rollout((10, 10, east, 1), 0, None, rng) for _ in range(50)}
+    assert picks == {model.done, MOVE_AHEAD}
+    # behind the robot: a turn towards it
+    assert {model.rollout((10, 10, west, 1), 0, None, rng) for _ in range(30)} <= {TURN_LEFT,
+                                                                                   TURN_RIGHT}
+
+
+def test_cos_pomdp_tree_holds_no_action_prior_by_default(grid, monkeypatch):
+    """The original's POUCT is built without an action prior: it guides rollouts only."""
+    import interpomdp.agents.cos_pomdp as cos
+
+    made = []
+    original = cos.TopoPOMDP.__init__
+
+    def record(self, *args, **kwargs):
+        original(self, *args, **kwargs)
+        made.append(self)
+
+    monkeypatch.setattr(cos.TopoPOMDP, "__init__", record)
+    _cos_events(grid, monkeypatch, step_limit=60)
+    assert made and all(not m.hooks.q_init_count.any() for m in made)
+    assert all(m.hooks.rollout_probs is not None for m in made)

@@ -19,12 +19,16 @@ As the original (``cospomdp_complete``):
   target), Stay (cost 1; a MoveTopo to the same place, so it too turns to face the target), Done
   (+100 when the target is in view, else -100). Rollouts and new nodes prefer Done when it would
   succeed, the first move that brings the robot closer to the target on the graph, and Stay when the
-  target would be seen (``n_init`` 10, ``v_init`` 100). Depth 20, 150 simulations, discount 0.95,
-  exploration 100.
+  target would be seen; as in the original (a pomdp_py POUCT built without an ``action_prior``)
+  this prior guides the rollouts only, the tree's nodes start at N = 0, Q = 0 (``tree_prior=True``
+  also seeds new nodes' preferred actions with ``n_init`` 10, ``v_init`` 100). Depth 20, 150
+  simulations, discount 0.95, exploration 100.
 - Execution: a subgoal (a place) is followed primitive by primitive, its path replanned after a
   collision; Stay hands each primitive to a local POUCT over the primitives with the same belief
-  (only moves that change the pose are legal); a detection of the target or of a correlated class
-  ends the subgoal.
+  (only moves that change the pose are legal; rollouts by the original's local action prior: Done
+  when it would succeed, the first primitive that brings the robot closer to the target or turns it
+  towards it, primitives after which the target would be seen); a detection of the target or of a
+  correlated class ends the subgoal.
 
 Deviations, each because our setting differs (also in ``docs/baselines.md``):
 
@@ -34,12 +38,15 @@ Deviations, each because our setting differs (also in ``docs/baselines.md``):
   for a Done (the detector confirms or refutes it). Sensing also on the way at informative views
   (``sense_share``) or at nearly every primitive (``sense_share=0``) was measured and found worse
   (``docs/results.md``).
-- Replanning: the original rebuilds its tree after every primitive because every primitive brings an
-  observation; here the tree is rebuilt after every primitive that brought one (a Sense) and when a
-  subgoal ends. In between the problem is the same, and redrawing its decision only makes a
-  150-simulation search flip between far places (``replan_every_primitive=True`` does it the
-  original way; measured in ``docs/results.md``). A Stay's local search lasts its horizon (20
-  primitives) at most.
+- Replanning: the original rebuilds its tree after every primitive, and every primitive brings it
+  an observation; here the tree is rebuilt after every primitive that brought one (a Sense) and when
+  a subgoal ends, and a Stay's local search then lasts its horizon (20 primitives) at most. In
+  between the problem is the same, and redrawing the decision of a 150-simulation search whose
+  MoveTopo costs (50-85 cells between rooms) sit within its noise makes it alternate between Stay
+  and a far place at every primitive (``replan_every_primitive=True`` does it the original way,
+  local searches then end only when the high level picks another subgoal: measured worse,
+  ``docs/baselines.md``). The local POUCT's tree is rebuilt at every primitive (the original
+  keeps it across its primitives).
 - Detector: ours is perfect (TP 1, no false positives), so a seen cell loses all its mass; each
   correlated likelihood keeps ``false_rate`` of an uninformative one, as the original's detector
   (false positives) keeps one misleading reading from zeroing cells. Cells a Sense should have seen
@@ -55,7 +62,12 @@ Deviations, each because our setting differs (also in ``docs/baselines.md``):
 - The high level's observation is the target's alone (the original's planner also samples the
   correlated classes' observations; they change its tree's branching, not its model of the target).
 - A Done with nothing of the belief in view would only give up the target: the best other action is
-  taken instead.
+  taken instead. Done succeeds in the model when the target is in view (our detector finds it
+  anywhere in the 2 m fan); the original's needs it within 0.8 m and within 15 degrees of facing,
+  and its Done ends the search (here the Sense confirms or refutes it).
+- Correlation distances: the original pools the distances between every pair of instances' centres
+  in single-room scenes; here each target instance's distance to the nearest instance (footprint) of
+  the other class in the same room (:mod:`interpomdp.knowledge.correlations`).
 
 The high level is planned by the compiled POUCT (:class:`~interpomdp.planning.compiled.TabularPOUCT`)
 on an exact lumping of the topological POMDP: target cells seen from the same places, with the same
@@ -80,7 +92,7 @@ from interpomdp.agents.visiting import Driver
 from interpomdp.belief.histogram import HistogramBelief
 from interpomdp.knowledge.correlations import CLOSE_M, CorrelationModel, default_correlations
 from interpomdp.maps.occupancy import OccupancyMap
-from interpomdp.planning import POUCT, PlannerOptions
+from interpomdp.planning import POUCT, PlannerOptions, SearchHooks
 from interpomdp.planning.compiled import TabularHooks, TabularPOUCT
 from interpomdp.planning.tabular import TabularPOMDP
 from interpomdp.robot import (
@@ -109,14 +121,19 @@ class COSPOMDPOptions:
     max_depth: int = 20
     discount: float = 0.95
     exploration: float = 100.0
-    n_init: float = 10.0  # pseudo-count of a preferred action
-    v_init: float = 100.0  # initial value of a preferred action
+    n_init: float = 10.0  # pseudo-count of a preferred action (with ``tree_prior``)
+    v_init: float = 100.0  # initial value of a preferred action (with ``tree_prior``)
+    # the original's action prior guides rollouts only (its POUCT has no prior in the tree);
+    # True also seeds new tree nodes' preferred actions with (n_init, v_init)
+    tree_prior: bool = False
     num_places: int = 20  # place samples per topological graph
     place_sep_m: float = 1.0  # least distance between two places
     degree: tuple[int, int] = (3, 5)  # links per place: at least, at most
     cover_threshold: float = 0.5  # resample the graph when it covers less belief mass
     steps_per_target: int | None = None  # None: the steps left shared evenly by the targets left
-    replan_every_primitive: bool = False  # False: after every primitive that brought an observation
+    # False: after a Sense, and when a subgoal ends; True: after every primitive, as the original
+    # (whose every primitive brings an observation): measured worse (docs/baselines.md)
+    replan_every_primitive: bool = False
     # Sense on the way when the view holds this share of the belief mass the best place's view
     # holds (None: only at places and for a Done, as measured best; 0: whenever it holds any)
     sense_share: float | None = None
@@ -300,7 +317,8 @@ class TopoPOMDP:
     absorbing terminal state follows Done.
     """
 
-    def __init__(self, graph: TopoGraph, coords: np.ndarray, n_init: float, v_init: float):
+    def __init__(self, graph: TopoGraph, coords: np.ndarray, n_init: float = 0.0,
+                 v_init: float = 0.0):
         self.g = graph
         m = self.m = len(graph.cells)
         self.stay, self.done = m, m + 1
@@ -378,6 +396,8 @@ class LocalModel:
     def __init__(self, blocked: np.ndarray, coords: np.ndarray, depth: float, fov_deg: float):
         self.blocked = blocked
         self.coords = coords
+        self.xy = coords.tolist()
+        self._angle = [math.atan2(*HEADINGS[h]) for h in range(8)]
         self.depth = depth
         self.half = math.radians(fov_deg) / 2
         self.done = 3
@@ -400,14 +420,44 @@ class LocalModel:
         return None
 
     def _sees(self, r, c, h, target) -> bool:
-        tr, tc = self.coords[target]
+        tr, tc = self.xy[target]
         d = math.hypot(tr - r, tc - c)
         if d > self.depth:
             return False
         if d == 0:
             return True
-        off = math.atan2(tr - r, tc - c) - math.atan2(*HEADINGS[h])
+        off = math.atan2(tr - r, tc - c) - self._angle[h]
         return abs(math.atan2(math.sin(off), math.cos(off))) <= self.half
+
+    def _facing_error(self, r, c, h, target) -> float:
+        tr, tc = self.xy[target]
+        off = math.atan2(tr - r, tc - c) - self._angle[h]
+        return abs(math.atan2(math.sin(off), math.cos(off)))
+
+    def rollout(self, state, depth, context, rng: np.random.Generator) -> int:
+        """The original's rollout policy: a random preferred action, else a random legal one.
+        Preferred: Done when it would succeed; the first primitive (move ahead, turn left, turn
+        right) that brings the robot closer to the target or turns it towards it; a primitive
+        after which the target would be seen."""
+        r, c, h, target = state
+        tr, tc = self.xy[target]
+        preferred = [self.done] if self._sees(r, c, h, target) else []
+        ahead = self._ahead(r, c, h)
+        if ahead is not None and math.hypot(tr - ahead[0], tc - ahead[1]) < math.hypot(
+                tr - r, tc - c):
+            preferred.append(MOVE_AHEAD)
+        else:
+            if ahead is not None and self._sees(*ahead, h, target):
+                preferred.append(MOVE_AHEAD)
+            error = self._facing_error(r, c, h, target)
+            for action, h2 in ((TURN_LEFT, (h + 1) % 8), (TURN_RIGHT, (h - 1) % 8)):
+                if self._facing_error(r, c, h2, target) < error:
+                    preferred.append(action)
+                    break
+                if self._sees(r, c, h2, target):
+                    preferred.append(action)
+        options = preferred or self.legal_actions(state)
+        return options[int(rng.random() * len(options))]
 
     def step(self, state, action: int, rng: np.random.Generator):
         r, c, h, target = state
@@ -570,8 +620,8 @@ class COSPOMDPAgent(Agent):
                     subgoal = None
                     self._sense(m, target, belief)
                     continue
-                if subgoal.steps >= opts.max_depth:  # a local search lasts its horizon at most
-                    subgoal = None
+                if not opts.replan_every_primitive and subgoal.steps >= opts.max_depth:
+                    subgoal = None  # without replanning, a local search lasts its horizon
             else:
                 if not subgoal.path:
                     subgoal.path = driver.nav.plan(robot.pose, subgoal.goal)
@@ -611,7 +661,8 @@ class COSPOMDPAgent(Agent):
         if top.graph is None or (belief.version != top.sampled_at and belief.probs[
                 top.graph.covered].sum() < opts.cover_threshold):
             top.graph, top.sampled_at = self._graph(m, belief), belief.version
-            top.model = TopoPOMDP(top.graph, belief.coords, opts.n_init, opts.v_init)
+            prior = (opts.n_init, opts.v_init) if opts.tree_prior else (0.0, 0.0)
+            top.model = TopoPOMDP(top.graph, belief.coords, *prior)
             top.planner = TabularPOUCT(top.model.model, opts.planner, top.model.hooks)
             top.node = 0  # the robot's cell
         planner = top.planner
@@ -684,7 +735,7 @@ class COSPOMDPAgent(Agent):
         model = LocalModel(m.driver.occupancy.blocked, belief.coords, self.depth,
                            m.robot.known.sensor.fov_deg)
         with self.stats.timed("low"):
-            planner = POUCT(model, self.options.planner)
+            planner = POUCT(model, self.options.planner, SearchHooks(rollout_policy=model.rollout))
             action = planner.plan(_LocalRoot(belief.belief, m.robot.pose), m.rng)
             self.stats.simulations.append(planner.last_stats.simulations)
             if action == model.done and not belief.probs[self._in_view(belief)].any():
