@@ -324,7 +324,16 @@ def test_cos_pomdp_local_rollouts_follow_the_original_action_prior():
 
     blocked = np.zeros((20, 20), bool)
     coords = np.array([[10, 19], [10, 11]])  # out of view ahead of a robot facing +col; just ahead
-    model = LocalModel(blocked, coords, depth=8.0, fov_deg=90.0)
+    def view(r, c, h):  # an open room: the targets within 8 cells and 45 degrees
+        heading = np.arctan2(*HEADINGS[h])
+        out = set()
+        for i, (tr, tc) in enumerate(coords):
+            off = np.arctan2(tr - r, tc - c) - heading
+            if np.hypot(tr - r, tc - c) <= 8 and abs(np.arctan2(np.sin(off), np.cos(off))) <= np.pi / 4:
+                out.add(i)
+        return out
+
+    model = LocalModel(blocked, coords, view)
     rng = np.random.default_rng(0)
     east = next(h for h in range(8) if tuple(HEADINGS[h]) == (0, 1))
     west = (east + 4) % 8

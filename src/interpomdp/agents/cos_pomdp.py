@@ -101,6 +101,7 @@ from interpomdp.robot import (
     TURN_LEFT,
     TURN_RIGHT,
     Observation,
+    Pose,
     Robot,
     declare_reward,
 )
@@ -391,15 +392,15 @@ class TopoPOMDP:
 
 class LocalModel:
     """The low level under Stay: primitives on the agent's map, the same target belief, Done as at
-    the high level (the target within range and in the fan)."""
+    the high level (the target in view). ``view(row, col, heading)``: the target cells (belief
+    indices) the camera sees from a pose, by the same sensor model as the belief's update."""
 
-    def __init__(self, blocked: np.ndarray, coords: np.ndarray, depth: float, fov_deg: float):
+    def __init__(self, blocked: np.ndarray, coords: np.ndarray, view):
         self.blocked = blocked
         self.coords = coords
         self.xy = coords.tolist()
         self._angle = [math.atan2(*HEADINGS[h]) for h in range(8)]
-        self.depth = depth
-        self.half = math.radians(fov_deg) / 2
+        self.view = view
         self.done = 3
         self.actions = [MOVE_AHEAD, TURN_LEFT, TURN_RIGHT, self.done]
         self._turns = [TURN_LEFT, TURN_RIGHT, self.done]
@@ -420,14 +421,7 @@ class LocalModel:
         return None
 
     def _sees(self, r, c, h, target) -> bool:
-        tr, tc = self.xy[target]
-        d = math.hypot(tr - r, tc - c)
-        if d > self.depth:
-            return False
-        if d == 0:
-            return True
-        off = math.atan2(tr - r, tc - c) - self._angle[h]
-        return abs(math.atan2(math.sin(off), math.cos(off))) <= self.half
+        return target in self.view(r, c, h)
 
     def _facing_error(self, r, c, h, target) -> float:
         tr, tc = self.xy[target]
@@ -513,6 +507,8 @@ class _Mission:
     footprints: dict[str, np.ndarray]  # furniture classes on the known map
     history: list[Observation] = field(default_factory=list)
     hidden: dict = field(default_factory=dict)  # pose -> cells its last Sense did not see
+    views: dict = field(default_factory=dict)  # pose -> the belief cells in view (local search)
+    views_key: tuple = ()  # (map version, Senses) the views were computed for
     graph_seed: int = 0
     graphs: int = 0  # topological graphs sampled (all targets)
     replans: int = 0  # high-level decisions (all targets)
@@ -558,7 +554,6 @@ class COSPOMDPAgent(Agent):
         known = robot.known
         plan = known.plan
         self.cell_m = plan.geometry.cell
-        self.depth = min(known.depth_cells, known.sensor.found_m / self.cell_m)
         self.fan = FanSensor.make(known.sensor.fov_deg, known.depth_cells)
         driver = Driver(robot, OccupancyMap(known))
         self.space = self._search_region(known, driver)
@@ -695,13 +690,25 @@ class COSPOMDPAgent(Agent):
     def _in_view(self, belief: CorrelationalBelief) -> np.ndarray:
         """(n_space,) bool: the belief's cells the camera sees from the robot's pose now."""
         pose = self.robot_pose
-        seen = self.fan.visible_cells(self._codes(), pose.row, pose.col, pose.heading)
-        hidden = self._mission.hidden.get(pose)
-        if hidden is not None:
-            seen = np.setdiff1d(seen, hidden)
-        idx = belief.index[seen]
         out = np.zeros(belief.flat.size, bool)
-        out[idx[idx >= 0]] = True
+        out[list(self._view_of(belief, pose.row, pose.col, pose.heading))] = True
+        return out
+
+    def _view_of(self, belief: CorrelationalBelief, r: int, c: int, h: int) -> frozenset[int]:
+        """The belief's cells the camera sees from a pose on the agent's map, less what a Sense
+        from that pose missed (cached while the map and the Senses stay the same)."""
+        m = self._mission
+        key = (m.driver.occupancy.version, len(m.history))
+        if m.views_key != key:
+            m.views, m.views_key = {}, key
+        out = m.views.get((r, c, h))
+        if out is None:
+            seen = self.fan.visible_cells(self._codes(), r, c, h)
+            hidden = m.hidden.get(Pose(r, c, h))
+            if hidden is not None:
+                seen = np.setdiff1d(seen, hidden)
+            idx = belief.index[seen]
+            out = m.views[(r, c, h)] = frozenset(idx[idx >= 0].tolist())
         return out
 
     def _informative(self, graph: TopoGraph, belief: CorrelationalBelief) -> bool:
@@ -732,8 +739,8 @@ class COSPOMDPAgent(Agent):
 
     def _local_step(self, m: _Mission, belief: CorrelationalBelief) -> int | None:
         """One primitive of the local POUCT under Stay (None: it chose Done)."""
-        model = LocalModel(m.driver.occupancy.blocked, belief.coords, self.depth,
-                           m.robot.known.sensor.fov_deg)
+        model = LocalModel(m.driver.occupancy.blocked, belief.coords,
+                           lambda r, c, h: self._view_of(belief, r, c, h))
         with self.stats.timed("low"):
             planner = POUCT(model, self.options.planner, SearchHooks(rollout_policy=model.rollout))
             action = planner.plan(_LocalRoot(belief.belief, m.robot.pose), m.rng)
