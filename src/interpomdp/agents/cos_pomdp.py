@@ -27,8 +27,9 @@ As the original (``cospomdp_complete``):
   collision; Stay hands each primitive to a local POUCT over the primitives with the same belief
   (only moves that change the pose are legal; rollouts by the original's local action prior: Done
   when it would succeed, the first primitive that brings the robot closer to the target or turns it
-  towards it, primitives after which the target would be seen); a detection of the target or of a
-  correlated class ends the subgoal.
+  towards it, primitives after which the target would be seen; what a pose sees is predicted by the
+  belief update's own sensor model); a detection of the target or of a correlated class ends the
+  subgoal.
 
 Deviations, each because our setting differs (also in ``docs/baselines.md``):
 
@@ -54,6 +55,8 @@ Deviations, each because our setting differs (also in ``docs/baselines.md``):
 - Multi-object: one target after another in mission order, each with at most its share of the steps
   left (``steps_per_target``; the original caps a search at 100 steps in one room); a target given up is
   searched again, with what is left, once the others are done.
+- Sensor: the original's fan has no occlusion (in its belief update and its planners alike); here
+  the camera's fan on the agent's map, occluded, in the belief update and in both planners.
 - Search region: the object cells the camera can see from somewhere reachable.
 - Coverage of the graph: the belief mass within camera range of some place (the original's node
   "covers" only the cells mapped to its own cell, so it resampled at almost every step).
