@@ -55,6 +55,8 @@ ABLATIONS = {
     "one-step-rollout": {"rollout": "one-step"},
     "no-search": {"use_search": False},
     "room-level": {"rooms": 2},
+    "belief-tree": {"tree": "beliefs", "objective": "time"},
+    "belief-tree-finds": {"tree": "beliefs", "objective": "finds"},
 }
 METRICS = ("nav_steps", "collisions", "detections")
 

@@ -196,6 +196,72 @@ def test_a_bad_choice_of_objective_rollout_or_obstacle_prior_is_a_clear_error():
     from interpomdp.agents import make_agent
     from interpomdp.errors import ConfigError
 
-    for name, value in (("objective", "tme"), ("rollout", "greedy"), ("obstacle_prior", "x")):
+    for name, value in (("objective", "tme"), ("rollout", "greedy"), ("obstacle_prior", "x"),
+                        ("tree", "forest")):
         with pytest.raises(ConfigError, match=f"option {name}="):
             make_agent("inter-pomdp", **{name: value})
+
+
+def _cluster_and_far_place(objective):
+    """One target; a cluster of three near places (each a little likely, two steps apart) and one
+    far place (likely); node 4 is where the robot stands."""
+    import numpy as np
+
+    from interpomdp.agents.inter_pomdp.high_level import BeliefModel, HighLevelCosts
+
+    cost = np.full((5, 5), 2.0)
+    cost[4, :3] = cost[:3, 4] = 10.0  # the cluster, 10 steps away
+    cost[4, 3] = cost[3, 4] = 30.0  # the far place
+    cost[:3, 3] = cost[3, :3] = 35.0
+    np.fill_diagonal(cost, 0.0)
+    mass = np.array([[0.15, 0.15, 0.15, 0.5]])
+    costs = HighLevelCosts(np.arange(4), cost, np.zeros((5, 4), bool), mass,
+                           p_sense=np.full(4, 0.9), leaf_cost=np.array([200.0]))
+    return BeliefModel(costs, [0], objective=objective)
+
+
+def test_a_failed_look_in_the_belief_tree_removes_the_mass_it_covered():
+    import numpy as np
+
+    model = _cluster_and_far_place("finds")
+    root = model.root()
+    there, obs, reward, done = model.step(root, 3, None)
+    assert obs == 0 and not done
+    assert np.isclose(there.missing[0], 1 - 0.9 * 0.5)  # the look finds it there with 0.45
+    assert np.isclose(there.left[0, 3], 0.05)  # what is left there if it failed
+    assert np.isclose(reward, 100 * 0.45 - 32.0)  # 30 steps, a turn and the Sense
+    assert 3 not in model.legal_actions(there)  # a route looks at a place once
+    # the next look's worth is what remains: the cluster keeps its mass, the far place lost 90%
+    q, _ = model.q_init(there, 1, [0, 1, 2], None)
+    assert np.allclose(q, 100 * 0.9 * 0.15 - 37.0)
+    time = _cluster_and_far_place("time")
+    there, _, reward, _ = time.step(time.root(), 3, None)
+    assert np.isclose(reward, -32.0) and np.isclose(time.leaf_value(there, 1, None), -0.55 * 200)
+
+
+@pytest.mark.parametrize("objective", ["finds", "time"])
+def test_the_belief_tree_tours_the_near_cluster_where_one_step_drives_to_the_far_place(objective):
+    import numpy as np
+
+    model = _cluster_and_far_place(objective)
+    actions = model.legal_actions(model.root())
+    q, _ = model.q_init(model.root(), 0, actions, None)
+    assert actions[int(np.argmax(q))] == 3  # one step ahead, the far place looks best
+    values = model.route_values(2, 8, 0.95 if objective == "finds" else 1.0)
+    assert max(values, key=values.__getitem__) in (0, 1, 2)  # the cluster first finds it sooner
+    if objective == "time":  # the expected find time of the route through the cluster, then on
+        assert np.isclose(values[0], -(12 + 0.865 * 4 + 0.73 * 4 + 0.595 * 37 + 0.145 * 200))
+
+
+def test_one_step_never_searches_the_belief_tree(grid, monkeypatch):
+    from interpomdp.agents.inter_pomdp.high_level import BeliefModel
+
+    def no_simulation(*args, **kwargs):
+        raise AssertionError("one-step simulated a high-level step")
+
+    for name in ("step", "rollout", "route_values"):
+        monkeypatch.setattr(BeliefModel, name, no_simulation)
+    options = RunConfig(agent_options={"tree": "beliefs"})
+    assert run_episode(grid, "one-step", seed=1, config=options).result["success"]
+    with pytest.raises(AssertionError, match="simulated"):
+        run_episode(grid, "inter-pomdp", seed=1, config=options)

@@ -14,6 +14,9 @@ from interpomdp.agents.inter_pomdp.beliefs import ObstacleBelief, TargetBeliefs
 from interpomdp.agents.inter_pomdp.high_level import (
     OBJECTIVES,
     ROLLOUTS,
+    TREES,
+    BeliefModel,
+    BeliefRoot,
     HighLevelModel,
     RootBelief,
     high_level_costs,
@@ -70,6 +73,11 @@ class InterPOMDPOptions:
     # the high level's objective: "finds" (find_reward per target detected in simulation) or "time"
     # (expected steps until each target is found, summed over the targets; undiscounted)
     objective: str = "finds"
+    # the high-level tree: "states" (the paper's POUCT: target locations drawn from b' at the root,
+    # each Sense's outcome simulated) or "beliefs" (each node the belief after the looks on its path,
+    # a failed look removing the mass it covered; rewards are expectations, nothing is sampled)
+    tree: str = "states"
+    route_depth: int = 2  # "beliefs": the looks of every route tried, then the greedy rule
     find_reward: float = 100.0  # "finds": planning reward per target detected in simulation
     # "time": steps the rest of a target's search is expected to take, charged per missing target
     # where a simulation stops; None: per target, travel / chance of finding it at the shortlist's
@@ -87,7 +95,7 @@ class InterPOMDPAgent(Agent):
         super().__init__()
         self.options = with_overrides(options or InterPOMDPOptions(), overrides, self.name)
         for name, allowed in (("objective", OBJECTIVES), ("obstacle_prior", CLUTTER_MODELS),
-                              ("rollout", ROLLOUTS)):
+                              ("rollout", ROLLOUTS), ("tree", TREES)):
             if getattr(self.options, name) not in allowed:
                 value = getattr(self.options, name)
                 raise ConfigError(f"inter-pomdp option {name}={value!r} is not one of "
@@ -240,14 +248,19 @@ class InterPOMDPAgent(Agent):
             view_all_round=np.stack([m.viewpoints(c, codes)[1].reshape(-1) for c in candidates]),
             leaf_cost=opts.leaf_cost, search=opts.use_search)
         found_bits = sum(1 << i for i, t in enumerate(m.targets) if t in m.robot.found)
-        model = HighLevelModel(costs, len(m.targets), found_bits, find_reward=opts.find_reward,
-                               objective=opts.objective)
+        if opts.tree == "beliefs":
+            model = BeliefModel(costs, remaining, find_reward=opts.find_reward,
+                                objective=opts.objective)
+            root = BeliefRoot(model)
+        else:
+            model = HighLevelModel(costs, len(m.targets), found_bits,
+                                   find_reward=opts.find_reward, objective=opts.objective)
+            root = RootBelief(refined, remaining, np.array(candidates), found_bits)
         hooks = SearchHooks(
             q_init=model.q_init if opts.use_q_init else None,
             rollout_policy=model.rollout if opts.use_informed_rollout else model.uniform_rollout,
             leaf_value=model.leaf_value,
         )
-        root = RootBelief(refined, remaining, np.array(candidates), found_bits)
         action = self._decide(m, model, hooks, root)
         if action < model.k:
             return ("navigate", (candidates[action], reps[action])), costs
@@ -260,6 +273,12 @@ class InterPOMDPAgent(Agent):
         options = self.options.high
         if model.time:  # it counts steps: a step later costs the same
             options = replace(options, discount=1.0)
+        if isinstance(model, BeliefModel):  # nothing is sampled: an exact search over routes
+            values = model.route_values(self.options.route_depth, options.max_depth,
+                                        options.discount, self.options)
+            values.pop(model.declare, None)
+            self.stats.simulations.append(len(values))
+            return max(values, key=values.__getitem__)
         planner = POUCT(model, options, hooks)
         action = planner.plan(root, m.rng, context=self.options)
         self.stats.simulations.append(planner.last_stats.simulations)

@@ -15,6 +15,12 @@ collision) with the low-level navigation cost carried by each Navigate, and one 
   in Q.
 - ``"finds"``: ``find_reward`` per target detected in simulation, each step costing once.
 
+Two trees over that model (``tree``): :class:`HighLevelModel` ("states", the paper's POUCT) draws
+the targets' locations from b' at the root and simulates each Sense's outcome; :class:`BeliefModel`
+("beliefs") makes every tree node the belief itself after the looks on its path, each failed look
+removing the mass it covered, and every reward an expectation under that belief: one simulation
+values a whole route without sampling noise.
+
 :func:`high_level_costs` assembles what the low level hands up for one decision.
 """
 
@@ -30,6 +36,7 @@ from interpomdp.robot import REWARD_ACTION, declare_reward
 
 OBJECTIVES = ("time", "finds")
 ROLLOUTS = ("one-step", "sampled")
+TREES = ("states", "beliefs")
 
 
 class HighState(NamedTuple):
@@ -255,3 +262,162 @@ class RootBelief:
             (i, int(self.slot[np.searchsorted(self.cum[j], u[j], side="right")]))
             for j, i in enumerate(self.remaining))
         return HighState(self.k, locs, self.found, 1, 0)  # the robot has just sensed where it stands
+
+
+class BeliefState(NamedTuple):
+    """A node of the belief tree: where the robot is and what the looks on the way left of b'."""
+
+    node: int  # a candidate index, or K: where the robot stands now
+    visited: int  # bit mask of the candidates looked at on this path (a Navigate and its Sense)
+    searched: int  # bit mask of the nodes a Search was made from on this path (bit K: here)
+    left: np.ndarray  # (R, K) each remaining target's b' at each candidate that every look missed
+    missing: np.ndarray  # (R,) the chance each remaining target is still missing
+
+
+class BeliefModel:
+    """The high level over beliefs (``tree="beliefs"``): a deterministic model for the POUCT.
+
+    A Navigate(k) drives to k's vantage point and looks (as executed: the robot senses on arrival);
+    the look finds target i with probability ``p_sense[k] x left[i, k]``, which it takes off
+    ``missing[i]``, and leaves ``left[i, k] x (1 - p_sense[k])``: the belief conditioned on the look
+    having failed, so that the next place's worth is what remains. A Search does the same for every
+    candidate with ``p_search[node]``. Nothing is sampled: the observation is always 0, each tree node
+    is one belief, and a simulation's return is the expected return of its route. Rewards
+    (``objective``):
+
+    - ``"time"``: each step costs once per target still missing, weighted by the chance it still
+      is; where a route stops, each target costs its chance of still missing times ``leaf_cost``
+      (the steps the rest of its search is expected to take). Undiscounted: the expected sum of the
+      targets' find times. A place that may hold two targets, or a route of near places each a little
+      likely, is worth what it saves.
+    - ``"finds"``: ``find_reward`` per expected find, each step costing once (the expectation of the
+      paper's rewards with the find reward).
+
+    A route never looks at a place twice; Declare (a stop: the leaf's value) is always legal.
+    """
+
+    observation = 0
+
+    def __init__(self, costs: HighLevelCosts, remaining: list[int], find_reward: float = 100.0,
+                 objective: str = "time", p_search: float = 0.6):
+        if objective not in OBJECTIVES:
+            raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
+        self.c = costs
+        self.k = len(costs.candidates)
+        self.sense, self.search, self.declare = self.k, self.k + 1, self.k + 2
+        self.remaining = list(remaining)
+        self.time = objective == "time"
+        self.find_reward = find_reward
+        self.p_sense = np.asarray(costs.p_sense, float)
+        self.search_p = costs.p_search if costs.p_search is not None else p_search * costs.near
+        self.leaf = np.asarray(costs.leaf_cost, float)[self.remaining] if self.time else None
+        # the price of each Navigate: its travel and the Sense on arrival
+        self.travel = costs.cost[:, : self.k] - REWARD_ACTION * 2.0
+
+    def root(self) -> BeliefState:
+        mass = np.asarray(self.c.mass, float)[self.remaining]
+        return BeliefState(self.k, 0, 0, mass, np.ones(len(self.remaining)))
+
+    def legal_actions(self, state: BeliefState) -> list[int]:
+        acts = [a for a in range(self.k) if not (state.visited >> a) & 1 and a != state.node]
+        if self.c.near[state.node].any() and not (state.searched >> state.node) & 1:
+            acts.append(self.search)
+        acts.append(self.declare)
+        return acts
+
+    def _look(self, state: BeliefState, p: np.ndarray, price: float, node: int, visited: int,
+              searched: int):
+        """The expected reward of paying ``price`` for a look that sees candidate k with p[k], and
+        the belief after it failed."""
+        seen = state.left * p
+        found = seen.sum(1)
+        if self.time:
+            reward = -price * float(state.missing.sum())
+        else:
+            reward = self.find_reward * float(found.sum()) - price
+        nxt = BeliefState(node, visited, searched, state.left - seen, state.missing - found)
+        return nxt, reward
+
+    def step(self, state: BeliefState, action: int, rng: np.random.Generator | None = None):
+        if action == self.declare:
+            return state, 0, self.leaf_value(state, 0, None), True
+        if action == self.search:
+            nxt, reward = self._look(state, self.search_p[state.node], self.c.search_cost,
+                                     state.node, state.visited, state.searched | 1 << state.node)
+        else:
+            p = np.zeros(self.k)
+            p[action] = self.p_sense[action]
+            nxt, reward = self._look(state, p, float(self.travel[state.node, action]), action,
+                                     state.visited | 1 << action, state.searched)
+        return nxt, 0, reward, False
+
+    def leaf_value(self, state: BeliefState, depth, context) -> float:
+        """Where a route stops: each target's chance of still missing times the rest of its search
+        ("time"); nothing more ("finds")."""
+        return -float(state.missing @ self.leaf) if self.time else 0.0
+
+    def _gains(self, state: BeliefState, actions: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """Per action: the expected finds (weighted by what each is worth) and the price."""
+        worth = self.leaf if self.time else np.full(len(self.remaining), self.find_reward)
+        held = worth @ state.left  # (K,) what finding the remaining targets at each place is worth
+        gain = np.append(self.p_sense * held, [0.0, self.search_p[state.node] @ held, 0.0])
+        price = np.append(self.travel[state.node], [0.0, self.c.search_cost, 0.0])
+        return gain[actions], price[actions]
+
+    def q_init(self, state: BeliefState, depth, actions, context):
+        """The one-step value: an action's expected finds, what they are worth, minus its price (per
+        target still missing, "time"); then stop."""
+        gain, price = self._gains(state, actions)
+        weight = float(state.missing.sum()) if self.time else 1.0
+        stop = self.leaf_value(state, depth, context)
+        q = np.where(np.asarray(actions) == self.declare, stop, gain - weight * price + stop)
+        return q, context.n_init if context is not None else 5.0
+
+    def rollout(self, state: BeliefState, depth, context, rng: np.random.Generator | None = None):
+        """The classical greedy rule of search, the action of most expected finds (what they are
+        worth) per step; ``context.rollout="one-step"``: the action of best one-step value."""
+        actions = self.legal_actions(state)
+        gain, price = self._gains(state, actions)
+        if context is not None and context.rollout == "one-step":
+            score = self.q_init(state, depth, actions, context)[0]
+            score[actions.index(self.declare)] = -np.inf
+        else:
+            score = gain / np.maximum(price, 1e-9)
+        best = int(np.argmax(score))
+        return actions[best] if gain[best] > 0 else self.declare
+
+    def route_values(self, exhaustive: int, horizon: int, discount: float,
+                     context=None) -> dict[int, float]:
+        """Per root action, the value of the best route that starts with it: every route of
+        ``exhaustive`` looks is tried, each then finished by the greedy rule (:meth:`rollout`) up to
+        ``horizon`` looks; the route's value is its expected return (a max over routes, not the
+        POUCT's mean: nothing here is noisy). Declare is the route that stops at once."""
+        def value(state: BeliefState, depth: int) -> float:
+            if depth >= horizon:
+                return self.leaf_value(state, depth, context)
+            if depth >= exhaustive:
+                action = self.rollout(state, depth, context)
+                nxt, _, reward, done = self.step(state, action)
+                return reward if done else reward + discount * value(nxt, depth + 1)
+            return max(first(state, a, depth) for a in self.legal_actions(state))
+
+        def first(state: BeliefState, action: int, depth: int) -> float:
+            nxt, _, reward, done = self.step(state, action)
+            return reward if done else reward + discount * value(nxt, depth + 1)
+
+        root = self.root()
+        return {a: first(root, a, 0) for a in self.legal_actions(root)}
+
+    def uniform_rollout(self, state, depth, context, rng: np.random.Generator) -> int:
+        acts = self.legal_actions(state)
+        return acts[int(rng.integers(len(acts)))]
+
+
+class BeliefRoot:
+    """The belief tree's root: always the same belief (nothing to sample)."""
+
+    def __init__(self, model: BeliefModel):
+        self.state = model.root()
+
+    def sample(self, rng: np.random.Generator) -> BeliefState:
+        return self.state
