@@ -45,18 +45,21 @@ from interpomdp.world.houses import load_grid
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "procthor" / "houses"
 ABLATIONS = {
-    "no-q-init": {"use_q_init": False},
+    # the high level (default: the belief tree, the time objective)
+    "states-tree": {"tree": "states", "objective": "finds"},  # the paper's POUCT and rewards
+    "states-tree-time": {"tree": "states"},
+    "states-tree-no-q-init": {"tree": "states", "objective": "finds", "use_q_init": False},
+    "finds-objective": {"objective": "finds"},
     "no-informed-rollout": {"use_informed_rollout": False},
+    "one-step-rollout": {"rollout": "one-step"},
+    "route-depth-1": {"route_depth": 1},
+    "no-search": {"use_search": False},
+    "room-level": {"rooms": 2},
+    # the low level
     "histogram-obstacles": {"use_particles": False},
     "no-low-level-pomcp": {"low_level_pomcp": False},
     "no-low-level-q-init": {"low_q_init": False},
     "uniform-obstacle-prior": {"obstacle_prior": "uniform"},
-    "time-objective": {"objective": "time"},
-    "one-step-rollout": {"rollout": "one-step"},
-    "no-search": {"use_search": False},
-    "room-level": {"rooms": 2},
-    "belief-tree": {"tree": "beliefs", "objective": "time"},
-    "belief-tree-finds": {"tree": "beliefs", "objective": "finds"},
 }
 METRICS = ("nav_steps", "collisions", "detections")
 

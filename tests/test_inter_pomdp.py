@@ -40,7 +40,7 @@ def test_same_seed_same_episode(grid):
 
 def test_ablation_switches_change_behaviour(grid):
     full = run_episode(grid, "inter-pomdp", seed=2).result
-    ablations = [{"use_q_init": False}, {"use_informed_rollout": False},
+    ablations = [{"tree": "states", "use_q_init": False}, {"use_informed_rollout": False},
                  {"use_particles": False}, {"low_level_pomcp": False}]
     differs = 0
     for options in ablations:
@@ -121,30 +121,35 @@ def test_low_level_q_init_follows_the_shortest_path_and_credits_a_sense_with_the
     assert int(np.argmax(q)) == 3  # a look first: it saves an expected collision for one Sense
 
 
-def test_one_step_never_looks_ahead_and_takes_the_best_q_init_action(grid, monkeypatch):
-    from interpomdp.agents.inter_pomdp.high_level import HighLevelModel
+@pytest.mark.parametrize("tree", ["beliefs", "states"])
+def test_one_step_never_looks_ahead_and_takes_the_best_q_init_action(grid, monkeypatch, tree):
+    from interpomdp.agents.inter_pomdp.high_level import BeliefModel, HighLevelModel
+
+    model = BeliefModel if tree == "beliefs" else HighLevelModel
 
     def no_simulation(*args, **kwargs):
         raise AssertionError("one-step simulated a high-level step")
 
     chosen = []
-    q_init = HighLevelModel.q_init
+    q_init = model.q_init
 
     def recording(self, state, depth, actions, context):
         values, n = q_init(self, state, depth, actions, context)
         chosen.append(actions[int(values.argmax())])
         return values, n
 
-    monkeypatch.setattr(HighLevelModel, "step", no_simulation)
-    monkeypatch.setattr(HighLevelModel, "rollout", no_simulation)
-    monkeypatch.setattr(HighLevelModel, "q_init", recording)
-    outcome = run_episode(grid, "one-step", seed=1)
+    for name in ("step", "rollout", "route_values"):
+        if hasattr(model, name):
+            monkeypatch.setattr(model, name, no_simulation)
+    monkeypatch.setattr(model, "q_init", recording)
+    config = RunConfig(agent_options={"tree": tree})
+    outcome = run_episode(grid, "one-step", seed=1, config=config)
     assert outcome.result["success"], outcome.result["end_reason"]
     stats = outcome.agent.stats
     assert stats.simulations and set(stats.simulations) == {0}
     assert len(chosen) == len(stats.simulations)  # one Q_init look per decision, nothing deeper
     with pytest.raises(AssertionError, match="simulated"):
-        run_episode(grid, "inter-pomdp", seed=1)  # the full method does simulate
+        run_episode(grid, "inter-pomdp", seed=1, config=config)  # the full method does simulate
 
 
 @pytest.mark.parametrize("method", ["inter-pomdp", "one-step"])
@@ -200,6 +205,9 @@ def test_a_bad_choice_of_objective_rollout_or_obstacle_prior_is_a_clear_error():
                         ("tree", "forest")):
         with pytest.raises(ConfigError, match=f"option {name}="):
             make_agent("inter-pomdp", **{name: value})
+    with pytest.raises(ConfigError, match="tree=states"):  # the belief tree has no Q to initialise
+        make_agent("inter-pomdp", use_q_init=False)
+    make_agent("inter-pomdp", use_q_init=False, tree="states")
 
 
 def _cluster_and_far_place(objective):
@@ -251,17 +259,3 @@ def test_the_belief_tree_tours_the_near_cluster_where_one_step_drives_to_the_far
     assert max(values, key=values.__getitem__) in (0, 1, 2)  # the cluster first finds it sooner
     if objective == "time":  # the expected find time of the route through the cluster, then on
         assert np.isclose(values[0], -(12 + 0.865 * 4 + 0.73 * 4 + 0.595 * 37 + 0.145 * 200))
-
-
-def test_one_step_never_searches_the_belief_tree(grid, monkeypatch):
-    from interpomdp.agents.inter_pomdp.high_level import BeliefModel
-
-    def no_simulation(*args, **kwargs):
-        raise AssertionError("one-step simulated a high-level step")
-
-    for name in ("step", "rollout", "route_values"):
-        monkeypatch.setattr(BeliefModel, name, no_simulation)
-    options = RunConfig(agent_options={"tree": "beliefs"})
-    assert run_episode(grid, "one-step", seed=1, config=options).result["success"]
-    with pytest.raises(AssertionError, match="simulated"):
-        run_episode(grid, "inter-pomdp", seed=1, config=options)

@@ -70,13 +70,13 @@ class InterPOMDPOptions:
     obstacle_prior: str = "placed"
     floor_weight: float = 1.0  # scales the relation model's C_of(target | Floor) for a room's floor
     floor_tile: int | None = FLOOR_TILE  # a room's floor is searched as squares of this many cells a side
-    # the high level's objective: "finds" (find_reward per target detected in simulation) or "time"
-    # (expected steps until each target is found, summed over the targets; undiscounted)
-    objective: str = "finds"
-    # the high-level tree: "states" (the paper's POUCT: target locations drawn from b' at the root,
-    # each Sense's outcome simulated) or "beliefs" (each node the belief after the looks on its path,
-    # a failed look removing the mass it covered; rewards are expectations, nothing is sampled)
-    tree: str = "states"
+    # the high level's objective: "time" (expected steps until each target is found, summed over
+    # the targets; undiscounted) or "finds" (find_reward per target detected in simulation)
+    objective: str = "time"
+    # the high-level tree: "beliefs" (each node the belief after the looks on its path, a failed look
+    # removing the mass it covered; rewards are expectations, routes searched exactly) or "states"
+    # (the paper's POUCT: target locations drawn from b' at the root, each Sense's outcome simulated)
+    tree: str = "beliefs"
     route_depth: int = 2  # "beliefs": the looks of every route tried, then the greedy rule
     find_reward: float = 100.0  # "finds": planning reward per target detected in simulation
     # "time": steps the rest of a target's search is expected to take, charged per missing target
@@ -100,6 +100,10 @@ class InterPOMDPAgent(Agent):
                 value = getattr(self.options, name)
                 raise ConfigError(f"inter-pomdp option {name}={value!r} is not one of "
                                   f"{', '.join(allowed)}{did_you_mean(str(value), allowed)}")
+        if self.options.tree == "beliefs" and not self.options.use_q_init:
+            raise ConfigError("inter-pomdp option use_q_init=false is a switch of the states tree: "
+                              "the belief tree searches its routes exactly and has no Q values to "
+                              "initialise; add tree=states (and objective=finds for the paper's)")
         self.relation_model = make_relation_model(self.options.relations)
         self._mission: Mission | None = None
         # per Navigate of the last mission: (location, cost the high level planned with, primitives)
@@ -274,8 +278,10 @@ class InterPOMDPAgent(Agent):
         if model.time:  # it counts steps: a step later costs the same
             options = replace(options, discount=1.0)
         if isinstance(model, BeliefModel):  # nothing is sampled: an exact search over routes
+            informed = self.options.use_informed_rollout
             values = model.route_values(self.options.route_depth, options.max_depth,
-                                        options.discount, self.options)
+                                        options.discount, self.options,
+                                        None if informed else m.rng)
             values.pop(model.declare, None)
             self.stats.simulations.append(len(values))
             return max(values, key=values.__getitem__)

@@ -386,17 +386,19 @@ class BeliefModel:
         best = int(np.argmax(score))
         return actions[best] if gain[best] > 0 else self.declare
 
-    def route_values(self, exhaustive: int, horizon: int, discount: float,
-                     context=None) -> dict[int, float]:
+    def route_values(self, exhaustive: int, horizon: int, discount: float, context=None,
+                     rng: np.random.Generator | None = None) -> dict[int, float]:
         """Per root action, the value of the best route that starts with it: every route of
-        ``exhaustive`` looks is tried, each then finished by the greedy rule (:meth:`rollout`) up to
-        ``horizon`` looks; the route's value is its expected return (a max over routes, not the
-        POUCT's mean: nothing here is noisy). Declare is the route that stops at once."""
+        ``exhaustive`` looks is tried, each then finished by the greedy rule (:meth:`rollout`; with
+        ``rng``, by uniformly random legal actions instead) up to ``horizon`` looks; the route's
+        value is its expected return (a max over routes, not the POUCT's mean: nothing here is
+        noisy). Declare is the route that stops at once."""
+        finish = self.rollout if rng is None else self.uniform_rollout
         def value(state: BeliefState, depth: int) -> float:
             if depth >= horizon:
                 return self.leaf_value(state, depth, context)
             if depth >= exhaustive:
-                action = self.rollout(state, depth, context)
+                action = finish(state, depth, context, rng)
                 nxt, _, reward, done = self.step(state, action)
                 return reward if done else reward + discount * value(nxt, depth + 1)
             return max(first(state, a, depth) for a in self.legal_actions(state))
