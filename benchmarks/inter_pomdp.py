@@ -21,7 +21,7 @@ for analysis only). ``--clutter-model placed|uniform`` picks the episodes' clutt
 (``floor_tile=null``, ``find_reward=200``); ``high.KEY`` / ``low.KEY`` set a planner option of a level
 (``high.num_sims=1000``, ``high.max_depth=4``). Wall times are only comparable on a quiet machine.
 
-    python benchmarks/inter_pomdp.py [--seeds 5] [--houses PATH... | --generate N --rooms 20-30]
+    python benchmarks/inter_pomdp.py [--seeds 5 [--first-seed 0]] [--houses PATH... | --generate N --rooms 20-30]
         [--methods inter-pomdp,one-step] [--relations BACKEND] [--no-ablations] [--option K=V]
 """
 
@@ -132,6 +132,7 @@ def summary(records: list[dict], baseline: list[dict] | None = None) -> dict:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--first-seed", type=int, default=0, help="trials are seeds FIRST.. FIRST+SEEDS-1")
     ap.add_argument("--houses", nargs="*", default=None)
     ap.add_argument("--generate", type=int, default=None, metavar="N")
     ap.add_argument("--rooms", type=parse_rooms, default=None, metavar="MIN-MAX")
@@ -163,7 +164,7 @@ def main() -> int:
     navigations = []  # (planned cost, primitives, first visit of its location in the episode)
     targets = 0
     for grid in grids:
-        for seed in range(args.seeds):
+        for seed in range(args.first_seed, args.first_seed + args.seeds):
             oracle = None
             for label, method, ablation in runs:
                 config = RunConfig(episode=episode, agent_options={**options, **ablation})

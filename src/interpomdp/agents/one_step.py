@@ -2,9 +2,10 @@
 
 Everything is Inter-POMDP's (beliefs b and b', maps, shortlist, vantage points, low-level costs, the
 low-level POMCP, execution) except the high-level decision: instead of a POUCT search, the robot takes
-the action of best Q_init at the root, the one-step value the POUCT would start its action nodes from
-(``find_reward x P(detect) x b'`` of a location minus the cost of getting there; Search and Sense
-alike). It never simulates a step ahead. On the same episodes, the difference between the two methods
+the action of best Q_init at the root: the one-step value of the high level's objective (with the
+default ``objective="time"``, ``P(detect) x b'`` of a location times the rest of each target's search,
+minus the cost of getting there once per target missing; with ``"finds"``, ``find_reward x P(detect) x
+b'`` minus the cost; Search alike). It never simulates a step ahead. On the same episodes, the difference between the two methods
 is what the high level's lookahead is worth.
 """
 
