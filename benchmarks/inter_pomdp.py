@@ -21,8 +21,9 @@ for analysis only). ``--clutter-model placed|uniform`` picks the episodes' clutt
 (``floor_tile=null``, ``find_reward=200``); ``high.KEY`` / ``low.KEY`` set a planner option of a level
 (``high.num_sims=1000``, ``high.max_depth=4``). Wall times are only comparable on a quiet machine.
 
-    python benchmarks/inter_pomdp.py [--seeds 5 [--first-seed 0]] [--houses PATH... | --generate N --rooms 20-30]
-        [--methods inter-pomdp,one-step] [--relations BACKEND] [--no-ablations] [--option K=V]
+    python benchmarks/inter_pomdp.py [--seeds 5 [--first-seed 0]]
+        [--houses PATH... | --generate N --rooms 20-30] [--methods inter-pomdp,one-step]
+        [--relations BACKEND] [--no-ablations] [--option K=V]
 """
 
 from __future__ import annotations

@@ -5,8 +5,8 @@ low-level POMCP, execution) except the high-level decision: instead of a POUCT s
 the action of best Q_init at the root: the one-step value of the high level's objective (with the
 default ``objective="time"``, ``P(detect) x b'`` of a location times the rest of each target's search,
 minus the cost of getting there once per target missing; with ``"finds"``, ``find_reward x P(detect) x
-b'`` minus the cost; Search alike). It never simulates a step ahead. On the same episodes, the difference between the two methods
-is what the high level's lookahead is worth.
+b'`` minus the cost; Search alike). It never simulates a step ahead. On the same episodes, the
+difference between the two methods is what the high level's lookahead is worth.
 """
 
 from __future__ import annotations
