@@ -61,6 +61,11 @@ ABLATIONS = {
     "no-low-level-pomcp": {"low_level_pomcp": False},
     "no-low-level-q-init": {"low_q_init": False},
     "uniform-obstacle-prior": {"obstacle_prior": "uniform"},
+    # the Senses and vantage points
+    "line-of-sight-vantage": {"vantage_views": 0},
+    "passing-senses": {"passing_sense": 0.15},
+    "search-view-mass": {"min_view_mass": 0.02},
+    "prior-floor": {"prior_floor": 0.02},
 }
 METRICS = ("nav_steps", "collisions", "detections")
 
