@@ -18,8 +18,8 @@ collision) with the low-level navigation cost carried by each Navigate, and one 
 Two trees over that model (``tree``): :class:`HighLevelModel` ("states", the paper's POUCT) draws
 the targets' locations from b' at the root and simulates each Sense's outcome; :class:`BeliefModel`
 ("beliefs") makes every tree node the belief itself after the looks on its path, each failed look
-removing the mass it covered, and every reward an expectation under that belief: one simulation
-values a whole route without sampling noise.
+removing the mass it covered, and every reward an expectation under that belief: a route's value has
+no sampling noise, and :meth:`BeliefModel.route_values` searches the routes exactly (the default).
 
 :func:`high_level_costs` assembles what the low level hands up for one decision.
 """
