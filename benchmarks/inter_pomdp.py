@@ -21,8 +21,9 @@ for analysis only). ``--clutter-model placed|uniform`` picks the episodes' clutt
 (``floor_tile=null``, ``find_reward=200``); ``high.KEY`` / ``low.KEY`` set a planner option of a level
 (``high.num_sims=1000``, ``high.max_depth=4``). Wall times are only comparable on a quiet machine.
 
-    python benchmarks/inter_pomdp.py [--seeds 5] [--houses PATH... | --generate N --rooms 20-30]
-        [--methods inter-pomdp,one-step] [--relations BACKEND] [--no-ablations] [--option K=V]
+    python benchmarks/inter_pomdp.py [--seeds 5 [--first-seed 0]]
+        [--houses PATH... | --generate N --rooms 20-30] [--methods inter-pomdp,one-step]
+        [--relations BACKEND] [--no-ablations] [--option K=V]
 """
 
 from __future__ import annotations
@@ -45,16 +46,22 @@ from interpomdp.world.houses import load_grid
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "procthor" / "houses"
 ABLATIONS = {
-    "no-q-init": {"use_q_init": False},
+    # the high level (default: the belief tree, the time objective)
+    "states-tree": {"tree": "states", "objective": "finds"},  # the paper's POUCT and rewards
+    "states-tree-time": {"tree": "states"},
+    "states-tree-no-q-init": {"tree": "states", "objective": "finds", "use_q_init": False},
+    "finds-objective": {"objective": "finds"},
     "no-informed-rollout": {"use_informed_rollout": False},
+    "one-step-rollout": {"rollout": "one-step"},
+    "route-depth-1": {"route_depth": 1},
+    "no-search": {"use_search": False},
+    "room-level": {"rooms": 2},
+    # the low level
     "histogram-obstacles": {"use_particles": False},
     "no-low-level-pomcp": {"low_level_pomcp": False},
     "no-low-level-q-init": {"low_q_init": False},
     "uniform-obstacle-prior": {"obstacle_prior": "uniform"},
-    "time-objective": {"objective": "time"},
-    "one-step-rollout": {"rollout": "one-step"},
-    "no-search": {"use_search": False},
-    "room-level": {"rooms": 2},
+    # the Senses and vantage points
     "line-of-sight-vantage": {"vantage_views": 0},
     "no-passing-senses": {"passing_sense": None},
     "every-search-sense": {"min_view_mass": 0.0},
@@ -130,6 +137,7 @@ def summary(records: list[dict], baseline: list[dict] | None = None) -> dict:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--first-seed", type=int, default=0, help="trials are seeds FIRST.. FIRST+SEEDS-1")
     ap.add_argument("--houses", nargs="*", default=None)
     ap.add_argument("--generate", type=int, default=None, metavar="N")
     ap.add_argument("--rooms", type=parse_rooms, default=None, metavar="MIN-MAX")
@@ -161,7 +169,7 @@ def main() -> int:
     navigations = []  # (planned cost, primitives, first visit of its location in the episode)
     targets = 0
     for grid in grids:
-        for seed in range(args.seeds):
+        for seed in range(args.first_seed, args.first_seed + args.seeds):
             oracle = None
             for label, method, ablation in runs:
                 config = RunConfig(episode=episode, agent_options={**options, **ablation})
