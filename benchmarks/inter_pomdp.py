@@ -63,7 +63,7 @@ ABLATIONS = {
     "uniform-obstacle-prior": {"obstacle_prior": "uniform"},
     # the Senses and vantage points
     "line-of-sight-vantage": {"vantage_views": 0},
-    "no-passing-senses": {"passing_sense": None},
+    "passing-senses": {"passing_sense": 0.15},
     "every-search-sense": {"min_view_mass": 0.0},
 }
 METRICS = ("nav_steps", "collisions", "detections")

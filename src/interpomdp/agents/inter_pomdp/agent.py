@@ -65,8 +65,8 @@ class InterPOMDPOptions:
     low_sense_risk: float = 0.15  # expected obstacles ahead at which the low level may Sense
     # a Sense on the way of a Navigate wherever a look from the pose is expected to detect at least
     # this many of the missing targets (b' x the share of each location's unseen part the fan takes
-    # in); None: never
-    passing_sense: float | None = 0.15
+    # in); None (the default: fewer detections and collisions, steps within the noise): never
+    passing_sense: float | None = None
     # a Search's quarter-turn Sense only where its view is expected to detect at least this many
     # missing targets (0: every quarter turn)
     min_view_mass: float = 0.02
