@@ -74,40 +74,45 @@ def test_csg_tl_finishes_a_candidate_before_the_next_in_score_order(grid):
     assert any(c == p for p, _, c, _ in choices)  # it does look at one candidate more than once
 
 
-def test_greedy_goes_where_a_look_finds_the_most_per_step_of_travel(grid):
-    picks = []
+def greedy_decisions(grid, seed, record):
+    """Run Greedy on an episode; ``record(agent, open_locations, choice)`` at each decision."""
 
     class Recording(GreedyAgent):
         def choose(self, open_locations):
             choice = super().choose(open_locations)
-            mass, from_robot = self.belief().sum(axis=0), self.from_robot()
-            rates = {}
-            for loc in open_locations:
-                best = self.vantage.best(int(loc), from_robot)
-                if best is not None:
-                    rates[int(loc)] = mass[loc] * best[1] / (best[2] + LOOK_COST)
-            picks.append((choice, max(rates, key=rates.get)))
+            record(self, open_locations, choice)
             return choice
 
-    sim = Simulator(episode_for(grid, 1), SimConfig(step_limit=300))
+    sim = Simulator(episode_for(grid, seed), SimConfig(step_limit=300))
     Recording().run(robot_for(sim), np.random.default_rng(0))
+
+
+def test_greedy_goes_where_a_look_finds_the_most_per_step_of_travel(grid):
+    picks = []
+
+    def record(agent, open_locations, choice):
+        mass, from_robot = agent.belief().sum(axis=0), agent.from_robot()
+        rates = {}
+        for loc in open_locations:
+            best = agent.vantage.best(int(loc), from_robot)
+            if best is not None:
+                rates[int(loc)] = mass[loc] * best[1] / (best[2] + LOOK_COST)
+        picks.append((choice, max(rates, key=rates.get)))
+
+    greedy_decisions(grid, 1, record)
     assert picks and all(choice == best for choice, best in picks)
 
 
 def test_greedy_trades_probability_against_the_steps_of_travel(grid):
     picks = []
 
-    class Recording(GreedyAgent):
-        def choose(self, open_locations):
-            choice = super().choose(open_locations)
-            mass, from_robot = self.belief().sum(axis=0), self.from_robot()
-            likeliest = int(open_locations[np.argmax(mass[open_locations])])
-            steps = {loc: self.vantage.best(loc, from_robot)[2] for loc in (choice, likeliest)}
-            picks.append((mass[choice], steps[choice], mass[likeliest], steps[likeliest]))
-            return choice
+    def record(agent, open_locations, choice):
+        mass, from_robot = agent.belief().sum(axis=0), agent.from_robot()
+        likeliest = int(open_locations[np.argmax(mass[open_locations])])
+        steps = {loc: agent.vantage.best(loc, from_robot)[2] for loc in (choice, likeliest)}
+        picks.append((mass[choice], steps[choice], mass[likeliest], steps[likeliest]))
 
-    sim = Simulator(episode_for(grid, 2), SimConfig(step_limit=300))
-    Recording().run(robot_for(sim), np.random.default_rng(0))
+    greedy_decisions(grid, 2, record)
     # it often passes the likeliest location over for a less likely one nearer by
     nearer = [p for p in picks if p[0] < p[2]]
     assert len(nearer) >= 2 and all(step < far for _, step, _, far in nearer)

@@ -354,7 +354,6 @@ class InterPOMDPAgent(Agent):
             self._observe(m, obs)
             if obs.newly_found:  # the high level replans with what is left
                 return
-            missing = m.missing()
 
     def _navigate(self, m: Mission, loc: int, vantage: int) -> str:
         """Drive to the vantage cell the high level planned with, facing what is left of ``loc``;
