@@ -293,32 +293,6 @@ def test_passing_senses_and_a_search_only_where_its_view_is_worth_it(grid):
     assert all(a != b for a, b in itertools.pairwise(looks))
 
 
-def test_an_early_look_ends_a_navigate_where_the_view_is_as_good_as_the_planned_one(grid, monkeypatch):
-    """With ``early_look``, a Navigate may end short of its vantage cell, where the look from the
-    robot's pose on the way takes in as much; without it, every Navigate that arrives stands there."""
-    from interpomdp.agents.inter_pomdp.agent import REACHED, InterPOMDPAgent
-
-    drive = InterPOMDPAgent._navigate
-    arrivals = []
-
-    def navigate(self, m, loc, vantage):
-        outcome = drive(self, m, loc, vantage)
-        if outcome == REACHED:
-            p = m.robot.pose
-            arrivals.append(p.row * m.robot.known.shape[1] + p.col == vantage)
-        return outcome
-
-    monkeypatch.setattr(InterPOMDPAgent, "_navigate", navigate)
-    for early, short in ((None, False), (0.8, True)):
-        arrivals.clear()
-        run = run_episode(grid, "inter-pomdp", seed=1,
-                          config=RunConfig(agent_options={"early_look": early}))
-        assert run.result["success"] and arrivals
-        assert (not all(arrivals)) == short
-        looks = [(t, pose) for t, pose, _ in run.simulator.senses]
-        assert all(a != b for a, b in itertools.pairwise(looks))
-
-
 def test_vantage_views_pick_a_pose_whose_fan_sees_the_location(grid):
     """The all-round line-of-sight share can promise a view the fan, facing the place, does not
     give; with ``vantage_views`` each shortlisted place's vantage pose is checked with the fan."""

@@ -70,10 +70,6 @@ class InterPOMDPOptions:
     # a Search's quarter-turn Sense only where its view is expected to detect at least this many
     # missing targets (0: every quarter turn)
     min_view_mass: float = 0.02
-    # a Navigate ends, and the robot looks, as soon as a look from its pose on the way takes in at
-    # least this share (in (0, 1]) of what the planned look from the vantage pose would, both of
-    # the location and of the missing targets' belief anywhere in view; None: only at the vantage
-    early_look: float | None = None
     # a location's vantage point is, of its this many best viewpoints by its own share, the one
     # whose look takes in the most of the missing targets' belief anywhere in view (0: own share)
     vantage_views: int = 6
@@ -82,6 +78,8 @@ class InterPOMDPOptions:
     # where the obstacle prior puts that clutter: "placed" (the episodes' clutter model: beside
     # furniture and walls, none at doors) or "uniform" (every unseen cell alike)
     obstacle_prior: str = "placed"
+    prior_power: float = 1.0  # the relation prior raised to this power (> 1: sharper)
+    landmark_gain: float = 4.0  # each landmark found adds this x C_oo(target | landmark) to its place
     floor_weight: float = 1.0  # scales the relation model's C_of(target | Floor) for a room's floor
     floor_tile: int | None = FLOOR_TILE  # a room's floor is searched as squares of this many cells a side
     # the high level's objective: "time" (expected steps until each target is found, summed over
@@ -165,7 +163,8 @@ class InterPOMDPAgent(Agent):
         targets = known.target_types
         prior = sem.prior(self.relation_model, targets, self.options.floor_weight)
         prior *= self._memory_weights(known, sem, targets)
-        beliefs = TargetBeliefs(prior, (), np.zeros((len(targets), 0)))
+        beliefs = TargetBeliefs(prior ** self.options.prior_power, (), np.zeros((len(targets), 0)),
+                                landmark_gain=self.options.landmark_gain)
         density = self.options.clutter_density
         if self.options.obstacle_prior != "uniform":
             density = clutter_prior(known.plan, density, self.options.obstacle_prior)
@@ -364,8 +363,7 @@ class InterPOMDPAgent(Agent):
         if clutter turns up on it, to any of the location's best viewpoints instead. Returns
         ``REACHED``, ``FAILED`` (no way there, or the budget ran out), ``INTERRUPTED`` (a Sense on
         the way found a target, so the high level replans) or ``SEEN`` (a look on the way,
-        ``passing_sense``, took in what was left of the location). With ``early_look``, a pose on
-        the way whose look takes in that share of the planned one's counts as reached."""
+        ``passing_sense``, took in what was left of the location)."""
         robot, occ, opts = m.robot, m.occ, self.options
         codes = occ.visibility_codes()
         goal = np.zeros((*robot.known.shape, 8), bool)
@@ -373,21 +371,12 @@ class InterPOMDPAgent(Agent):
         goal[r, c, m.heading_at(loc, vantage)] = True
         field_key, field = None, None
         budget = None
-        planned = None
-        if opts.early_look is not None:
-            missing = m.missing()
-            pose = Pose(r, c, m.heading_at(loc, vantage))
-            planned = (m.look_share(loc, pose), m.view_mass(pose, missing))
         while not robot.done:
             if robot.steps_left <= 2:  # what is left is for the Declare
                 return FAILED
             p = robot.pose
             if goal[p.row, p.col, p.heading]:
                 return REACHED
-            if (planned is not None and m.sensed_at != p
-                    and m.look_share(loc, p) >= opts.early_look * planned[0] > 0
-                    and m.view_mass(p, missing) >= opts.early_look * planned[1]):
-                return REACHED  # the view from here is about as good as the one it drove to
             key = (occ.version, m.graph_key)
             graph = m.nav_graph()
             if field is None or key != field_key:

@@ -227,10 +227,3 @@ class Mission:
                 chosen.append(loc)
         return chosen, [reach[loc][0] for loc in chosen]
 
-    def look_share(self, loc: int, pose: Pose) -> float:
-        """The share of what is left unseen of ``loc`` a Sense from ``pose`` would take in."""
-        unseen = self.sem.unseen_cells(loc)
-        if not len(unseen):
-            return 0.0
-        flat = unseen[:, 0] * self.robot.known.shape[1] + unseen[:, 1]
-        return float(np.isin(flat, self.seen_from(pose)).mean())
