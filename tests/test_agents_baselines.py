@@ -17,6 +17,7 @@ from interpomdp.agents.csg_tl import CSGTLAgent, known_house
 from interpomdp.agents.greedy import LOOK_COST, GreedyAgent
 from interpomdp.eval.runner import RunConfig, run_episode
 from interpomdp.knowledge.correlations import CorrelationModel
+from interpomdp.maps.vantage import VantagePoints
 from interpomdp.robot import Detection, Observation
 from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
 from interpomdp.world.episode import EpisodeConfig, episode_for
@@ -96,7 +97,7 @@ def test_greedy_goes_where_a_look_finds_the_most_per_step_of_travel(grid):
         for loc in open_locations:
             best = agent.vantage.best(int(loc), from_robot)
             if best is not None:
-                rates[int(loc)] = mass[loc] * best[1] / (best[2] + LOOK_COST)
+                rates[int(loc)] = mass[loc] * best.share / (best.steps + LOOK_COST)
         picks.append((choice, max(rates, key=rates.get)))
 
     greedy_decisions(grid, 1, record)
@@ -109,7 +110,7 @@ def test_greedy_trades_probability_against_the_steps_of_travel(grid):
     def record(agent, open_locations, choice):
         mass, from_robot = agent.belief().sum(axis=0), agent.from_robot()
         likeliest = int(open_locations[np.argmax(mass[open_locations])])
-        steps = {loc: agent.vantage.best(loc, from_robot)[2] for loc in (choice, likeliest)}
+        steps = {loc: agent.vantage.best(loc, from_robot).steps for loc in (choice, likeliest)}
         picks.append((mass[choice], steps[choice], mass[likeliest], steps[likeliest]))
 
     greedy_decisions(grid, 2, record)
@@ -161,13 +162,74 @@ def test_the_location_visitors_look_from_the_vantage_points_inter_pomdp_uses(gri
     def goal(self, loc):
         g = original(self, loc)
         best = self.vantage.best(loc, self.from_robot())
-        goals.append((np.flatnonzero(g.any(axis=2).reshape(-1)).tolist(), best[0]))
+        r, c, h = np.argwhere(g)[0]
+        fan = self.vantage.fan.visible_cells(self.driver.occupancy.visibility_codes(), r, c, h)
+        left = self.semantic.unseen_cells(loc)
+        share = np.isin(left[:, 0] * g.shape[1] + left[:, 1], fan).mean()
+        goals.append((np.argwhere(g).tolist(), [*divmod(best.cell, g.shape[1]), best.heading],
+                      share, best.share))
         return g
 
     agent.goal = goal.__get__(agent)
     agent.run(robot_for(sim), np.random.default_rng(0))
-    assert goals and all(cells == [vantage] for cells, vantage in goals)
+    assert goals
+    for poses, vantage, share, claimed in goals:
+        assert poses == [vantage]  # the one vantage pose, heading included
+        assert share > 0 and share == pytest.approx(claimed)  # its fan sees what it promised
     assert len(agent.semantic) > len(sim.known.furniture) + len(sim.known.rooms)  # floor tiles
+
+
+def test_a_viewpoint_whose_fan_misses_the_location_is_no_vantage_pose(grid):
+    """Line of sight sees part of a floor tile from a cell, but the fan facing the nearest part of
+    it (behind clutter) sees none: Greedy looks from elsewhere, with a fan that does see it; with
+    ``vantage_views=0`` (line of sight only) it would stand there."""
+    known = robot_for(Simulator(episode_for(grid, 0), SimConfig())).known
+
+    def blind_setup(agent):
+        """Start ``agent``, then leave two cells of a floor tile unseen: ``b`` two cells east of a
+        viewpoint, behind a known obstacle, and ``a`` three cells north-west of it, in sight."""
+        def start():
+            agent.start(robot_for(Simulator(episode_for(grid, 0), SimConfig())),
+                        np.random.default_rng(0))
+
+        start()
+        for loc in [loc for loc in agent.semantic.locations if loc.furniture < 0]:
+            inside = {tuple(cell) for cell in loc.cells}
+            for r, c in loc.cells:
+                a, block, b = (r - 3, c - 3), (r, c + 1), (r, c + 2)
+                if not {a, block, b, (r - 1, c - 1), (r - 2, c - 2)} <= inside:
+                    continue
+                start()
+                sem, occ = agent.semantic, agent.driver.occupancy
+                cols = known.shape[1]
+                rest = [x * cols + y for x, y in inside - {a, b}]
+                sem.observe(np.array(rest))
+                occ.obstacle[block] = True
+                occ.version += 1
+                here = r * cols + c
+                far = np.where(occ.blocked.reshape(-1), np.inf, 1000.0)
+                far[here] = 0.0
+                agent.from_robot = lambda far=far: far
+                los = VantagePoints(sem, occ, 0).best(loc.index, far)
+                if los.cell == here and los.share > 0 and all(  # the fans near facing it
+                        agent.vantage.fan_share(loc.index, r, c, (los.heading + d) % 8) == 0
+                        for d in (-1, 0, 1)):
+                    return loc.index, here, (a, b)
+        pytest.skip("no floor tile of this house has room for the blind viewpoint")
+
+    agent = GreedyAgent()
+    loc, blind, (a, b) = blind_setup(agent)
+    assert agent.choose(np.array([loc])) == loc
+    (r, c, h), = np.argwhere(agent.goal(loc))
+    assert r * known.shape[1] + c != blind
+    fan = agent.vantage.fan.visible_cells(agent.driver.occupancy.visibility_codes(), r, c, h)
+    assert {a[0] * known.shape[1] + a[1], b[0] * known.shape[1] + b[1]} & set(fan.tolist())
+
+    los_only = GreedyAgent(vantage_views=0)
+    assert blind_setup(los_only)[1] == blind
+    assert los_only.choose(np.array([loc])) == loc
+    (r, c, _), = np.argwhere(los_only.goal(loc))
+    assert r * known.shape[1] + c == blind
 
 
 def test_correlation_model_measures_to_footprints_in_the_same_room_per_scene_type():

@@ -12,6 +12,7 @@ from interpomdp.knowledge.household import FLOOR
 from interpomdp.maps.semantic import SemanticMap, floor_tiles
 from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
 from interpomdp.world.episode import episode_for
+from interpomdp.world.grid import HEADINGS
 from interpomdp.world.houses import load_grid
 
 pytestmark = requires_real_houses
@@ -86,10 +87,17 @@ def test_vantage_points_move_when_an_obstacle_turns_up_near_the_location(grid):
     near = free[np.argmin(np.abs(free[:, None] - cells[None]).sum(-1).min(1))]
     far = np.argwhere(~occ.static_blocked)[0]
     assert np.abs(far - cells).sum(1).min() > 3 * known.depth_cells
+    # a pose two cells from that clutter, facing it
+    pose = next((r, c, h) for h, (dr, dc) in enumerate(HEADINGS)
+                for r, c in [tuple(near - 2 * np.array([dr, dc]))]
+                if not occ.static_blocked[r, c] and not occ.static_blocked[tuple(near - (dr, dc))])
+    fan = vantage.seen_from(*pose)
     occ.obstacle[tuple(far)] = True
     occ.version += 1
     assert vantage.views(loc)[0] is mask  # far away: nothing to recompute
+    assert vantage.seen_from(*pose) is fan  # nor to recast
     occ.obstacle[tuple(near)] = True
     occ.version += 1
     moved, _ = vantage.views(loc)
     assert vantage.near_obstacles(loc) == 1 and moved.sum() < mask.sum()
+    assert len(vantage.seen_from(*pose)) < len(fan)  # the clutter hides what is behind it

@@ -34,6 +34,7 @@ from interpomdp.knowledge.learned import MODEL_ENV, SHIPPED_MODEL
 from interpomdp.knowledge.registry import make_relation_model
 from interpomdp.knowledge.relations import RelationModel
 from interpomdp.maps.semantic import SemanticMap
+from interpomdp.maps.vantage import FAN_VIEWS
 from interpomdp.robot import KnownMap
 from interpomdp.world.house import Connection, House, Item, Room
 
@@ -117,14 +118,14 @@ class CSGTLAgent(LocationVisitor):
     Args:
         relations: relation backend for the link scores (``learned`` by default).
         model_path: checkpoint of the learned model (default ``$INTERPOMDP_RELATION_MODEL``).
-        reopen: see :class:`~interpomdp.agents.visiting.LocationVisitor`.
+        reopen, vantage_views: see :class:`~interpomdp.agents.visiting.LocationVisitor`.
     """
 
     name = "csg-tl"
 
     def __init__(self, relations: str = "learned", model_path: str | None = None,
-                 reopen: bool = True):
-        super().__init__(reopen)
+                 reopen: bool = True, vantage_views: int = FAN_VIEWS):
+        super().__init__(reopen, vantage_views)
         self.relations = relations
         self.model_path = model_path
 

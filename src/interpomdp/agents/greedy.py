@@ -16,6 +16,7 @@ import numpy as np
 
 from interpomdp.agents.visiting import LocationVisitor
 from interpomdp.knowledge.registry import make_relation_model
+from interpomdp.maps.vantage import FAN_VIEWS, Vantage
 
 LOOK_COST = 3.0  # steps to look once on arrival: a turn or two and the Sense
 
@@ -25,13 +26,14 @@ class GreedyAgent(LocationVisitor):
 
     Args:
         relations: relation backend of the prior (``commonsense`` by default).
-        reopen: see :class:`~interpomdp.agents.visiting.LocationVisitor`.
+        reopen, vantage_views: see :class:`~interpomdp.agents.visiting.LocationVisitor`.
     """
 
     name = "greedy"
 
-    def __init__(self, relations: str = "commonsense", reopen: bool = True):
-        super().__init__(reopen)
+    def __init__(self, relations: str = "commonsense", reopen: bool = True,
+                 vantage_views: int = FAN_VIEWS):
+        super().__init__(reopen, vantage_views)
         self.relations = relations
 
     def setup(self, known) -> None:
@@ -39,7 +41,7 @@ class GreedyAgent(LocationVisitor):
         model = make_relation_model(self.relations, **options)
         self.targets = list(known.target_types)
         self.prior = self.semantic.prior(model, self.targets)
-        self._pick: tuple[int, int] | None = None
+        self._pick: tuple[int, Vantage] | None = None
 
     def belief(self) -> np.ndarray:
         """(T_remaining, L) location belief of each target still to find."""
@@ -55,17 +57,18 @@ class GreedyAgent(LocationVisitor):
         for loc in open_locations[np.argsort(-mass[open_locations], kind="stable")]:
             if mass[loc] <= best_rate * LOOK_COST:  # even a look from here could not beat it
                 break
+            if mass[loc] <= best_rate * (self.vantage.nearest(int(loc), from_robot) + LOOK_COST):
+                continue  # nor one from its nearest viewpoint, taking in all of it
             vantage = self.vantage.best(int(loc), from_robot)
             if vantage is None:
                 continue
-            cell, share, steps = vantage
-            rate = mass[loc] * share / (steps + LOOK_COST)
+            rate = mass[loc] * vantage.share / (vantage.steps + LOOK_COST)
             if rate > best_rate:
-                best, best_rate = (int(loc), cell), rate
+                best, best_rate = (int(loc), vantage), rate
         self._pick = best
         return None if best is None else best[0]
 
     def goal(self, loc: int) -> np.ndarray | None:
         if self._pick is not None and self._pick[0] == loc:
-            return self.vantage.goal(loc, self._pick[1])
+            return self.vantage.goal(self._pick[1])
         return super().goal(loc)

@@ -8,9 +8,10 @@ one Sense and a margin) is refused, so the agent can still declare.
 
 :class:`LocationVisitor` is the skeleton of Greedy, Random and CSG-TL: each decision picks one
 search location (a furniture item or a 1.5 m tile of a room's floor, as Inter-POMDP's), drives to its
-vantage point (:mod:`interpomdp.maps.vantage`, Inter-POMDP's rule) facing its unseen part and senses
-once. A location whose Sense showed nothing new of it is dropped, unless that look (or a collision on
-the way) found obstacles near it: then its viewpoints are recomputed around them and it stays open.
+vantage pose (:mod:`interpomdp.maps.vantage`, the rule Inter-POMDP's shares: a viewpoint and a
+heading whose fan sees the most of its unseen part per step of the way) and senses once. A
+location whose Sense showed nothing new of it is dropped, unless that look (or a collision on the
+way) found obstacles near it: then its viewpoints are recomputed around them and it stays open.
 A target seen beyond the found distance (the camera reports it as a landmark) is walked up to and
 sensed again first.
 """
@@ -28,7 +29,7 @@ from interpomdp.agents.base import Agent, execute
 from interpomdp.maps.navigation import NavGraph
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.maps.semantic import FLOOR_TILE, SemanticMap
-from interpomdp.maps.vantage import VantagePoints
+from interpomdp.maps.vantage import FAN_VIEWS, VantagePoints
 from interpomdp.maps.viewpoints import facing, viewpoints
 from interpomdp.robot import Observation, Robot
 
@@ -115,28 +116,36 @@ class LocationVisitor(Agent):
         reopen: a location whose look showed nothing new of it, or whose vantage point could not be
             reached, stays open when obstacles turned up near it meanwhile (its viewpoints are
             recomputed around them); False drops it at once.
+        vantage_views: how many of a location's best viewpoints have their poses checked with the
+            camera's fan (:class:`~interpomdp.maps.vantage.VantagePoints`); 0: the best viewpoint by
+            its all-round share, facing the location.
     """
 
-    def __init__(self, reopen: bool = True):
+    def __init__(self, reopen: bool = True, vantage_views: int = FAN_VIEWS):
         super().__init__()
         self.reopen = reopen
+        self.vantage_views = vantage_views
 
     def run(self, robot: Robot, rng: np.random.Generator) -> None:
+        self.start(robot, rng)
+        while not robot.done and robot.found != set(robot.known.target_types):
+            if not self._next_visit():
+                break
+        if not robot.done:
+            robot.declare()
+
+    def start(self, robot: Robot, rng: np.random.Generator) -> None:
+        """The mission's maps, vantage points and bookkeeping, then :meth:`setup`."""
         known = robot.known
         self.robot = robot
         self.rng = rng
         self.semantic = SemanticMap(known, FLOOR_TILE)
         self.driver = Driver(robot, OccupancyMap(known))
-        self.vantage = VantagePoints(self.semantic, self.driver.occupancy)
+        self.vantage = VantagePoints(self.semantic, self.driver.occupancy, self.vantage_views)
         self.dead = np.zeros(len(self.semantic), bool)  # nothing more to see there, or unreachable
         self.sightings: dict[str, list[tuple[int, int]]] = {}  # targets seen beyond found range
         self.approached: Counter[tuple[int, int]] = Counter()  # walks up to each sighting
         self.setup(known)
-        while not robot.done and robot.found != set(known.target_types):
-            if not self._next_visit():
-                break
-        if not robot.done:
-            robot.declare()
 
     def setup(self, known) -> None:
         """Per-mission preparation (priors, scores) before the first decision."""
@@ -192,11 +201,11 @@ class LocationVisitor(Agent):
         return self.driver.cell_distances().reshape(-1)
 
     def goal(self, loc: int) -> np.ndarray | None:
-        """The pose to look at ``loc`` from: its vantage point (or, with clutter on every vantage
-        point, any viewpoint), facing its unseen part; None if there is none."""
+        """The pose to look at ``loc`` from: its vantage pose (or, with clutter on every
+        viewpoint, any viewpoint facing its unseen part); None if there is none."""
         best = self.vantage.best(loc, self.from_robot())
         if best is not None:
-            return self.vantage.goal(loc, best[0])
+            return self.vantage.goal(best)
         goal = self.semantic.goal(loc, self.driver.occupancy.visibility_codes(), self.driver.stand)
         return goal if goal.any() else None
 

@@ -1,48 +1,91 @@
-"""Vantage points: where to stand to look at a search location, the one rule every method uses.
+"""Vantage points: where to stand, and which way to face, to look at a search location: the one rule
+every method uses.
 
-A location's viewpoints are the cells from which the camera sees some of its unseen part (on the
-agent's map: walls, furniture and the obstacles found so far occlude; a viewpoint stands on a cell of
-the static map, and one with clutter found on it is not a vantage point), each with the share of that
-part it sees. Its *vantage point* from where the robot stands is the reachable viewpoint that sees the
-most per step of the way: ``share / (1 + steps / TRAVEL_SCALE)``.
+A location's viewpoints are the cells from which the camera sees some of its unseen part in some
+direction (on the agent's map: walls, furniture and the obstacles found so far occlude; a viewpoint
+stands on a cell of the static map, and one with clutter found on it is not a vantage point), each
+with the share of that part it sees. Its *vantage pose* from where the robot stands is checked with
+the camera's fan (``fan_views``, default :data:`FAN_VIEWS`): of the ``fan_views`` viewpoints that see
+the most per step of the way, ``share / (1 + steps / TRAVEL_SCALE)``, and of the three headings
+nearest to facing the location from each, the poses whose fan (occluded by the agent's map) really
+sees some of it are the location's *poses* (:meth:`VantagePoints.poses`), each with the share its fan
+takes in; the vantage pose is the one whose fan sees the most per step of the way. With
+``fan_views=0``, or where no such fan sees any of it, the vantage pose is the best viewpoint by its
+all-round share, facing what is left of the location.
 
 The viewpoints of a location are recomputed when more of it has been seen and when an obstacle turns
-up within the camera's depth of it (it may hide the location from some cells): a look that clutter
-blocked then leads to another vantage point rather than the same blocked one.
+up within the camera's depth of it (it may hide the location from some cells); a pose's fan is
+recast when an obstacle turns up within the camera's depth of the pose. A look that clutter blocked
+then leads to another vantage pose rather than the same blocked one.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.maps.semantic import SemanticMap
 from interpomdp.maps.viewpoints import facing, viewpoints
+from interpomdp.world.visibility import FanSensor
 
 MAX_VIEW_TARGETS = 24  # cells of a location sampled to find its viewpoints
 TRAVEL_SCALE = 10.0  # steps of travel that halve a viewpoint's worth
+FAN_VIEWS = 6  # a location's best viewpoints whose poses are checked with the camera's fan
+
+
+class Vantage(NamedTuple):
+    """A pose to look at a location from."""
+
+    cell: int  # flat cell
+    heading: int
+    share: float  # of the location's unseen part, what a look from the pose takes in
+    steps: float  # path length from the robot to the cell
 
 
 class VantagePoints:
-    """Viewpoints of the locations of a :class:`SemanticMap`, cached until more of a location has
-    been seen, an obstacle is found near it (:meth:`near_obstacles`), or :meth:`forget`."""
+    """Viewpoints and vantage poses of the locations of a :class:`SemanticMap`.
 
-    def __init__(self, sem: SemanticMap, occ: OccupancyMap):
+    A location's viewpoints are cached until more of it has been seen, an obstacle is found near it
+    (:meth:`near_obstacles`), or :meth:`forget`; a pose's fan until an obstacle is found within the
+    camera's depth of it.
+
+    Args:
+        fan_views: how many of a location's best viewpoints (by all-round share per step of the way)
+            to check with the camera's fan; 0: the best viewpoint, facing the location, unchecked.
+    """
+
+    def __init__(self, sem: SemanticMap, occ: OccupancyMap, fan_views: int = FAN_VIEWS):
+        if fan_views < 0:
+            raise ValueError(f"fan_views={fan_views} is negative")
         self.sem = sem
         self.occ = occ
+        self.fan_views = fan_views
+        known = occ.known
+        self.fan = FanSensor.make(known.sensor.fov_deg, known.depth_cells)
+        self._depth = int(np.ceil(known.depth_cells))
         self._cache: dict[int, tuple[tuple[float, int], np.ndarray, np.ndarray]] = {}
-        self._windows: dict[int, tuple[slice, slice]] = {}
+        self._windows: dict[tuple[int, int], tuple[slice, slice]] = {}
+        # pose -> (map version it was checked at, obstacles within depth, flat cells seen)
+        self._fans: dict[tuple[int, int, int], tuple[int, int, np.ndarray]] = {}
+        # location -> (key, what is left of it, viewpoint -> [(heading, fan share)] near facing it)
+        self._looks: dict[int, tuple[tuple[float, int], np.ndarray,
+                                     dict[int, list[tuple[int, float]]]]] = {}
 
     def near_obstacles(self, loc: int) -> int:
         """How many obstacles the agent knows within the camera's depth of ``loc`` (of its bounding
         box): only those can change what is seen of it, and from where."""
-        window = self._windows.get(loc)
+        return self._near(loc, self._depth)
+
+    def _near(self, loc: int, margin: int) -> int:
+        """Obstacles known within ``margin`` cells of the bounding box of ``loc``."""
+        window = self._windows.get((loc, margin))
         if window is None:
             cells = self.sem.locations[loc].cells
-            d = int(np.ceil(self.occ.known.depth_cells))
-            lo = np.maximum(cells.min(0) - d, 0)
-            hi = cells.max(0) + d + 1
-            window = self._windows[loc] = (slice(lo[0], hi[0]), slice(lo[1], hi[1]))
+            lo = np.maximum(cells.min(0) - margin, 0)
+            hi = cells.max(0) + margin + 1
+            window = self._windows[loc, margin] = (slice(lo[0], hi[0]), slice(lo[1], hi[1]))
         return int(np.count_nonzero(self.occ.obstacle[window]))
 
     def views(self, loc: int) -> tuple[np.ndarray, np.ndarray]:
@@ -59,25 +102,105 @@ class VantagePoints:
                                          coverage / min(len(cells), MAX_VIEW_TARGETS))
         return cached[1], cached[2]
 
-    def best(self, loc: int, from_robot: np.ndarray) -> tuple[int, float, float] | None:
-        """``(flat cell, share, steps)`` of the vantage point of ``loc`` given the path length from
-        the robot to every cell (flat); None when no viewpoint can be reached."""
+    def seen_from(self, row: int, col: int, heading: int) -> np.ndarray:
+        """Flat cells (sorted) a Sense from the pose would see on the agent's map, the obstacles
+        found so far occluding; recast only when an obstacle turns up within the camera's depth."""
+        key = (row, col, heading)
+        cached = self._fans.get(key)
+        version = self.occ.version
+        if cached is not None and cached[0] == version:
+            return cached[2]
+        d = self._depth
+        near = int(np.count_nonzero(
+            self.occ.obstacle[max(row - d, 0):row + d + 1, max(col - d, 0):col + d + 1]))
+        if cached is None or cached[1] != near:
+            cells = self.fan.visible_cells(self.occ.visibility_codes(), row, col, heading)
+        else:
+            cells = cached[2]
+        self._fans[key] = (version, near, cells)
+        return cells
+
+    def fan_share(self, loc: int, row: int, col: int, heading: int) -> float:
+        """The share of what is left of ``loc`` a Sense from the pose would see."""
+        seen = self.seen_from(row, col, heading)
+        hit = self.sem.cell_location.reshape(-1)[seen] == loc
+        left = float(self.sem.unseen[loc])
+        if left > 0:
+            hit &= ~self.sem.seen.reshape(-1)[seen]
+        return float(np.count_nonzero(hit)) / (left if left > 0 else self.sem.size[loc])
+
+    def _ranked(self, loc: int, from_robot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The reachable viewpoints of ``loc`` (flat), best all-round share per step first, and
+        their shares."""
         mask, share = self.views(loc)
         vp = np.flatnonzero((mask & ~self.occ.blocked).reshape(-1))
         vp = vp[np.isfinite(from_robot[vp])]
+        flat_share = share.reshape(-1)[vp]
+        order = np.argsort(-flat_share / (1.0 + from_robot[vp] / TRAVEL_SCALE), kind="stable")
+        return vp[order], flat_share[order]
+
+    def nearest(self, loc: int, from_robot: np.ndarray) -> float:
+        """Path length to the nearest reachable viewpoint of ``loc`` (inf when none): no look at it
+        costs fewer steps."""
+        mask, _ = self.views(loc)
+        vp = np.flatnonzero((mask & ~self.occ.blocked).reshape(-1))
+        return float(from_robot[vp].min()) if vp.size else float("inf")
+
+    def poses(self, loc: int, from_robot: np.ndarray) -> list[Vantage]:
+        """The fan-checked poses of ``loc``: of its ``fan_views`` best viewpoints (further ones, up
+        to ``4 fan_views``, while no fan sees any of it) and the three headings nearest to facing it
+        from each, those whose fan sees some of it, in that order. Empty with ``fan_views=0``."""
+        n = self.fan_views
+        if not n:
+            return []
+        vp, _ = self._ranked(loc, from_robot)
+        out: list[Vantage] = []
+        for i, c in enumerate(vp[:4 * n].tolist()):
+            if i >= n and out:  # past the n best, only until a fan sees some of it
+                break
+            out += [Vantage(c, h, share, float(from_robot[c])) for h, share in self._fans_at(loc, c)]
+        return out
+
+    def _fans_at(self, loc: int, cell: int) -> list[tuple[int, float]]:
+        """(heading, fan share) of the three headings nearest to facing ``loc`` from ``cell`` whose
+        fan sees some of it; cached, like :meth:`views`, until more of it is seen or an obstacle
+        turns up near it (within the camera's depth and the two cells a fan's ray may stray)."""
+        key = (float(self.sem.unseen[loc]), self._near(loc, self._depth + 2))
+        entry = self._looks.get(loc)
+        if entry is None or entry[0] != key:
+            entry = self._looks[loc] = (key, self.sem.unseen_cells(loc), {})
+        looks = entry[2].get(cell)
+        if looks is None:
+            r, c = divmod(cell, self.occ.known.shape[1])
+            h0 = facing((r, c), entry[1])
+            shares = [(h, self.fan_share(loc, r, c, h)) for h in (h0, (h0 + 1) % 8, (h0 - 1) % 8)]
+            looks = entry[2][cell] = [(h, share) for h, share in shares if share > 0]
+        return looks
+
+    def best(self, loc: int, from_robot: np.ndarray) -> Vantage | None:
+        """The vantage pose of ``loc`` given the path length from the robot to every cell (flat):
+        of its fan-checked :meth:`poses`, the one whose fan sees the most of it per step of the
+        way; without any, its best viewpoint by all-round share per step, facing it. None when no
+        viewpoint can be reached."""
+        poses = self.poses(loc, from_robot)
+        if poses:
+            worth = [v.share / (1.0 + v.steps / TRAVEL_SCALE) for v in poses]
+            return poses[int(np.argmax(worth))]
+        vp, share = self._ranked(loc, from_robot)
         if not vp.size:
             return None
-        flat_share = share.reshape(-1)
-        best = int(vp[np.argmax(flat_share[vp] / (1.0 + from_robot[vp] / TRAVEL_SCALE))])
-        return best, float(min(flat_share[best], 1.0)), float(from_robot[best])
+        cell = int(vp[0])
+        heading = facing(divmod(cell, self.occ.known.shape[1]), self.sem.unseen_cells(loc))
+        return Vantage(cell, heading, float(min(share[0], 1.0)), float(from_robot[cell]))
 
-    def goal(self, loc: int, cell: int) -> np.ndarray:
-        """(rows, cols, 8) the pose at vantage ``cell`` facing what is left of ``loc``."""
+    def goal(self, vantage: Vantage) -> np.ndarray:
+        """(rows, cols, 8) the vantage pose alone."""
         shape = self.sem.known.shape
         goal = np.zeros((*shape, 8), bool)
-        r, c = divmod(int(cell), shape[1])
-        goal[r, c, facing((r, c), self.sem.unseen_cells(loc))] = True
+        r, c = divmod(int(vantage.cell), shape[1])
+        goal[r, c, vantage.heading] = True
         return goal
 
     def forget(self, loc: int) -> None:
         self._cache.pop(loc, None)
+        self._looks.pop(loc, None)

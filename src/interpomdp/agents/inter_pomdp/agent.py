@@ -27,6 +27,7 @@ from interpomdp.errors import ConfigError, did_you_mean
 from interpomdp.knowledge.registry import make_relation_model
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.maps.semantic import FLOOR_TILE, SemanticMap
+from interpomdp.maps.vantage import FAN_VIEWS
 from interpomdp.planning.model import SearchHooks
 from interpomdp.planning.options import PlannerOptions
 from interpomdp.planning.pouct import POMCP, POUCT
@@ -70,9 +71,12 @@ class InterPOMDPOptions:
     # a Search's quarter-turn Sense only where its view is expected to detect at least this many
     # missing targets (0: every quarter turn)
     min_view_mass: float = 0.02
-    # a location's vantage point is, of its this many best viewpoints by its own share, the one
-    # whose look takes in the most of the missing targets' belief anywhere in view (0: own share)
-    vantage_views: int = 6
+    # a location's vantage pose is checked with the camera's fan on its this many best viewpoints
+    # (maps.vantage, the rule every method shares; 0: the best viewpoint by its all-round share)
+    vantage_views: int = FAN_VIEWS
+    # of those fan-checked poses, the one whose look takes in the most of the missing targets'
+    # belief anywhere in view per step of the way (False: the most of the location's own share)
+    vantage_by_belief: bool = True
     n_particles: int = 64
     clutter_density: float = 0.03  # prior share of unseen floor cells holding an obstacle
     # where the obstacle prior puts that clutter: "placed" (the episodes' clutter model: beside
@@ -167,7 +171,8 @@ class InterPOMDPAgent(Agent):
             density = clutter_prior(known.plan, density, self.options.obstacle_prior)
         obstacles = ObstacleBelief(occ, rng, self.options.n_particles, density,
                                    self.options.use_particles)
-        return Mission(robot, occ, sem, beliefs, obstacles, rng, targets)
+        return Mission(robot, occ, sem, beliefs, obstacles, rng, targets,
+                       fan_views=self.options.vantage_views)
 
     def _memory_weights(self, known, sem: SemanticMap, targets) -> np.ndarray:
         if not self.options.memory:
@@ -244,7 +249,7 @@ class InterPOMDPAgent(Agent):
         # a location is open while any of it is unseen: b' already weighs what is left of it
         mass = refined[remaining].sum(0) * (m.sem.unseen >= 1)
         candidates, reps = m.shortlist(mass, from_robot, codes, opts.candidates, opts.rooms,
-                                       opts.vantage_views)
+                                       opts.vantage_by_belief)
         if not candidates:
             # everything reachable has been looked at in vain: look again, the second time closer
             log.info("no unseen location left for %s; searching everything again",

@@ -14,7 +14,7 @@ from interpomdp.agents.inter_pomdp.low_level import COLLISION, risk_ahead
 from interpomdp.maps.navigation import NavGraph
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.maps.semantic import SemanticMap
-from interpomdp.maps.vantage import TRAVEL_SCALE, VantagePoints
+from interpomdp.maps.vantage import FAN_VIEWS, TRAVEL_SCALE, Vantage, VantagePoints
 from interpomdp.maps.viewpoints import facing
 from interpomdp.robot import Pose, Robot
 from interpomdp.world.visibility import FanSensor
@@ -32,12 +32,11 @@ class Mission:
     landmark_types: list[str] = field(default_factory=list)
     landmarks_used: int = 0  # landmarks of the semantic map already folded into b'
     searched: set[int] = field(default_factory=set)  # flat cells a Search was made from
+    fan_views: int = FAN_VIEWS  # ``vantage_views``: viewpoints whose poses are checked with the fan
     vantage: VantagePoints = field(init=False)
     fan: FanSensor = field(init=False)  # the camera, to predict what a Sense from a pose will see
-    # per location, the vantage pose the fan chose (``vantage_views``): (cell, heading, its share)
-    view_pose: dict[int, tuple[int, int, float]] = field(default_factory=dict)
-    _fan_cache: dict = field(default_factory=dict)
-    _fan_version: int = -1
+    # per location, the vantage pose of the last shortlist
+    view_pose: dict[int, Vantage] = field(default_factory=dict)
     graph: NavGraph | None = None
     graph_key: tuple = ()
     risk: np.ndarray | None = None  # expected obstacles ahead of each pose
@@ -46,9 +45,8 @@ class Mission:
     sensed_at: Pose | None = None  # the pose of the last Sense (a second one there sees nothing new)
 
     def __post_init__(self) -> None:
-        self.vantage = VantagePoints(self.sem, self.occ)
-        known = self.robot.known
-        self.fan = FanSensor.make(known.sensor.fov_deg, known.depth_cells)
+        self.vantage = VantagePoints(self.sem, self.occ, self.fan_views)
+        self.fan = self.vantage.fan
 
     @property
     def here(self) -> int:
@@ -61,13 +59,8 @@ class Mission:
 
     def seen_from(self, pose: Pose) -> np.ndarray:
         """Flat cells a Sense from ``pose`` would see on the known map (the obstacles found so far
-        occluding), cached until the map changes."""
-        if self._fan_version != self.occ.version:
-            self._fan_cache, self._fan_version = {}, self.occ.version
-        key = (pose.row, pose.col, pose.heading)
-        if key not in self._fan_cache:
-            self._fan_cache[key] = self.fan.visible_cells(self.occ.visibility_codes(), *key)
-        return self._fan_cache[key]
+        occluding; :meth:`VantagePoints.seen_from`)."""
+        return self.vantage.seen_from(pose.row, pose.col, pose.heading)
 
     def view_mass(self, pose: Pose, missing: list[int], p_detect: float = 0.95,
                   refined: np.ndarray | None = None) -> float:
@@ -115,23 +108,23 @@ class Mission:
         return self.viewpoints(loc, codes)[0] & ~self.occ.blocked
 
     def view_share(self, loc: int, cell: int, codes: np.ndarray) -> float:
-        """The share of a location one look from its viewpoint ``cell`` takes in (at most the fan;
-        the fan's own count where the vantage pose was chosen with it)."""
+        """The share of a location one look from its viewpoint ``cell`` takes in: that of its
+        vantage pose (:class:`~interpomdp.maps.vantage.Vantage`) there, else the all-round share."""
         chosen = self.view_pose.get(loc)
-        if chosen is not None and chosen[0] == cell:
-            return chosen[2]
+        if chosen is not None and chosen.cell == cell:
+            return chosen.share
         return min(1.0, float(self.viewpoints(loc, codes)[1].reshape(-1)[cell]))
 
     def heading_at(self, loc: int, cell: int) -> int:
-        """The heading to look at ``loc`` from its vantage ``cell``: the fan's choice, else facing
-        what is left of it."""
+        """The heading to look at ``loc`` from its vantage ``cell``: its vantage pose's there, else
+        facing what is left of it."""
         chosen = self.view_pose.get(loc)
-        if chosen is not None and chosen[0] == cell:
-            return chosen[1]
+        if chosen is not None and chosen.cell == cell:
+            return chosen.heading
         return facing(divmod(int(cell), self.robot.known.shape[1]), self.sem.unseen_cells(loc))
 
     def shortlist(self, mass: np.ndarray, from_robot: np.ndarray, codes: np.ndarray,
-                  k: int, rooms: int | None = None, by_view: int = 0
+                  k: int, rooms: int | None = None, by_belief: bool = False
                   ) -> tuple[list[int], list[int]]:
         """The Navigate branching: half the ``k`` most likely locations under b', half the most likely
         per step of the way, each with its vantage point: the reachable viewpoint that sees the most of
@@ -142,53 +135,31 @@ class Mission:
         of the way to them (their nearest floor cell), or from the whole house when nothing there can
         be looked at.
 
-        ``by_view``: of a location's that many best viewpoints by its own share, the vantage point is
-        the one whose look (facing the location) is expected to detect the most missing targets
-        anywhere in its view per step of the way (:meth:`view_mass`): a look that takes in a
-        neighbour too is worth more. 0: by the location's own share alone.
+        ``by_belief``: of a location's fan-checked poses (:meth:`VantagePoints.poses`), the vantage
+        pose is the one whose look is expected to detect the most missing targets anywhere in its
+        view per step of the way (:meth:`view_mass`): a look that takes in a neighbour too is worth
+        more. False: by the location's own share alone.
         """
         if rooms is not None:
             focused = self._shortlist(mass * self.room_focus(mass, from_robot, rooms), from_robot,
-                                      codes, k, by_view)
+                                      codes, k, by_belief)
             if focused[0]:
                 return focused
-        return self._shortlist(mass, from_robot, codes, k, by_view)
+        return self._shortlist(mass, from_robot, codes, k, by_belief)
 
-    def _best_view(self, loc: int, from_robot: np.ndarray, n: int, missing: list[int],
-                   refined: np.ndarray) -> tuple[int, float, float] | None:
-        """Of the ``n`` best viewpoints of ``loc`` by its share per step of the way (up to ``4 n``
-        while no fan sees any of it), and of the three headings nearest to facing it, the pose whose
-        fan takes in some of ``loc`` and the most of the missing targets' belief anywhere in view
-        per step of the way (:meth:`view_mass`). ``(cell, the fan's share of loc, steps)``; None
-        when no such fan sees any of it."""
-        mask, share = self.vantage.views(loc)
-        vp = np.flatnonzero((mask & ~self.occ.blocked).reshape(-1))
-        vp = vp[np.isfinite(from_robot[vp])]
-        travel = 1.0 + from_robot[vp] / TRAVEL_SCALE
-        vp = vp[np.argsort(-share.reshape(-1)[vp] / travel, kind="stable")[:4 * n]]
+    def _best_view(self, loc: int, from_robot: np.ndarray, missing: list[int],
+                   refined: np.ndarray) -> Vantage | None:
+        """Of the fan-checked poses of ``loc`` (:meth:`VantagePoints.poses`), the one whose look
+        takes in the most of the missing targets' belief anywhere in view per step of the way
+        (:meth:`view_mass`); None when no fan sees any of it."""
         cols = self.robot.known.shape[1]
-        unseen = self.sem.unseen_cells(loc)
-        flat = unseen[:, 0] * cols + unseen[:, 1]
         best, best_worth = None, 0.0
-        for i, c in enumerate(vp):
-            if i >= n and best is not None:  # past the n best, only until a fan sees some of it
-                break
-            cell = divmod(int(c), cols)
-            h0 = facing(cell, unseen)
-            for h in (h0, (h0 + 1) % 8, (h0 - 1) % 8):
-                pose = Pose(*cell, h)
-                own = float(np.isin(flat, self.seen_from(pose)).mean())
-                if own <= 0:
-                    continue
-                worth = self.view_mass(pose, missing, refined=refined) / (
-                    1.0 + from_robot[c] / TRAVEL_SCALE)
-                if best is None or worth > best_worth:
-                    best, best_worth = (int(c), h, own), worth
-        if best is None:
-            self.view_pose.pop(loc, None)
-            return None
-        self.view_pose[loc] = best
-        return best[0], best[2], float(from_robot[best[0]])
+        for v in self.vantage.poses(loc, from_robot):
+            worth = self.view_mass(Pose(*divmod(v.cell, cols), v.heading), missing,
+                                   refined=refined) / (1.0 + v.steps / TRAVEL_SCALE)
+            if best is None or worth > best_worth:
+                best, best_worth = v, worth
+        return best
 
     def room_focus(self, mass: np.ndarray, from_robot: np.ndarray, rooms: int) -> np.ndarray:
         """Per location: whether it lies in one of the ``rooms`` rooms of most mass per step of the
@@ -205,18 +176,20 @@ class Mission:
         return np.isin(room_of, best[rate[best] > 0]) | ~inside
 
     def _shortlist(self, mass: np.ndarray, from_robot: np.ndarray, codes: np.ndarray,
-                   k: int, by_view: int = 0) -> tuple[list[int], list[int]]:
+                   k: int, by_belief: bool = False) -> tuple[list[int], list[int]]:
         reach: dict[int, tuple[int, float]] = {}
         missing = self.missing()
-        refined = self.beliefs.refined()[missing] if by_view else None
+        refined = self.beliefs.refined()[missing] if by_belief else None
         for loc in np.argsort(-mass, kind="stable")[: 4 * k]:
             if mass[loc] <= 1e-9:
                 break
-            best = self.vantage.best(int(loc), from_robot)  # the rule every method uses
-            if best is not None and by_view:
-                best = self._best_view(int(loc), from_robot, by_view, missing, refined) or best
-            if best is not None:
-                reach[int(loc)] = (best[0], best[2])
+            best = self._best_view(int(loc), from_robot, missing, refined) if by_belief else None
+            best = best or self.vantage.best(int(loc), from_robot)  # the rule every method uses
+            if best is None:
+                self.view_pose.pop(int(loc), None)
+                continue
+            self.view_pose[int(loc)] = best
+            reach[int(loc)] = (best.cell, best.steps)
         by_mass = sorted(reach, key=lambda loc: -mass[loc])
         by_rate = sorted(reach, key=lambda loc: -mass[loc] / (1.0 + reach[loc][1] / 10.0))
         chosen: list[int] = []
