@@ -63,6 +63,7 @@ ABLATIONS = {
     "uniform-obstacle-prior": {"obstacle_prior": "uniform"},
     # the Senses and vantage points
     "line-of-sight-vantage": {"vantage_views": 0},
+    "own-share-vantage": {"vantage_by_belief": False},  # the baselines' pick among fan-checked poses
     "passing-senses": {"passing_sense": 0.15},
     "every-search-sense": {"min_view_mass": 0.0},
 }
