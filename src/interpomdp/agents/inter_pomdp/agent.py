@@ -82,8 +82,6 @@ class InterPOMDPOptions:
     # where the obstacle prior puts that clutter: "placed" (the episodes' clutter model: beside
     # furniture and walls, none at doors) or "uniform" (every unseen cell alike)
     obstacle_prior: str = "placed"
-    prior_power: float = 1.0  # the relation prior raised to this power (> 1: sharper)
-    landmark_gain: float = 4.0  # each landmark found adds this x C_oo(target | landmark) to its place
     floor_weight: float = 1.0  # scales the relation model's C_of(target | Floor) for a room's floor
     floor_tile: int | None = FLOOR_TILE  # a room's floor is searched as squares of this many cells a side
     # the high level's objective: "time" (expected steps until each target is found, summed over
@@ -167,8 +165,7 @@ class InterPOMDPAgent(Agent):
         targets = known.target_types
         prior = sem.prior(self.relation_model, targets, self.options.floor_weight)
         prior *= self._memory_weights(known, sem, targets)
-        beliefs = TargetBeliefs(prior ** self.options.prior_power, (), np.zeros((len(targets), 0)),
-                                landmark_gain=self.options.landmark_gain)
+        beliefs = TargetBeliefs(prior, (), np.zeros((len(targets), 0)))
         density = self.options.clutter_density
         if self.options.obstacle_prior != "uniform":
             density = clutter_prior(known.plan, density, self.options.obstacle_prior)
