@@ -392,16 +392,29 @@ class BeliefModel:
         ``exhaustive`` looks is tried, each then finished by the greedy rule (:meth:`rollout`; with
         ``rng``, by uniformly random legal actions instead) up to ``horizon`` looks; the route's
         value is its expected return (a max over routes, not the POUCT's mean: nothing here is
-        noisy). Declare is the route that stops at once."""
+        noisy). Declare is the route that stops at once.
+
+        A node's belief is the product of the looks made on its path, in whatever order, so the
+        value of the rest of a route depends only on where the robot stands and which looks were
+        made: it is computed once per such node (without ``rng``)."""
         finish = self.rollout if rng is None else self.uniform_rollout
+        memo: dict[tuple[int, int, int, int], float] = {}
+
         def value(state: BeliefState, depth: int) -> float:
+            key = (state.node, state.visited, state.searched, depth)
+            if key in memo:
+                return memo[key]
             if depth >= horizon:
-                return self.leaf_value(state, depth, context)
-            if depth >= exhaustive:
+                v = self.leaf_value(state, depth, context)
+            elif depth >= exhaustive:
                 action = finish(state, depth, context, rng)
                 nxt, _, reward, done = self.step(state, action)
-                return reward if done else reward + discount * value(nxt, depth + 1)
-            return max(first(state, a, depth) for a in self.legal_actions(state))
+                v = reward if done else reward + discount * value(nxt, depth + 1)
+            else:
+                v = max(first(state, a, depth) for a in self.legal_actions(state))
+            if rng is None:
+                memo[key] = v
+            return v
 
         def first(state: BeliefState, action: int, depth: int) -> float:
             nxt, _, reward, done = self.step(state, action)
