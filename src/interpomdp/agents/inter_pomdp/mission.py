@@ -199,4 +199,3 @@ class Mission:
             if loc not in chosen:
                 chosen.append(loc)
         return chosen, [reach[loc][0] for loc in chosen]
-
