@@ -367,3 +367,26 @@ def test_cos_pomdp_tree_holds_no_action_prior_by_default(grid, monkeypatch):
     _cos_events(grid, monkeypatch, step_limit=60)
     assert made and all(not m.hooks.q_init_count.any() for m in made)
     assert all(m.hooks.rollout_probs is not None for m in made)
+
+
+@pytest.mark.parametrize("cover", ["nearest", "view"])
+def test_cos_pomdp_place_covers_the_cells_mapped_to_it_as_the_original(grid, cover):
+    from scipy import ndimage
+
+    from interpomdp.agents.cos_pomdp import COSPOMDPAgent
+
+    agent = COSPOMDPAgent(correlations=NO_CORRELATIONS, cover=cover)
+    robot = robot_for(Simulator(episode_for(grid, 0)))
+    m = agent._mission = agent._start(robot, np.random.default_rng(0))
+    belief = CorrelationalBelief(agent.space, [], agent.cell_m)
+    graph = agent._graph(m, belief)
+    if cover == "view":  # within view of some place
+        assert np.array_equal(graph.covered, graph.around.any(axis=0))
+        return
+    # the original's TopoNode covers the search cells whose nearest reachable cell it is
+    stand = m.driver.stand
+    _, (nr, nc) = ndimage.distance_transform_edt(~stand, return_indices=True)
+    places = {tuple(p) for p in graph.cells}
+    mapped = [(int(nr.flat[f]), int(nc.flat[f])) in places for f in belief.flat]
+    assert np.array_equal(graph.covered, mapped)
+    assert 0 < belief.probs[graph.covered].sum() < belief.probs[graph.around.any(axis=0)].sum()

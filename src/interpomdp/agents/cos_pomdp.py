@@ -93,6 +93,7 @@ from scipy.sparse.csgraph import connected_components, shortest_path
 from interpomdp.agents.base import Agent, step, with_overrides
 from interpomdp.agents.visiting import Driver
 from interpomdp.belief.histogram import HistogramBelief
+from interpomdp.errors import ConfigError
 from interpomdp.knowledge.correlations import CLOSE_M, CorrelationModel, default_correlations
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.planning import POUCT, PlannerOptions, SearchHooks
@@ -134,6 +135,9 @@ class COSPOMDPOptions:
     place_sep_m: float = 1.0  # least distance between two places
     degree: tuple[int, int] = (3, 5)  # links per place: at least, at most
     cover_threshold: float = 0.5  # resample the graph when it covers less belief mass
+    # what a place covers: "nearest", the original's (the cells whose nearest reachable cell it is,
+    # so the graph follows the belief at almost every update), or "view" (the cells within its view)
+    cover: str = "nearest"
     steps_per_target: int | None = None  # None: the steps left shared evenly by the targets left
     # False: after a Sense, and when a subgoal ends; True: after every primitive, as the original
     # (whose every primitive brings an observation): measured worse (docs/baselines.md)
@@ -261,7 +265,7 @@ class TopoGraph:
     length: np.ndarray  # (M, M) path length between places, in cells
     fans: np.ndarray  # (M, 8, n_space) bool: what the camera sees from a place per heading
     around: np.ndarray  # (M, n_space) bool: within view of the place, any heading
-    covered: np.ndarray  # (n_space,) bool: within view of some place
+    covered: np.ndarray  # (n_space,) bool: covered by some place (``COSPOMDPOptions.cover``)
 
 
 def sample_places(mass: np.ndarray, nearest: np.ndarray, robot_cell: tuple[int, int],
@@ -531,6 +535,9 @@ class COSPOMDPAgent(Agent):
             overrides["degree"] = tuple(overrides["degree"])
         self.options = with_overrides(options or COSPOMDPOptions(), overrides, self.name)
         self.options.planner  # noqa: B018 - validates the planner settings now
+        if self.options.cover not in ("nearest", "view"):
+            raise ConfigError(f"cos-pomdp: cover must be 'nearest' or 'view', got "
+                              f"{self.options.cover!r}")
         self.correlations = correlations
         self._mission: _Mission | None = None
 
@@ -778,4 +785,8 @@ class COSPOMDPAgent(Agent):
                 idx = belief.index[self.fan.visible_cells(codes, int(r), int(c), h)]
                 fans[i, h, idx[idx >= 0]] = True
         around = fans.any(axis=1)
-        return TopoGraph(cells, neighbours, length, fans, around, around.any(axis=0))
+        if self.options.cover == "view":
+            covered = around.any(axis=0)
+        else:  # the original's: the cells mapped to a place (their nearest reachable cell)
+            covered = np.isin(nearest.reshape(-1)[belief.flat], flat)
+        return TopoGraph(cells, neighbours, length, fans, around, covered)
