@@ -12,17 +12,18 @@ As the original (``cospomdp_complete``):
   at least ``d`` away for a far one (:mod:`interpomdp.knowledge.correlations`: the few classes of the
   target's scene type).
 - High level: POUCT over a topological graph. Places are sampled from the belief mapped to the
-  nearest reachable cell (20 samples, at least 1 m apart, the robot's cell always a place) by a sampler
-  reseeded at every resampling, so the same belief gives the same graph; each place is linked to its
-  nearest 3 (at most 5 links) by shortest paths on the known map. The graph is resampled when the
-  belief mass it covers drops below 0.5. Actions MoveTopo (cost: path length, arriving facing the
-  target), Stay (cost 1; a MoveTopo to the same place, so it too turns to face the target), Done
-  (+100 when the target is in view, else -100). Rollouts and new nodes prefer Done when it would
-  succeed, the first move that brings the robot closer to the target on the graph, and Stay when the
-  target would be seen; as in the original (a pomdp_py POUCT built without an ``action_prior``)
-  this prior guides the rollouts only, the tree's nodes start at N = 0, Q = 0 (``tree_prior=True``
-  also seeds new nodes' preferred actions with ``n_init`` 10, ``v_init`` 100). Depth 20, 150
-  simulations, discount 0.95, exploration 100.
+  nearest reachable cell (20 samples, at least 1 m apart, the robot's cell always a place) by a
+  sampler reseeded at every resampling, so the same belief gives the same graph; each place is
+  linked to its nearest 3 (at most 5 links) by shortest paths on the known map. The graph is
+  resampled when the belief mass it covers drops below 0.5 (a place covers the cells whose nearest
+  reachable cell it is, as the original's; ``cover="view"``: the cells within its view). Actions
+  MoveTopo (cost: path length, arriving facing the target), Stay (cost 1; a MoveTopo to the same
+  place, so it too turns to face the target), Done (+100 when the target is in view, else -100).
+  Rollouts and new nodes prefer Done when it would succeed, the first move that brings the robot
+  closer to the target on the graph, and Stay when the target would be seen; as in the original (a
+  pomdp_py POUCT built without an ``action_prior``) this prior guides the rollouts only, the tree's
+  nodes start at N = 0, Q = 0 (``tree_prior=True`` also seeds new nodes' preferred actions with
+  ``n_init`` 10, ``v_init`` 100). Depth 20, 150 simulations, discount 0.95, exploration 100.
 - Execution: a subgoal (a place) is followed primitive by primitive, its path replanned after a
   collision; Stay hands each primitive to a local POUCT over the primitives with the same belief
   (only moves that change the pose are legal; rollouts by the original's local action prior: Done
@@ -37,8 +38,9 @@ Deviations, each because our setting differs (also in ``docs/baselines.md``):
   costs a step and counts as a detection for every method alike. COS-POMDP senses on arriving at a
   place (facing where its belief is densest: the original's MoveTopo arrives facing the target) and
   for a Done (the detector confirms or refutes it). Sensing also on the way at informative views
-  (``sense_share``) or at nearly every primitive (``sense_share=0``) was measured and found worse
-  (``docs/results.md``).
+  (``sense_share``) or at nearly every primitive (``sense_share=0``, the closest to the original's
+  detector) was measured: the latter succeeds more often for five times the detections
+  (``docs/baselines.md``, "Where it fails and why").
 - Replanning: the original rebuilds its tree after every primitive, and every primitive brings it
   an observation; here the tree is rebuilt after every primitive that brought one (a Sense) and when
   a subgoal ends, and a Stay's local search then lasts its horizon (20 primitives) at most. In
@@ -58,8 +60,6 @@ Deviations, each because our setting differs (also in ``docs/baselines.md``):
 - Sensor: the original's fan has no occlusion (in its belief update and its planners alike); here
   the camera's fan on the agent's map, occluded, in the belief update and in both planners.
 - Search region: the object cells the camera can see from somewhere reachable.
-- Coverage of the graph: the belief mass within camera range of some place (the original's node
-  "covers" only the cells mapped to its own cell, so it resampled at almost every step).
 - Components of the graph that the nearest-neighbour links leave apart are joined by their shortest
   link (in a many-room house the original's graph is often split between rooms).
 - The high level's observation is the target's alone (the original's planner also samples the
