@@ -12,17 +12,18 @@ As the original (``cospomdp_complete``):
   at least ``d`` away for a far one (:mod:`interpomdp.knowledge.correlations`: the few classes of the
   target's scene type).
 - High level: POUCT over a topological graph. Places are sampled from the belief mapped to the
-  nearest reachable cell (20 samples, at least 1 m apart, the robot's cell always a place) by a sampler
-  reseeded at every resampling, so the same belief gives the same graph; each place is linked to its
-  nearest 3 (at most 5 links) by shortest paths on the known map. The graph is resampled when the
-  belief mass it covers drops below 0.5. Actions MoveTopo (cost: path length, arriving facing the
-  target), Stay (cost 1; a MoveTopo to the same place, so it too turns to face the target), Done
-  (+100 when the target is in view, else -100). Rollouts and new nodes prefer Done when it would
-  succeed, the first move that brings the robot closer to the target on the graph, and Stay when the
-  target would be seen; as in the original (a pomdp_py POUCT built without an ``action_prior``)
-  this prior guides the rollouts only, the tree's nodes start at N = 0, Q = 0 (``tree_prior=True``
-  also seeds new nodes' preferred actions with ``n_init`` 10, ``v_init`` 100). Depth 20, 150
-  simulations, discount 0.95, exploration 100.
+  nearest reachable cell (20 samples, at least 1 m apart, the robot's cell always a place) by a
+  sampler reseeded at every resampling, so the same belief gives the same graph; each place is
+  linked to its nearest 3 (at most 5 links) by shortest paths on the known map. The graph is
+  resampled when the belief mass it covers drops below 0.5 (a place covers the cells whose nearest
+  reachable cell it is, as the original's; ``cover="view"``: the cells within its view). Actions
+  MoveTopo (cost: path length, arriving facing the target), Stay (cost 1; a MoveTopo to the same
+  place, so it too turns to face the target), Done (+100 when the target is in view, else -100).
+  Rollouts and new nodes prefer Done when it would succeed, the first move that brings the robot
+  closer to the target on the graph, and Stay when the target would be seen; as in the original (a
+  pomdp_py POUCT built without an ``action_prior``) this prior guides the rollouts only, the tree's
+  nodes start at N = 0, Q = 0 (``tree_prior=True`` also seeds new nodes' preferred actions with
+  ``n_init`` 10, ``v_init`` 100). Depth 20, 150 simulations, discount 0.95, exploration 100.
 - Execution: a subgoal (a place) is followed primitive by primitive, its path replanned after a
   collision; Stay hands each primitive to a local POUCT over the primitives with the same belief
   (only moves that change the pose are legal; rollouts by the original's local action prior: Done
@@ -37,8 +38,9 @@ Deviations, each because our setting differs (also in ``docs/baselines.md``):
   costs a step and counts as a detection for every method alike. COS-POMDP senses on arriving at a
   place (facing where its belief is densest: the original's MoveTopo arrives facing the target) and
   for a Done (the detector confirms or refutes it). Sensing also on the way at informative views
-  (``sense_share``) or at nearly every primitive (``sense_share=0``) was measured and found worse
-  (``docs/results.md``).
+  (``sense_share``) or at nearly every primitive (``sense_share=0``, the closest to the original's
+  detector) was measured: the latter succeeds more often for five times the detections
+  (``docs/baselines.md``, "Where it fails and why").
 - Replanning: the original rebuilds its tree after every primitive, and every primitive brings it
   an observation; here the tree is rebuilt after every primitive that brought one (a Sense) and when
   a subgoal ends, and a Stay's local search then lasts its horizon (20 primitives) at most. In
@@ -58,8 +60,6 @@ Deviations, each because our setting differs (also in ``docs/baselines.md``):
 - Sensor: the original's fan has no occlusion (in its belief update and its planners alike); here
   the camera's fan on the agent's map, occluded, in the belief update and in both planners.
 - Search region: the object cells the camera can see from somewhere reachable.
-- Coverage of the graph: the belief mass within camera range of some place (the original's node
-  "covers" only the cells mapped to its own cell, so it resampled at almost every step).
 - Components of the graph that the nearest-neighbour links leave apart are joined by their shortest
   link (in a many-room house the original's graph is often split between rooms).
 - The high level's observation is the target's alone (the original's planner also samples the
@@ -93,6 +93,7 @@ from scipy.sparse.csgraph import connected_components, shortest_path
 from interpomdp.agents.base import Agent, step, with_overrides
 from interpomdp.agents.visiting import Driver
 from interpomdp.belief.histogram import HistogramBelief
+from interpomdp.errors import ConfigError
 from interpomdp.knowledge.correlations import CLOSE_M, CorrelationModel, default_correlations
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.planning import POUCT, PlannerOptions, SearchHooks
@@ -134,6 +135,9 @@ class COSPOMDPOptions:
     place_sep_m: float = 1.0  # least distance between two places
     degree: tuple[int, int] = (3, 5)  # links per place: at least, at most
     cover_threshold: float = 0.5  # resample the graph when it covers less belief mass
+    # what a place covers: "nearest", the original's (the cells whose nearest reachable cell it is,
+    # so the graph follows the belief at almost every update), or "view" (the cells within its view)
+    cover: str = "nearest"
     steps_per_target: int | None = None  # None: the steps left shared evenly by the targets left
     # False: after a Sense, and when a subgoal ends; True: after every primitive, as the original
     # (whose every primitive brings an observation): measured worse (docs/baselines.md)
@@ -261,7 +265,7 @@ class TopoGraph:
     length: np.ndarray  # (M, M) path length between places, in cells
     fans: np.ndarray  # (M, 8, n_space) bool: what the camera sees from a place per heading
     around: np.ndarray  # (M, n_space) bool: within view of the place, any heading
-    covered: np.ndarray  # (n_space,) bool: within view of some place
+    covered: np.ndarray  # (n_space,) bool: covered by some place (``COSPOMDPOptions.cover``)
 
 
 def sample_places(mass: np.ndarray, nearest: np.ndarray, robot_cell: tuple[int, int],
@@ -531,6 +535,9 @@ class COSPOMDPAgent(Agent):
             overrides["degree"] = tuple(overrides["degree"])
         self.options = with_overrides(options or COSPOMDPOptions(), overrides, self.name)
         self.options.planner  # noqa: B018 - validates the planner settings now
+        if self.options.cover not in ("nearest", "view"):
+            raise ConfigError(f"cos-pomdp: cover must be 'nearest' or 'view', got "
+                              f"{self.options.cover!r}")
         self.correlations = correlations
         self._mission: _Mission | None = None
 
@@ -778,4 +785,8 @@ class COSPOMDPAgent(Agent):
                 idx = belief.index[self.fan.visible_cells(codes, int(r), int(c), h)]
                 fans[i, h, idx[idx >= 0]] = True
         around = fans.any(axis=1)
-        return TopoGraph(cells, neighbours, length, fans, around, around.any(axis=0))
+        if self.options.cover == "view":
+            covered = around.any(axis=0)
+        else:  # the original's: the cells mapped to a place (their nearest reachable cell)
+            covered = np.isin(nearest.reshape(-1)[belief.flat], flat)
+        return TopoGraph(cells, neighbours, length, fans, around, covered)
