@@ -257,6 +257,7 @@ def test_pomcp_root_particles_follow_the_real_history() -> None:
 def test_time_budget_stops_the_search_and_stats_report_it() -> None:
     options = PlannerOptions(num_sims=None, time_limit_s=0.05, max_depth=10, exploration=100)
     for planner in (POUCT(tiger(NOISE), options), TabularPOUCT(tiger(NOISE), options)):
+        planner.plan(HistogramBelief([0.5, 0.5]), np.random.default_rng(1))  # one-time set-up costs
         planner.plan(HistogramBelief([0.5, 0.5]), np.random.default_rng(0))
         stats = planner.last_stats
         assert 0.05 <= stats.elapsed_s < 0.5

@@ -186,10 +186,12 @@ def aggregate_figure(records: Sequence[dict], methods: Sequence[str], num_target
         rate, lo, hi = _wilson(sum(outcomes), len(outcomes))
         err = [[100 * max(rate - lo, 0.0)], [100 * max(hi - rate, 0.0)]]  # rounding: never < 0
         success.bar(j, 100 * rate, 0.7, yerr=err, capsize=3, color=colors(j))
-        success.text(j, 2, f"{100 * rate:.0f}%", ha="center", va="bottom", fontsize=7, weight="bold",
-                     color="white" if rate >= 0.1 else "black")  # inside its bar, where there is one
+        inside = rate >= 0.3  # upright inside its bar where it fits, else above the error bar
+        success.text(j, 3 if inside else 100 * hi + 2, f"{100 * rate:.0f}%", ha="center",
+                     va="bottom", rotation=90, fontsize=7, weight="bold",
+                     color="white" if inside else "black")
     success.set_title("Success rate (%)")
-    success.set_ylim(0, 105)
+    success.set_ylim(0, 115)
     success.set_xticks(range(len(methods)), [display_name(m) for m in methods], fontsize=7,
                        rotation=30, ha="right")
     success.grid(axis="y", alpha=0.3)
