@@ -330,6 +330,25 @@ def summarise(records: list[dict]) -> None:
     for cause in CAUSES:
         if causes[cause]:
             print(f"| {cause} | {causes[cause]} | {episodes[cause]} |")
+    print("\n| episode | target | cause | x uniform | primitives | misled / away / in (%) | mass here "
+          "| MoveTopo / Stay / Sense | unsensed in view |\n|---|---|---|---|---|---|---|---|---|")
+    for t in records:
+        split = split_of(t)
+        shares = " / ".join(f"{100 * v / max(sum(split.values()), 1):.0f}" for v in split.values())
+        print(f"| {_short(t['house'])} t{t['trial']} | {t['target']} | {t['cause'].split(':')[0]} "
+              f"| {t['prior_x']:.2f} / {t['max_x']:.2f} | {t['steps']} | {shares} "
+              f"| {t['here_mass']:.2f} | {t['moves']} ({t['move_len']:.0f}) / {t['stays']} / "
+              f"{t['senses']} | {t['passed_own']} ({t['passed_in_view']}) |")
+
+
+def _short(house: str) -> str:
+    """train_1, idx3, g10000: the house names of the docs' tables."""
+    if house.startswith("generated-"):
+        return "g" + house.removeprefix("generated-")
+    for part in ("train_1", "idx3", "idx4"):
+        if part in house:
+            return part
+    return house
 
 
 def _by_episode(records: list[dict]) -> dict:
