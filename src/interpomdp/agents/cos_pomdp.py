@@ -39,7 +39,7 @@ Deviations, each because our setting differs (also in ``docs/baselines.md``):
   place (facing where its belief is densest: the original's MoveTopo arrives facing the target) and
   for a Done (the detector confirms or refutes it). Sensing also on the way at informative views
   (``sense_share``) or at nearly every primitive (``sense_share=0``, the closest to the original's
-  detector) was measured: the latter succeeds more often for five times the detections
+  detector) was measured: the latter succeeds a little more often for eight times the detections
   (``docs/baselines.md``, "Where it fails and why").
 - Replanning: the original rebuilds its tree after every primitive, and every primitive brings it
   an observation; here the tree is rebuilt after every primitive that brought one (a Sense) and when
