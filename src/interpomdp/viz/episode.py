@@ -93,6 +93,7 @@ def _draw_frame(ax, outcome, upto: int, belief: Belief | None, vmax: float | Non
     last = poses[-1]
     ax.scatter(*pts[-1], marker=(3, 0, -90 + 45 * last.heading), s=110, color=PATH_COLOUR,
                edgecolor="k", zorder=ZORDER["overlay"] + 5)
+    labels: dict[tuple[int, int], tuple[float, float, list[str]]] = {}
     for index, pose, found in sim.senses:
         if index > upto:
             break
@@ -100,10 +101,13 @@ def _draw_frame(ax, outcome, upto: int, belief: Belief | None, vmax: float | Non
         if found:
             ax.scatter(x, z, marker="*", s=220, color=FOUND_COLOUR, edgecolor="k",
                        zorder=ZORDER["overlay"] + 3)
-            ax.annotate(", ".join(found), (x, z), xytext=(6, 6), textcoords="offset points",
-                        fontsize=8, weight="bold", zorder=ZORDER["overlay"] + 4)
+            # finds within half a metre share one label, so that their names do not overprint
+            labels.setdefault((round(2 * x), round(2 * z)), (x, z, []))[2].extend(found)
         else:
             ax.scatter(x, z, marker=".", s=18, color=SENSE_COLOUR, zorder=ZORDER["overlay"] + 2)
+    for x, z, names in labels.values():
+        ax.annotate(", ".join(names), (x, z), xytext=(6, 6), textcoords="offset points",
+                    fontsize=8, weight="bold", zorder=ZORDER["overlay"] + 4)
     return image
 
 
@@ -129,12 +133,16 @@ def _legend(house, method: str, belief: Belief | None) -> list[Artist]:
     return handles + legend_handles(house, show_objects=False, show_agent=False)
 
 
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" + ("" if n == 1 else "s")
+
+
 def _title(outcome, upto: int | None) -> str:
     r, sim = outcome.result, outcome.simulator
     head = f"{r['method']} on {r['house']} (seed {r['seed']})"
     if upto is None:
         return (f"{head}: {'success' if r['success'] else 'failure'}\n{r['total']['nav_steps']} "
-                f"navigation steps, {r['total']['collisions']} collisions, "
+                f"navigation steps, {_count(r['total']['collisions'], 'collision')}, "
                 f"{r['total']['detections']} detections (Senses)")
     steps, senses, found = _steps_at(sim, upto)
     total = r["total"]["nav_steps"] + r["total"]["detections"]
