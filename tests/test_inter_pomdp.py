@@ -309,11 +309,11 @@ def test_vantage_views_pick_a_pose_whose_fan_sees_the_location(grid):
     from_robot = m.nav_graph().cell_distances(np.array([here]))[0]
     mass = m.beliefs.refined().sum(0)
     codes = m.occ.visibility_codes()
-    candidates, reps = m.shortlist(mass, from_robot, codes, 8, by_belief=True)
+    candidates, reps = m.shortlist(mass, from_robot, 8, by_belief=True)
     assert candidates and all(loc in m.view_pose for loc in candidates)
     for loc, cell in zip(candidates, reps, strict=True):
         r, c = divmod(cell, cols)
         seen = m.fan.visible_cells(codes, r, c, m.heading_at(loc, cell))
         cells = m.sem.unseen_cells(loc)
         share = np.isin(cells[:, 0] * cols + cells[:, 1], seen).mean()
-        assert share > 0 and m.view_share(loc, cell, codes) == share
+        assert share > 0 and m.view_share(loc, cell) == share

@@ -59,17 +59,16 @@ def test_a_location_with_one_unseen_cell_is_still_offered(grid):
     here = robot.pose.row * robot.known.shape[1] + robot.pose.col
     graph = m.nav_graph()
     dist = graph.cell_distances(np.array([here]))[0]
-    codes = m.occ.visibility_codes()
     small = next(loc for loc in m.sem.locations
                  if loc.type != FLOOR and len(loc.cells) >= 3
-                 and m.viewpoint_mask(loc.index, codes).reshape(-1)[np.isfinite(dist)].any())
+                 and m.vantage.standing(loc.index).reshape(-1)[np.isfinite(dist)].any())
     m.sem.seen[small.cells[1:, 0], small.cells[1:, 1]] = True
     m.sem.unseen[small.index] = 1.0
     m.beliefs.prior[:, small.index] *= 1e6  # every target is almost surely on its last cell
     action, _ = agent._plan_high(m, list(range(len(m.targets))))
     kind, (where, vantage) = action
     assert (kind, where) == ("navigate", small.index)
-    assert m.viewpoint_mask(small.index, codes).reshape(-1)[vantage]  # it sees that cell
+    assert m.vantage.standing(small.index).reshape(-1)[vantage]  # it sees that cell
 
 
 def test_vantage_points_move_when_an_obstacle_turns_up_near_the_location(grid):

@@ -129,12 +129,16 @@ class VantagePoints:
             hit &= ~self.sem.seen.reshape(-1)[seen]
         return float(np.count_nonzero(hit)) / (left if left > 0 else self.sem.size[loc])
 
+    def standing(self, loc: int) -> np.ndarray:
+        """The viewpoints of ``loc`` free to stand on (no obstacle found there)."""
+        return self.views(loc)[0] & ~self.occ.blocked
+
     def _ranked(self, loc: int, from_robot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The reachable viewpoints of ``loc`` (flat), best all-round share per step first, and
         their shares."""
-        mask, share = self.views(loc)
-        vp = np.flatnonzero((mask & ~self.occ.blocked).reshape(-1))
+        vp = np.flatnonzero(self.standing(loc).reshape(-1))
         vp = vp[np.isfinite(from_robot[vp])]
+        share = self.views(loc)[1]
         flat_share = share.reshape(-1)[vp]
         order = np.argsort(-flat_share / (1.0 + from_robot[vp] / TRAVEL_SCALE), kind="stable")
         return vp[order], flat_share[order]
@@ -142,8 +146,7 @@ class VantagePoints:
     def nearest(self, loc: int, from_robot: np.ndarray) -> float:
         """Path length to the nearest reachable viewpoint of ``loc`` (inf when none): no look at it
         costs fewer steps."""
-        mask, _ = self.views(loc)
-        vp = np.flatnonzero((mask & ~self.occ.blocked).reshape(-1))
+        vp = np.flatnonzero(self.standing(loc).reshape(-1))
         return float(from_robot[vp].min()) if vp.size else float("inf")
 
     def poses(self, loc: int, from_robot: np.ndarray) -> list[Vantage]:

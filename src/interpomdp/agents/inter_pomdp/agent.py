@@ -245,10 +245,9 @@ class InterPOMDPAgent(Agent):
         graph = m.nav_graph()
         here = m.here
         from_robot = graph.cell_distances(np.array([here]))[0]
-        codes = m.occ.visibility_codes()
         # a location is open while any of it is unseen: b' already weighs what is left of it
         mass = refined[remaining].sum(0) * (m.sem.unseen >= 1)
-        candidates, reps = m.shortlist(mass, from_robot, codes, opts.candidates, opts.rooms,
+        candidates, reps = m.shortlist(mass, from_robot, opts.candidates, opts.rooms,
                                        opts.vantage_by_belief)
         if not candidates:
             # everything reachable has been looked at in vain: look again, the second time closer
@@ -261,11 +260,10 @@ class InterPOMDPAgent(Agent):
             return ("search", None), None
         costs = high_level_costs(
             graph, here, from_robot, candidates, reps,
-            view_masks=np.stack([m.viewpoint_mask(c, codes).reshape(-1) for c in candidates]),
-            view_share=np.array([m.view_share(c, r, codes) for c, r in zip(candidates, reps,
-                                                                          strict=True)]),
+            view_masks=np.stack([m.vantage.standing(c).reshape(-1) for c in candidates]),
+            view_share=np.array([m.view_share(c, r) for c, r in zip(candidates, reps, strict=True)]),
             refined=refined, searched_here=here in m.searched,
-            view_all_round=np.stack([m.viewpoints(c, codes)[1].reshape(-1) for c in candidates]),
+            view_all_round=np.stack([m.vantage.views(c)[1].reshape(-1) for c in candidates]),
             leaf_cost=opts.leaf_cost, search=opts.use_search)
         found_bits = sum(1 << i for i, t in enumerate(m.targets) if t in m.robot.found)
         if opts.tree == "beliefs":

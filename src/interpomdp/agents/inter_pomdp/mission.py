@@ -34,7 +34,6 @@ class Mission:
     searched: set[int] = field(default_factory=set)  # flat cells a Search was made from
     fan_views: int = FAN_VIEWS  # ``vantage_views``: viewpoints whose poses are checked with the fan
     vantage: VantagePoints = field(init=False)
-    fan: FanSensor = field(init=False)  # the camera, to predict what a Sense from a pose will see
     # per location, the vantage pose of the last shortlist
     view_pose: dict[int, Vantage] = field(default_factory=dict)
     graph: NavGraph | None = None
@@ -46,7 +45,11 @@ class Mission:
 
     def __post_init__(self) -> None:
         self.vantage = VantagePoints(self.sem, self.occ, self.fan_views)
-        self.fan = self.vantage.fan
+
+    @property
+    def fan(self) -> FanSensor:
+        """The camera, to predict what a Sense from a pose will see."""
+        return self.vantage.fan
 
     @property
     def here(self) -> int:
@@ -97,23 +100,13 @@ class Mission:
             self.risk_key = self.graph_key
         return self.risk
 
-    def viewpoints(self, loc: int, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(mask, share): where the unseen part of a location can be seen from, and what share of it
-        each cell sees (:class:`~interpomdp.maps.vantage.VantagePoints`, which reads the codes from
-        the occupancy map: ``codes`` are those)."""
-        return self.vantage.views(loc)
-
-    def viewpoint_mask(self, loc: int, codes: np.ndarray) -> np.ndarray:
-        """The free cells a location's unseen part can be seen from."""
-        return self.viewpoints(loc, codes)[0] & ~self.occ.blocked
-
-    def view_share(self, loc: int, cell: int, codes: np.ndarray) -> float:
+    def view_share(self, loc: int, cell: int) -> float:
         """The share of a location one look from its viewpoint ``cell`` takes in: that of its
         vantage pose (:class:`~interpomdp.maps.vantage.Vantage`) there, else the all-round share."""
         chosen = self.view_pose.get(loc)
         if chosen is not None and chosen.cell == cell:
             return chosen.share
-        return min(1.0, float(self.viewpoints(loc, codes)[1].reshape(-1)[cell]))
+        return min(1.0, float(self.vantage.views(loc)[1].reshape(-1)[cell]))
 
     def heading_at(self, loc: int, cell: int) -> int:
         """The heading to look at ``loc`` from its vantage ``cell``: its vantage pose's there, else
@@ -123,8 +116,8 @@ class Mission:
             return chosen.heading
         return facing(divmod(int(cell), self.robot.known.shape[1]), self.sem.unseen_cells(loc))
 
-    def shortlist(self, mass: np.ndarray, from_robot: np.ndarray, codes: np.ndarray,
-                  k: int, rooms: int | None = None, by_belief: bool = False
+    def shortlist(self, mass: np.ndarray, from_robot: np.ndarray, k: int,
+                  rooms: int | None = None, by_belief: bool = False
                   ) -> tuple[list[int], list[int]]:
         """The Navigate branching: half the ``k`` most likely locations under b', half the most likely
         per step of the way, each with its vantage point: the reachable viewpoint that sees the most of
@@ -142,10 +135,10 @@ class Mission:
         """
         if rooms is not None:
             focused = self._shortlist(mass * self.room_focus(mass, from_robot, rooms), from_robot,
-                                      codes, k, by_belief)
+                                      k, by_belief)
             if focused[0]:
                 return focused
-        return self._shortlist(mass, from_robot, codes, k, by_belief)
+        return self._shortlist(mass, from_robot, k, by_belief)
 
     def _best_view(self, loc: int, from_robot: np.ndarray, missing: list[int],
                    refined: np.ndarray) -> Vantage | None:
@@ -175,8 +168,8 @@ class Mission:
         best = np.argsort(-rate, kind="stable")[:rooms]
         return np.isin(room_of, best[rate[best] > 0]) | ~inside
 
-    def _shortlist(self, mass: np.ndarray, from_robot: np.ndarray, codes: np.ndarray,
-                   k: int, by_belief: bool = False) -> tuple[list[int], list[int]]:
+    def _shortlist(self, mass: np.ndarray, from_robot: np.ndarray, k: int,
+                   by_belief: bool = False) -> tuple[list[int], list[int]]:
         reach: dict[int, tuple[int, float]] = {}
         missing = self.missing()
         refined = self.beliefs.refined()[missing] if by_belief else None
