@@ -3,4 +3,4 @@
 ``COMMANDS`` lists the modules ``interpomdp.cli`` loads, in help order.
 """
 
-COMMANDS = ["house", "run", "replay", "relations", "bench"]
+COMMANDS = ["house", "run", "replay", "relations", "bench", "ros"]

@@ -14,6 +14,7 @@ from interpomdp.errors import ConfigError
 from interpomdp.eval.runner import RunConfig, run_episode
 from interpomdp.eval.trace import TraceRecorder
 from interpomdp.world.episode import EpisodeConfig
+from interpomdp.world.grid import HouseGrid
 from interpomdp.world.houses import load_grid
 
 
@@ -22,6 +23,17 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Run one search mission and print its per-target metrics. "
                                    "Without arguments: the embedded default house, 3 targets, "
                                    "inter-pomdp with commonsense relations.")
+    add_mission_options(p)
+    p.add_argument("--render", metavar="FILE", help="write FILE.png, FILE.gif or FILE.mp4")
+    p.add_argument("--trace", metavar="FILE.jsonl",
+                   help="write every step and the belief at each high-level decision to FILE.jsonl "
+                        "(play it with: interpomdp replay FILE.jsonl --html out.html)")
+    p.set_defaults(func=run)
+
+
+def add_mission_options(p: argparse.ArgumentParser) -> None:
+    """The options that name one mission (house, targets, method, relations, seed) and --json; shared
+    by ``run`` and the ``ros`` commands."""
     where = p.add_mutually_exclusive_group()
     where.add_argument("--house", metavar="PATH", help="a ProcTHOR house JSON file")
     where.add_argument("--generate", metavar="SEED", type=int, help="a generated house")
@@ -38,12 +50,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="checkpoint of the learned relation model (default: "
                         "$INTERPOMDP_RELATION_MODEL, else the one shipped with interpomdp)")
     p.add_argument("--seed", type=int, default=0, help="episode seed (clutter, targets, start)")
-    p.add_argument("--render", metavar="FILE", help="write FILE.png, FILE.gif or FILE.mp4")
-    p.add_argument("--trace", metavar="FILE.jsonl",
-                   help="write every step and the belief at each high-level decision to FILE.jsonl "
-                        "(play it with: interpomdp replay FILE.jsonl --html out.html)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
-    p.set_defaults(func=run)
 
 
 def check_args(args: argparse.Namespace) -> None:
@@ -66,12 +73,8 @@ def check_args(args: argparse.Namespace) -> None:
             raise ConfigError(f"--model {args.model}: no such checkpoint file")
 
 
-def run(args: argparse.Namespace) -> int:
-    check_args(args)
-    if args.model is not None:  # read by every learned relation model this process builds
-        from interpomdp.knowledge.learned import MODEL_ENV
-
-        os.environ[MODEL_ENV] = str(args.model)
+def mission(args: argparse.Namespace) -> tuple[HouseGrid, RunConfig]:
+    """The house and the run configuration the mission options name."""
     targets = tuple(t.strip() for t in args.targets.split(",") if t.strip()) if args.targets \
         else None
     if args.targets is not None and not targets:
@@ -80,7 +83,16 @@ def run(args: argparse.Namespace) -> int:
                             target_types=targets)
     options = {"relations": args.relations} if args.method in ("inter-pomdp", "one-step") else {}
     config = replace(RunConfig(), episode=episode, agent_options=options)
-    grid = load_grid(args.house, args.generate)
+    return load_grid(args.house, args.generate), config
+
+
+def run(args: argparse.Namespace) -> int:
+    check_args(args)
+    if args.model is not None:  # read by every learned relation model this process builds
+        from interpomdp.knowledge.learned import MODEL_ENV
+
+        os.environ[MODEL_ENV] = str(args.model)
+    grid, config = mission(args)
     # a picture draws the beliefs the trace records; without --trace it is kept in memory only
     trace = TraceRecorder(args.trace) if args.trace or args.render else None
     outcome = run_episode(grid, args.method, args.seed, config, trace=trace)
@@ -88,11 +100,20 @@ def run(args: argparse.Namespace) -> int:
         from interpomdp.viz.episode import render_episode
 
         render_episode(outcome, args.render, progress=True)
-    r = outcome.result
-    if args.json:
+    print_result(outcome.result, args.json)
+    if args.render and not args.json:
+        print(f"picture: {args.render}")
+    if args.trace and not args.json:
+        print(f"trace: {args.trace}")
+    return 0
+
+
+def print_result(r: dict, as_json: bool = False) -> None:
+    """One mission's record: a JSON line, or its per-target table."""
+    if as_json:
         json.dump(r, sys.stdout)
         sys.stdout.write("\n")
-        return 0
+        return
     print(f"{r['method']} on {r['house']} (seed {r['seed']}): "
           f"{'SUCCESS' if r['success'] else 'FAILURE'} ({r['end_reason']})")
     print(f"{'target':<16}{'found':>6}{'nav steps':>11}{'collisions':>12}{'detections':>12}")
@@ -103,8 +124,3 @@ def run(args: argparse.Namespace) -> int:
     print(f"{'total':<16}{'':>6}{tot['nav_steps']:>11}{tot['collisions']:>12}{tot['detections']:>12}")
     print(f"wall {r['wall_time_s']:.1f} s, planning {r['planning_time_s']:.1f} s, "
           f"{r['decisions']} decisions")
-    if args.render:
-        print(f"picture: {args.render}")
-    if args.trace:
-        print(f"trace: {args.trace}")
-    return 0

@@ -76,21 +76,25 @@ def run_episode(grid: HouseGrid, method: str, seed: int = 0, config: RunConfig =
             recorder.close()
         raise
     wall = time.perf_counter() - t0
-    m = sim.metrics.as_dict()
-    stats = agent.stats
-    result = {
+    result = episode_record(method, grid.name, seed, sim.metrics.as_dict(), wall, agent.stats)
+    if recorder is not None:
+        recorder.finish(result)
+    return EpisodeOutcome(result, sim, agent, recorder)
+
+
+def episode_record(method: str, house: str, seed: int, metrics: dict, wall_s: float, stats) -> dict:
+    """The JSON record of one mission (``interpomdp run --json``): the simulator's metrics
+    (:meth:`~interpomdp.sim.metrics.Metrics.as_dict`), the wall time and the agent's planning stats."""
+    return {
         "method": method,
-        "house": grid.name,
+        "house": house,
         "seed": seed,
-        "success": m["success"],
-        "end_reason": m["end_reason"],
-        "targets": m["targets"],
-        "total": m["total"],
-        "wall_time_s": round(wall, 4),
+        "success": metrics["success"],
+        "end_reason": metrics["end_reason"],
+        "targets": metrics["targets"],
+        "total": metrics["total"],
+        "wall_time_s": round(wall_s, 4),
         "planning_time_s": round(stats.planning_time_s, 4),
         "decisions": stats.decisions,
         "median_latency_s": {k: round(v, 5) for k, v in stats.median_latency().items()},
     }
-    if recorder is not None:
-        recorder.finish(result)
-    return EpisodeOutcome(result, sim, agent, recorder)

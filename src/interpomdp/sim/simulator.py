@@ -24,6 +24,7 @@ from interpomdp.robot import (
 )
 from interpomdp.sim.metrics import Metrics
 from interpomdp.world.episode import Episode
+from interpomdp.world.grid import HouseGrid
 from interpomdp.world.visibility import DEPTH_M, FOV_DEG, FanSensor
 
 
@@ -42,6 +43,18 @@ def sensor_config(fov_deg: float = FOV_DEG, depth_m: float = DEPTH_M) -> SimConf
     """A simulator configuration with a camera of ``fov_deg`` and ``depth_m``, targets found within
     the camera's depth."""
     return SimConfig(sensor=SensorSpec(fov_deg=fov_deg, depth_m=depth_m, found_m=depth_m))
+
+
+def known_map(grid: HouseGrid, targets: tuple[str, ...], config: SimConfig = SimConfig()) -> KnownMap:
+    """What a robot knows of ``grid``'s house before it moves: the static floor plan, the furniture
+    and the rooms, with its mission (``targets``) and its camera and step limit from ``config``."""
+    house = grid.house
+    room_index = {rid: i for i, rid in enumerate(grid.room_ids)}
+    furniture = tuple(
+        FurnitureInfo(i, f.id, f.type, room_index.get(f.room, -1), np.argwhere(grid.furniture == i))
+        for i, f in enumerate(house.furniture))
+    rooms = tuple(RoomInfo(i, r.id, r.type, r.polygon.copy()) for i, r in enumerate(house.rooms))
+    return KnownMap(grid.floor_plan(), furniture, rooms, tuple(targets), config.sensor, config.step_limit)
 
 
 class Simulator:
@@ -72,18 +85,7 @@ class Simulator:
         self._object_target = np.full(len(objects), -1)
         for k, instances in enumerate(episode.target_objects):
             self._object_target[list(instances)] = k
-        self.known = self._known_map()
-
-    def _known_map(self) -> KnownMap:
-        grid, house = self.episode.grid, self.episode.house
-        room_index = {rid: i for i, rid in enumerate(grid.room_ids)}
-        furniture = tuple(
-            FurnitureInfo(i, f.id, f.type, room_index.get(f.room, -1),
-                          np.argwhere(grid.furniture == i))
-            for i, f in enumerate(house.furniture))
-        rooms = tuple(RoomInfo(i, r.id, r.type, r.polygon.copy()) for i, r in enumerate(house.rooms))
-        return KnownMap(grid.floor_plan(), furniture, rooms, self.episode.targets,
-                        self.config.sensor, self.config.step_limit)
+        self.known = known_map(grid, episode.targets, config)
 
     # -- actions ----------------------------------------------------------------------------------
 
