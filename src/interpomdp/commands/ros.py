@@ -31,8 +31,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                                        "detector) and print its metrics when the mission ends.")
     for q in (agent, sim):
         add_mission_options(q)
-        q.add_argument("ros_args", nargs=argparse.REMAINDER, metavar="--ros-args ...",
-                       help="ROS 2 arguments, e.g. --ros-args -p deadline_s:=10.0 -r __ns:=/robot1")
+        q.epilog = ("ROS 2 arguments come last, after --ros-args: e.g. --ros-args -p deadline_s:=10.0 "
+                    "-r __ns:=/robot1 (parameters and topics: docs/ros.md)")
     sim.add_argument("--bag", metavar="DIR", type=Path,
                      help="record the mission as a rosbag2 folder DIR (MCAP), which "
                           "'interpomdp replay DIR' plays")
@@ -43,10 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _ros_args(args: argparse.Namespace) -> list[str]:
-    extra = list(args.ros_args or [])
-    if extra and extra[0] != "--ros-args":
-        raise ConfigError(f"unexpected argument {extra[0]!r}: ROS arguments follow --ros-args")
-    return ["interpomdp", *extra]
+    return ["interpomdp", *getattr(args, "ros_args", [])]
 
 
 def _prepare(args: argparse.Namespace):
@@ -125,11 +122,10 @@ def _refuse_second_agent(node, params: dict) -> None:
     from interpomdp.ros.robot import RobotRefused
 
     topic = node.resolve_topic_name(params["goal_topic"])
-    mine = node.get_fully_qualified_name()
-    infos = node.get_publishers_info_by_topic(topic)
-    names = {f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos}
-    others = sorted(names - {mine})
-    if others:
+    infos = node.get_publishers_info_by_topic(topic)  # this agent's own publisher among them
+    if len(infos) > 1:
+        other = next(i for i in infos if i.node_name)
+        others = [f"{other.node_namespace.rstrip('/')}/{other.node_name}"]
         raise RobotRefused(f"another agent ({others[0]}) already drives {topic}; run this one in its own "
                            "namespace (--ros-args -r __ns:=/NAME) or ROS_DOMAIN_ID")
 

@@ -63,7 +63,7 @@ class RosRobot:
         qos, latched = contract.reliable(), contract.reliable(1, latched=True)
         sub = node.create_subscription
         sub(OccupancyGrid, params["map_topic"], lambda m: setattr(self, "map_msg", m), latched)
-        sub(Odometry, params["odom_topic"], self._on_odom, latched)
+        sub(Odometry, params["odom_topic"], self._on_odom, qos)  # volatile: takes any base's
         sub(GoalStatus, params["status_topic"],
             lambda m: self._status.__setitem__(contract.stamp_ns(m.goal_info.stamp), m.status), qos)
         sub(PointStamped, params["bumper_topic"], self._on_bumper, qos)
@@ -114,6 +114,9 @@ class RosRobot:
         self._detections.append((stamp, entries))
         del self._detections[:-4]
 
+    def _topic(self, key: str) -> str:
+        return self.node.resolve_topic_name(self.p[key])
+
     def _warn_once(self, key: str, message: str) -> None:
         if key not in self._warned:
             self._warned.add(key)
@@ -153,10 +156,10 @@ class RosRobot:
 
     def wait_ready(self) -> None:
         """Wait for the map and the first odometry; check the map fits the house."""
-        self.spin_until(lambda: self.map_msg, f"map on {self.p['map_topic']}", self.p["startup_s"])
+        self.spin_until(lambda: self.map_msg, f"map on {self._topic('map_topic')}", self.p["startup_s"])
         self.check_map(self.map_msg)
         odom = self.spin_until(lambda: self._odom[-1] if self._odom else None,
-                               f"odometry on {self.p['odom_topic']}", self.p["startup_s"])
+                               f"odometry on {self._topic('odom_topic')}", self.p["startup_s"])
         self._set_pose(contract.grid_pose(self.geo, *odom[1:]))
 
     def check_map(self, m) -> None:
@@ -165,7 +168,7 @@ class RosRobot:
         ox, oy = info.origin.position.x, info.origin.position.y
         if (info.height, info.width) != (rows, cols) or abs(info.resolution - self.geo.cell) > 1e-6 or \
                 abs(ox - self.geo.origin[0]) > 1e-3 or abs(oy - self.geo.origin[1]) > 1e-3:
-            raise RobotRefused(f"map on {self.p['map_topic']} ({info.width}x{info.height} cells of "
+            raise RobotRefused(f"map on {self._topic('map_topic')} ({info.width}x{info.height} cells of "
                                f"{info.resolution:g} m at ({ox:g}, {oy:g})) does not fit the house "
                                f"{self.geo.shape[1]}x{self.geo.shape[0]} cells of {self.geo.cell:g} m at "
                                f"({self.geo.origin[0]:g}, {self.geo.origin[1]:g})")
@@ -220,16 +223,16 @@ class RosRobot:
         contract.set_pose(goal.pose, *contract.pose_xy_yaw(self.geo, target))
         self._goal.publish(goal)
         status = self.spin_until(lambda: self._status.pop(stamp, None),
-                                 f"answer to {name} on {self.p['status_topic']}")
+                                 f"answer to {name} on {self._topic('status_topic')}")
         if status not in (GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_ABORTED):
             self.stop()
             raise InterPOMDPError(f"the base refused {name} (goal status {status}); robot stopped")
         odom = self.spin_until(lambda: self._odom_since(stamp),
-                               f"odometry on {self.p['odom_topic']} after {name}")
+                               f"odometry on {self._topic('odom_topic')} after {name}")
         blocked = None
         if status == GoalStatus.STATUS_ABORTED:
             point = self.spin_until(lambda: self._bumper.pop(stamp, None),
-                                    f"blocking point on {self.p['bumper_topic']} after {name}")
+                                    f"blocking point on {self._topic('bumper_topic')} after {name}")
             blocked = self.geo.to_cell(*point)
         self.metrics.count(step=True, collision=blocked is not None)
         self._set_pose(contract.grid_pose(self.geo, *odom[1:]))
@@ -255,9 +258,9 @@ class RosRobot:
         self._sense.publish(request)
         scan = self.spin_until(lambda: next((s for s in self._scans
                                              if contract.stamp_ns(s.header.stamp) >= stamp), None),
-                               f"scan on {self.p['scan_topic']} after sense")
+                               f"scan on {self._topic('scan_topic')} after sense")
         entries = self.spin_until(lambda: next((e for t, e in self._detections if t >= stamp), None),
-                                  f"detections on {self.p['detections_topic']} after sense")
+                                  f"detections on {self._topic('detections_topic')} after sense")
         self._scans.clear()
         self._detections.clear()
         self.metrics.count(detection=True)
@@ -311,5 +314,5 @@ class RosRobot:
         try:  # a base that acknowledges the end of the mission; one that does not is fine
             self.spin_until(lambda: self._status.pop(stamp, None), "acknowledgement of declare", 1.0)
         except RobotTimeout:
-            log.info("no acknowledgement of declare on %s", self.p["status_topic"])
+            log.info("no acknowledgement of declare on %s", self._topic("status_topic"))
         return success

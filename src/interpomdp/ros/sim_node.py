@@ -64,7 +64,9 @@ class SimNode:
         node.create_subscription(Header, params["sense_topic"], self._on_sense, qos)
         node.create_subscription(Header, params["declare_topic"], self._on_declare, qos)
         self._publish(self._map, params["map_topic"], self._map_msg())
-        self._publish_odom(time.time_ns())
+        self._odom_stamp = time.time_ns()  # when the pose last changed: the stamp odometry carries
+        self._publish_odom(self._odom_stamp)
+        node.create_timer(0.1, lambda: self._publish_odom(self._odom_stamp, record=False))
 
     def _publish(self, publisher, topic: str, msg) -> None:
         publisher.publish(msg)
@@ -88,12 +90,15 @@ class SimNode:
         m.data = occupancy_data(grid).reshape(-1).tolist()
         return m
 
-    def _publish_odom(self, stamp: int) -> None:
+    def _publish_odom(self, stamp: int, record: bool = True) -> None:
         m = self.types["Odometry"]()
         contract.set_stamp(m.header.stamp, stamp)
         m.header.frame_id, m.child_frame_id = self.p["odom_frame"], self.p["base_frame"]
         contract.set_pose(m.pose.pose, *contract.pose_xy_yaw(self.geo, self.sim.pose))
-        self._publish(self._odom, self.p["odom_topic"], m)
+        if record:
+            self._publish(self._odom, self.p["odom_topic"], m)
+        else:
+            self._odom.publish(m)
 
     def _answer(self, stamp_msg, status: int) -> None:
         m = self.types["GoalStatus"]()
@@ -122,6 +127,7 @@ class SimNode:
             log.warning("goal %s is not one primitive away from %s; rejected", want, p)
             self._answer(goal.header.stamp, GoalStatus.STATUS_CANCELED)
             return
+        self._odom_stamp = stamp
         self._publish_odom(stamp)
         if result.collided:
             point = self.types["PointStamped"]()
