@@ -17,7 +17,8 @@ Houses: ``--houses PATH...`` (default: the default house and every house in
 ``../shared/procthor/houses/``) or ``--generate N [--rooms MIN-MAX]`` (the bench's generated houses,
 seeds 10000 on). ``--relations BACKEND`` picks the relation model (``procthor-tables`` is privileged:
 for analysis only). ``--clutter-model placed|uniform`` picks the episodes' clutter model.
-``--option KEY=VALUE`` (repeatable) sets an Inter-POMDP option for every run, the value read as JSON
+``--house-seed S`` starts the generated houses at seed S (default 10000).
+``--option KEY=VALUE`` (repeatable) sets an Inter-POMDP option for every Inter-POMDP and one-step run, the value read as JSON
 (``floor_tile=null``, ``find_reward=200``); ``high.KEY`` / ``low.KEY`` set a planner option of a level
 (``high.num_sims=1000``, ``high.max_depth=4``). Wall times are only comparable on a quiet machine.
 
@@ -38,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from interpomdp.agents.inter_pomdp.agent import InterPOMDPOptions
-from interpomdp.eval.bench import house_grid, house_refs, parse_rooms
+from interpomdp.eval.bench import GENERATED_PREFIX, GENERATED_SEED_BASE, house_grid, parse_rooms
 from interpomdp.eval.runner import RunConfig, run_episode
 from interpomdp.world.clutter import CLUTTER_MODELS
 from interpomdp.world.episode import EpisodeConfig
@@ -66,7 +67,11 @@ ABLATIONS = {
     "own-share-vantage": {"vantage_by_belief": False},  # the baselines' pick among fan-checked poses
     "passing-senses": {"passing_sense": 0.15},
     "every-search-sense": {"min_view_mass": 0.0},
+    "priced-looks": {"look_cost": 5.0},  # each Sense priced at 5 steps more in the belief tree
+    "arrival-only-where-worth": {"arrival_view_mass": 0.02},
 }
+# the methods the Inter-POMDP options apply to (the others run their own defaults)
+FAMILY = ("inter-pomdp", "one-step")
 METRICS = ("nav_steps", "collisions", "detections")
 
 
@@ -128,8 +133,8 @@ def summary(records: list[dict], baseline: list[dict] | None = None) -> dict:
                r["median_latency_s"].get(level, 0.0) for r in records), 5)
               for level in ("high", "low")}}
     if baseline is not None:
-        diff = [r["nav_steps"] - b["nav_steps"] for r, b in zip(records, baseline, strict=True)]
-        out["nav_steps_minus_first"] = mean_ci(diff)
+        for k in METRICS:
+            out[f"{k}_minus_first"] = mean_ci(r[k] - b[k] for r, b in zip(records, baseline, strict=True))
         out["nav_steps_vs_first"] = round(statistics.fmean(steps) / max(
             statistics.fmean(b["nav_steps"] for b in baseline), 1e-9) - 1.0, 4)
     return out
@@ -142,7 +147,10 @@ def main() -> int:
     ap.add_argument("--houses", nargs="*", default=None)
     ap.add_argument("--generate", type=int, default=None, metavar="N")
     ap.add_argument("--rooms", type=parse_rooms, default=None, metavar="MIN-MAX")
-    ap.add_argument("--methods", default="inter-pomdp,one-step")
+    ap.add_argument("--house-seed", type=int, default=GENERATED_SEED_BASE, metavar="SEED",
+                    help="the first generated house's seed (keep tuning and reporting houses apart)")
+    ap.add_argument("--methods", default="inter-pomdp,one-step",
+                    help="comma-separated; the --option values go to inter-pomdp and one-step only")
     ap.add_argument("--relations", default=None, metavar="BACKEND")
     ap.add_argument("--clutter-model", choices=CLUTTER_MODELS, default=EpisodeConfig.clutter_model)
     ap.add_argument("--ablations", default=",".join(ABLATIONS), metavar="NAME,...")
@@ -159,7 +167,9 @@ def main() -> int:
         raise SystemExit(f"--ablations: unknown {unknown}; known: {', '.join(ABLATIONS)}")
     episode = EpisodeConfig(clutter_model=args.clutter_model)
     if args.generate:
-        grids = [house_grid(ref) for ref in house_refs(generate=args.generate, rooms=args.rooms)]
+        suffix = "" if args.rooms is None else f":{args.rooms[0]}-{args.rooms[1]}"
+        grids = [house_grid(f"{GENERATED_PREFIX}{args.house_seed + i}{suffix}")
+                 for i in range(args.generate)]
     else:
         houses = args.houses if args.houses is not None else [None, *sorted(SHARED.glob("*.json"))]
         grids = [load_grid(h) for h in houses]
@@ -173,7 +183,9 @@ def main() -> int:
         for seed in range(args.first_seed, args.first_seed + args.seeds):
             oracle = None
             for label, method, ablation in runs:
-                config = RunConfig(episode=episode, agent_options={**options, **ablation})
+                own = ({**options, **ablation} if method in FAMILY
+                       else {"relations": args.relations} if args.relations else {})
+                config = RunConfig(episode=episode, agent_options=own)
                 ours = run_episode(grid, method, seed, config)
                 if oracle is None:
                     oracle = run_episode(grid, "oracle", seed, episode=ours.simulator.episode).result

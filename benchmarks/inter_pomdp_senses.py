@@ -8,9 +8,15 @@ simulator's ground truth, which the agent never sees).
 - per target, the rank of its true location under the refined belief b' at the first Sense (among
   the locations with something unseen, as the shortlist sees them) and the steps spent until it was
   found (since the previous find), so that the share of steps of the targets the prior ranks low
-  shows; and the looks whose predicted view held the target but did not find it.
+  shows; and the looks whose predicted view held the target but did not find it;
+- per high-level decision (``--decisions`` prints each): what was chosen, the place the Greedy rule
+  (:class:`~interpomdp.agents.greedy.GreedyAgent`'s: b' x the share its vantage look takes in, per
+  step of the way and the look) would have chosen from the same belief, the steps and Senses the
+  decision took and what its looks found; and summed over the decisions where the two agree and
+  where they differ.
 
-    python benchmarks/inter_pomdp_senses.py --generate 20 --seeds 2 [--option KEY=VALUE]
+    python benchmarks/inter_pomdp_senses.py --generate 20 --seeds 2 [--house-seed S] [--decisions]
+        [--option KEY=VALUE]
 """
 
 from __future__ import annotations
@@ -19,12 +25,14 @@ import argparse
 import itertools
 import sys
 from collections import Counter
+from types import SimpleNamespace
 
 import numpy as np
 
 from inter_pomdp import emit, parse_options  # the benchmark beside this one
+from interpomdp.agents.greedy import GreedyAgent
 from interpomdp.agents.inter_pomdp.agent import InterPOMDPAgent
-from interpomdp.eval.bench import house_grid, house_refs
+from interpomdp.eval.bench import GENERATED_PREFIX, GENERATED_SEED_BASE, house_grid
 from interpomdp.eval.runner import RunConfig, run_episode
 from interpomdp.sim import simulator
 from interpomdp.world.houses import load_grid
@@ -72,26 +80,77 @@ def record_senses(episode_log: list[dict]) -> None:
     InterPOMDPAgent._sense = sense
 
 
+def record_decisions(decisions: list[dict], senses: list[dict]) -> None:
+    """Wrap the agent's high-level decision so that each one is recorded with the Greedy rule's
+    choice from the same belief; the Senses recorded since (``senses``) are its looks."""
+    original = InterPOMDPAgent._plan_high
+
+    def plan_high(self, m, remaining):
+        if decisions:  # the previous decision ends here
+            close(decisions[-1], m, senses)
+        refined = m.beliefs.refined()
+        open_ = np.flatnonzero((m.sem.unseen >= 1) & (refined[remaining].sum(0) > 0))
+        here = m.nav_graph().cell_distances(np.array([m.here]))[0]
+        rule = SimpleNamespace(belief=lambda: refined[remaining], from_robot=lambda: here,
+                               vantage=m.vantage, _pick=None)
+        greedy = GreedyAgent.choose(rule, open_)
+        (kind, arg), costs = original(self, m, remaining)
+        chosen = int(arg[0]) if kind == "navigate" else None
+        decisions.append({"kind": kind, "chosen": chosen, "greedy": greedy,
+                          "agree": kind == "navigate" and chosen == greedy,
+                          "chosen_mass": None if chosen is None else round(float(
+                              refined[remaining, chosen].sum()), 4),
+                          "greedy_mass": None if greedy is None else round(float(
+                              refined[remaining, greedy].sum()), 4),
+                          "start_left": m.robot.steps_left, "first_sense": len(senses)})
+        return (kind, arg), costs
+
+    InterPOMDPAgent._plan_high = plan_high
+
+
+def close(decision: dict, m, senses: list[dict]) -> None:
+    """A decision's budget steps (primitives and Senses), and its looks: by why, what they found."""
+    mine = senses[decision["first_sense"]:]
+    decision["steps"] = decision.pop("start_left") - m.robot.steps_left
+    decision["senses"] = dict(Counter(s["why"] for s in mine))
+    decision["found"] = sum(len(s["found"]) for s in mine)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=2)
     ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--houses", nargs="*", default=None)
     ap.add_argument("--generate", type=int, default=None, metavar="N")
+    ap.add_argument("--house-seed", type=int, default=GENERATED_SEED_BASE, metavar="SEED")
+    ap.add_argument("--decisions", action="store_true", help="print every high-level decision")
     ap.add_argument("--option", action="append", default=[], metavar="KEY=VALUE")
     args = ap.parse_args()
     options = parse_options(args.option)
-    refs = house_refs(generate=args.generate) if args.generate else None
-    grids = [house_grid(r) for r in refs] if refs else [load_grid(h) for h in args.houses or []]
+    if args.generate:
+        grids = [house_grid(f"{GENERATED_PREFIX}{args.house_seed + i}") for i in range(args.generate)]
+    else:
+        grids = [load_grid(h) for h in args.houses or []]
     log: list[dict] = []
+    decisions: list[dict] = []
+    all_decisions: list[dict] = []
     record_senses(log)
+    record_decisions(decisions, log)
     episodes = []
     for grid in grids:
         for seed in range(args.first_seed, args.first_seed + args.seeds):
             log.clear()
-            r = run_episode(grid, "inter-pomdp", seed, RunConfig(agent_options=options)).result
+            decisions.clear()
+            ran = run_episode(grid, "inter-pomdp", seed, RunConfig(agent_options=options))
+            if decisions:
+                close(decisions[-1], ran.agent._mission, log)
+            r = ran.result
             episodes.append({"steps": r["total"]["nav_steps"], "senses": list(log)})
             emit({"house": grid.name, "seed": seed, **r["total"], "success": r["success"]})
+            for d in decisions:
+                if args.decisions:
+                    emit({"house": grid.name, "seed": seed, **d})
+            all_decisions.extend(decisions)
     n = len(episodes)
     senses = [s for e in episodes for s in e["senses"]]
     for why in sorted({s["why"] for s in senses}):
@@ -130,6 +189,17 @@ def main() -> int:
               "share_of_steps": round(float(steps[sel].sum() / max(steps.sum(), 1)), 3)})
     emit({"looks_whose_predicted_view_held_a_missing_target_not_found": missed[True],
           "episodes": n})
+    for agree in (True, False):
+        mine = [d for d in all_decisions if d["agree"] == agree]
+        whys = Counter()
+        for d in mine:
+            whys.update(d["senses"])
+        emit({"decisions_where_greedy_rule": "agrees" if agree else "differs",
+              "per_mission": round(len(mine) / n, 2),
+              "kinds": dict(Counter(d["kind"] for d in mine)),
+              "steps_per_mission": round(sum(d["steps"] for d in mine) / n, 1),
+              "senses_per_mission": {w: round(c / n, 2) for w, c in sorted(whys.items())},
+              "finds_per_mission": round(sum(d["found"] for d in mine) / n, 2)})
     return 0
 
 

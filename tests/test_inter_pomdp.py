@@ -317,3 +317,40 @@ def test_vantage_views_pick_a_pose_whose_fan_sees_the_location(grid):
         cells = m.sem.unseen_cells(loc)
         share = np.isin(cells[:, 0] * cols + cells[:, 1], seen).mean()
         assert share > 0 and m.view_share(loc, cell) == share
+
+
+def test_a_priced_look_makes_the_belief_tree_prefer_fewer_surer_looks():
+    import numpy as np
+
+    from interpomdp.agents.inter_pomdp.high_level import BeliefModel
+
+    free = _cluster_and_far_place("time")
+    priced = BeliefModel(free.c, [0], objective="time", look_cost=30.0)
+    _, _, reward, _ = priced.step(priced.root(), 3, None)
+    assert np.isclose(reward, -(32.0 + 30.0))  # the travel, the turn, the Sense and its price
+    best = [max(v, key=v.__getitem__) for v in (m.route_values(2, 8, 1.0) for m in (free, priced))]
+    assert best[0] in (0, 1, 2) and best[1] == 3  # three looks at the cluster no longer pay
+
+
+def test_the_arrival_look_only_where_its_view_is_worth_it(grid):
+    import numpy as np
+
+    from interpomdp.agents.inter_pomdp import InterPOMDPAgent
+    from interpomdp.errors import ConfigError
+    from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
+    from interpomdp.world.episode import episode_for
+
+    robot = robot_for(Simulator(episode_for(grid, 0), SimConfig(), np.random.default_rng(0)))
+    m = InterPOMDPAgent()._start(robot, np.random.default_rng(0))
+    worth = m.view_mass(robot.pose, m.missing())
+    assert worth > 0
+    assert InterPOMDPAgent()._worth_looking(m)  # by default every arrival looks
+    assert InterPOMDPAgent(arrival_view_mass=worth / 2)._worth_looking(m)
+    assert not InterPOMDPAgent(arrival_view_mass=worth * 2)._worth_looking(m)
+    m.sensed_at = robot.pose
+    assert not InterPOMDPAgent()._worth_looking(m)  # never twice from one pose
+    run = run_episode(grid, "inter-pomdp", seed=1,
+                      config=RunConfig(agent_options={"arrival_view_mass": 0.02, "look_cost": 5.0}))
+    assert run.result["success"]
+    with pytest.raises(ConfigError, match="look_cost"):
+        InterPOMDPAgent(tree="states", objective="finds", look_cost=5.0)

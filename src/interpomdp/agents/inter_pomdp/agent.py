@@ -71,6 +71,12 @@ class InterPOMDPOptions:
     # a Search's quarter-turn Sense only where its view is expected to detect at least this many
     # missing targets (0: every quarter turn)
     min_view_mass: float = 0.02
+    # the belief tree prices each Sense at this many steps more than its turn (a detection is a
+    # metric of its own): a look must be worth its detection
+    look_cost: float = 0.0
+    # the Sense on arrival only where its view is still expected to detect at least this many
+    # missing targets (the Senses on the way may have taken in the place already); None: always
+    arrival_view_mass: float | None = None
     # a location's vantage pose is checked with the camera's fan on its this many best viewpoints
     # (maps.vantage, the rule every method shares; 0: the best viewpoint by its all-round share)
     vantage_views: int = FAN_VIEWS
@@ -118,6 +124,9 @@ class InterPOMDPAgent(Agent):
             raise ConfigError("inter-pomdp option use_q_init=false is a switch of the states tree: "
                               "the belief tree searches its routes exactly and has no Q values to "
                               "initialise; add tree=states (and objective=finds for the paper's)")
+        if self.options.tree == "states" and self.options.look_cost:
+            raise ConfigError("inter-pomdp option look_cost is the belief tree's: the states tree "
+                              "prices a Sense by its own rewards; drop look_cost or use tree=beliefs")
         self.relation_model = make_relation_model(self.options.relations)
         self._mission: Mission | None = None
         # per Navigate of the last mission: (location, cost the high level planned with, primitives)
@@ -268,7 +277,7 @@ class InterPOMDPAgent(Agent):
         found_bits = sum(1 << i for i, t in enumerate(m.targets) if t in m.robot.found)
         if opts.tree == "beliefs":
             model = BeliefModel(costs, remaining, find_reward=opts.find_reward,
-                                objective=opts.objective)
+                                objective=opts.objective, look_cost=opts.look_cost)
             root = BeliefRoot(model)
         else:
             model = HighLevelModel(costs, len(m.targets), found_bits,
@@ -321,19 +330,30 @@ class InterPOMDPAgent(Agent):
         else:
             loc, vantage = loc
             start = m.moves
+            unseen_before = m.sem.unseen[loc]
             outcome = self._navigate(m, loc, vantage)
             planned = float(costs.cost[-1, list(costs.candidates).index(loc)])
             self.navigations.append((loc, planned, m.moves - start))
             if outcome == REACHED and not robot.done:
                 unseen = m.sem.unseen[loc]
-                if m.sensed_at != robot.pose:  # a look from where it last looked shows nothing new
+                if self._worth_looking(m):
                     self._observe(m, self._sense(m, "arrival"))
+                elif m.sem.unseen[loc] < unseen_before:  # the looks on the way took it in
+                    return
                 if m.sem.unseen[loc] == unseen:  # clutter hides what is left of it from there
                     m.beliefs.penalise(loc)
             elif outcome == FAILED:
                 # no way to see it from here and now: stop proposing it until the map changes
                 m.beliefs.penalise(loc)
                 m.vantage.forget(loc)
+
+    def _worth_looking(self, m: Mission) -> bool:
+        """Whether to Sense on arrival: never again from where the robot last looked (it would show
+        nothing new); with ``arrival_view_mass``, only where the view is still worth a detection."""
+        if m.sensed_at == m.robot.pose:
+            return False
+        least = self.options.arrival_view_mass
+        return least is None or m.view_mass(m.robot.pose, m.missing()) >= least
 
     def _search(self, m: Mission) -> None:
         """Three more quarter turns, a Sense after each whose view is worth it (``min_view_mass``);

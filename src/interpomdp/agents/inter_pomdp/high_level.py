@@ -299,7 +299,7 @@ class BeliefModel:
     observation = 0
 
     def __init__(self, costs: HighLevelCosts, remaining: list[int], find_reward: float = 100.0,
-                 objective: str = "time", p_search: float = 0.6):
+                 objective: str = "time", p_search: float = 0.6, look_cost: float = 0.0):
         if objective not in OBJECTIVES:
             raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
         self.c = costs
@@ -311,8 +311,10 @@ class BeliefModel:
         self.p_sense = np.asarray(costs.p_sense, float)
         self.search_p = costs.p_search if costs.p_search is not None else p_search * costs.near
         self.leaf = np.asarray(costs.leaf_cost, float)[self.remaining] if self.time else None
-        # the price of each Navigate: its travel and the Sense on arrival
-        self.travel = costs.cost[:, : self.k] - REWARD_ACTION * 2.0
+        # the price of each Navigate: its travel and the Sense on arrival, each Sense priced at
+        # ``look_cost`` steps more (a detection is a metric of its own); a Search senses three times
+        self.travel = costs.cost[:, : self.k] - REWARD_ACTION * 2.0 + look_cost
+        self.search_price = costs.search_cost + 3.0 * look_cost
 
     def root(self) -> BeliefState:
         mass = np.asarray(self.c.mass, float)[self.remaining]
@@ -342,7 +344,7 @@ class BeliefModel:
         if action == self.declare:
             return state, 0, self.leaf_value(state, 0, None), True
         if action == self.search:
-            nxt, reward = self._look(state, self.search_p[state.node], self.c.search_cost,
+            nxt, reward = self._look(state, self.search_p[state.node], self.search_price,
                                      state.node, state.visited, state.searched | 1 << state.node)
         else:
             p = np.zeros(self.k)
@@ -361,7 +363,7 @@ class BeliefModel:
         worth = self.leaf if self.time else np.full(len(self.remaining), self.find_reward)
         held = worth @ state.left  # (K,) what finding the remaining targets at each place is worth
         gain = np.append(self.p_sense * held, [0.0, self.search_p[state.node] @ held, 0.0])
-        price = np.append(self.travel[state.node], [0.0, self.c.search_cost, 0.0])
+        price = np.append(self.travel[state.node], [0.0, self.search_price, 0.0])
         return gain[actions], price[actions]
 
     def q_init(self, state: BeliefState, depth, actions, context):
