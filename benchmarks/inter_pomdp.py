@@ -69,6 +69,11 @@ ABLATIONS = {
     "every-search-sense": {"min_view_mass": 0.0},
     "priced-looks": {"look_cost": 5.0},  # each Sense priced at 5 steps more in the belief tree
     "arrival-only-where-worth": {"arrival_view_mass": 0.02},
+    "no-start-sense": {"start_sense": False},
+    "fewer-looks": {"look_cost": 5.0, "arrival_view_mass": 0.02},
+    "dearer-low-senses": {"low_sense_cost": 5.0},
+    # fewer looks all round: the low level's dearer, none at the start, none on arrival not worth it
+    "lean-looks": {"low_sense_cost": 5.0, "start_sense": False, "arrival_view_mass": 0.02},
 }
 # the methods the Inter-POMDP options apply to (the others run their own defaults)
 FAMILY = ("inter-pomdp", "one-step")

@@ -332,7 +332,7 @@ def test_a_priced_look_makes_the_belief_tree_prefer_fewer_surer_looks():
     assert best[0] in (0, 1, 2) and best[1] == 3  # three looks at the cluster no longer pay
 
 
-def test_the_arrival_look_only_where_its_view_is_worth_it(grid):
+def test_the_arrival_look_only_where_its_view_is_worth_it_and_no_start_look(grid):
     import numpy as np
 
     from interpomdp.agents.inter_pomdp import InterPOMDPAgent
@@ -350,7 +350,8 @@ def test_the_arrival_look_only_where_its_view_is_worth_it(grid):
     m.sensed_at = robot.pose
     assert not InterPOMDPAgent()._worth_looking(m)  # never twice from one pose
     run = run_episode(grid, "inter-pomdp", seed=1,
-                      config=RunConfig(agent_options={"arrival_view_mass": 0.02, "look_cost": 5.0}))
-    assert run.result["success"]
+                      config=RunConfig(agent_options={"arrival_view_mass": 0.02, "look_cost": 5.0,
+                                                      "start_sense": False}))
+    assert run.result["success"] and "start" not in run.agent.senses
     with pytest.raises(ConfigError, match="look_cost"):
         InterPOMDPAgent(tree="states", objective="finds", look_cost=5.0)

@@ -74,6 +74,9 @@ class InterPOMDPOptions:
     # the belief tree prices each Sense at this many steps more than its turn (a detection is a
     # metric of its own): a look must be worth its detection
     look_cost: float = 0.0
+    # the paper's initial observation z_0, a Sense before the first decision (False: none; the
+    # first Navigate's look is the first)
+    start_sense: bool = True
     # the Sense on arrival only where its view is still expected to detect at least this many
     # missing targets (the Senses on the way may have taken in the place already); None: always
     arrival_view_mass: float | None = None
@@ -153,7 +156,8 @@ class InterPOMDPAgent(Agent):
         m = self._mission = self._start(robot, rng)
         self.navigations = []
         self.senses = Counter()
-        self._observe(m, self._sense(m, "start"))
+        if self.options.start_sense:
+            self._observe(m, self._sense(m, "start"))
         while not robot.done:
             remaining = m.missing()
             if not remaining:
