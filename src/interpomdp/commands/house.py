@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from interpomdp.errors import ConfigError, HouseError, did_you_mean
+from interpomdp.world.compare import MAX_SPLITS
 from interpomdp.world.episode import observable_objects
 from interpomdp.world.grid import CELL_M, HouseGrid
 from interpomdp.world.house import House
@@ -60,9 +61,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "compare", help="compare generated houses with a folder of real ones",
         description="Generate houses and compare them with the real house JSON files of a folder: "
                     "rooms, furniture and small objects per house and per room type, object-type "
-                    "coverage, the total-variation distance of the type distributions (with the "
-                    "distance between halves of the real houses for scale) and the receptacles "
-                    "that hold each object type.")
+                    "coverage, the total-variation distance of the type distributions, room areas "
+                    "per room type, house areas per room count, the distance of P(receptacle | "
+                    "object type) and the receptacles that hold each object type; each figure "
+                    "beside the same figure between halves of the real houses, for scale.")
     compare.add_argument("--generate", type=int, required=True, metavar="N",
                          help="how many houses to generate (seeds FIRST_SEED .. FIRST_SEED+N-1)")
     compare.add_argument("--houses", type=Path, required=True, metavar="DIR",
@@ -72,6 +74,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                          help="real: generated house i has as many rooms as real house i mod M, "
                               "so like is compared with like; default: the generator's own room "
                               "counts (8-12)")
+    compare.add_argument("--splits", type=int, default=MAX_SPLITS, metavar="N",
+                         help="split-half figures over every split of the real houses into halves, "
+                              "or N of them drawn at random (seeded) when there are more "
+                              f"(default {MAX_SPLITS})")
     compare.add_argument("--json", action="store_true", help="print one JSON object")
     compare.set_defaults(func=compare_command)
 
@@ -264,6 +270,8 @@ def compare_command(args: argparse.Namespace) -> int:
                           f"{args.rooms!r}{did_you_mean(args.rooms, ROOM_MODES)}")
     if args.first_seed < 0:
         raise ConfigError(f"--first-seed must be non-negative, got {args.first_seed}")
+    if args.splits < 1:
+        raise ConfigError(f"--splits must be at least 1, got {args.splits}")
     if not args.houses.is_dir():
         raise ConfigError(f"--houses {args.houses}: not a folder")
     paths = sorted(args.houses.glob("*.json"))
@@ -279,9 +287,10 @@ def compare_command(args: argparse.Namespace) -> int:
             n = len(real[i % len(real)].rooms)
             config = GeneratorConfig(min_rooms=n, max_rooms=n)
         generated.append(generated_house(args.first_seed + i, config))
-    result = compare(real, generated)
+    result = compare(real, generated, max_splits=args.splits)
     result["settings"] = {"houses": str(args.houses), "generate": args.generate,
-                          "first_seed": args.first_seed, "rooms": args.rooms}
+                          "first_seed": args.first_seed, "rooms": args.rooms,
+                          "splits": args.splits}
     if args.json:
         print(json.dumps(result, indent=2))
     else:
@@ -313,7 +322,31 @@ def _compare_lines(c: dict) -> Iterator[str]:
     yield (f"type distribution TV distance: {c['type_tv_distance']:.3f} (generated vs real); "
            f"{c['generated_to_real_half_tv']:.3f} generated vs half the real houses; "
            f"real half vs half {h['mean']:.3f} (range {h['min']:.3f}-{h['max']:.3f} over "
-           f"{h['splits']} splits)")
+           f"{_splits(h)})")
+    p = c["real_split_half_placement_tv"]
+    yield (f"placement TV distance, P(receptacle | object type) weighted by real counts: "
+           f"{c['placement_tv_distance']:.3f} (generated vs real); real half vs half "
+           f"{p['mean']:.3f} (range {p['min']:.3f}-{p['max']:.3f})")
+    yield ""
+    yield (f"{'room area, m²':<16}{'real mean':>10}{'quartiles':>18}{'generated':>11}"
+           f"{'quartiles':>18}{'ratio':>7}{'real halves':>13}")
+    for t, entry in c["room_area"].items():
+        ra, ga = entry["real"], entry["generated"]
+        if ra is None or ga is None:
+            continue
+        half = entry["real_split_half_rel_diff"]
+        yield (f"  {t:<14}{ra['mean']:>10.1f}{_quartiles(ra):>18}{ga['mean']:>11.1f}"
+               f"{_quartiles(ga):>18}{entry['ratio']:>7.2f}"
+               f"{'±' + format(half * 100, '.0f') + ' %' if half is not None else '-':>13}")
+    a = c["house_area"]
+    yield (f"  {'whole house':<14}{a['real']['mean']:>10.1f}{_quartiles(a['real']):>18}"
+           f"{a['generated']['mean']:>11.1f}{_quartiles(a['generated']):>18}{a['ratio']:>7.2f}"
+           f"{'±' + format(a['real_split_half_rel_diff'] * 100, '.0f') + ' %':>13}")
+    for k, entry in a["by_rooms"].items():
+        ga = entry["generated"]
+        gen = f"{ga['mean']:>11.1f}{_quartiles(ga):>18}{entry['ratio']:>7.2f}" if ga else ""
+        yield (f"  {f'{k}-room house':<14}{entry['real']['mean']:>10.1f}"
+               f"{_quartiles(entry['real']):>18}{gen}  ({entry['real']['n']} real)")
     yield ""
     yield "receptacles holding each object type (share of instances, real | generated):"
     total = r["type_counts"]
@@ -325,3 +358,12 @@ def _compare_lines(c: dict) -> Iterator[str]:
             return ", ".join(f"{k} {v / n:.2f}" for k, v in list(counts.items())[:3]) or "-"
 
         yield f"  {t:<16}{shares(entry['real'])}  |  {shares(entry['generated'])}"
+
+
+def _splits(h: dict) -> str:
+    return (f"{h['splits']} of {h['of']} splits, drawn at random" if h["sampled"]
+            else f"{h['splits']} splits")
+
+
+def _quartiles(s: dict) -> str:
+    return f"{s['q25']:.1f}-{s['median']:.1f}-{s['q75']:.1f}"

@@ -19,7 +19,6 @@ REQUIRED = {"Kitchen": ("Fridge", "CounterTop"), "LivingRoom": ("Sofa",), "Bedro
             "Bathroom": ("Toilet", "Sink")}
 COMPANION_ONLY = ("Chair",)  # chairs come with dining tables and desks (and as clutter)
 NOT_FURNITURE = ("Television", "Cart")
-FREQUENCY_P = {1: 0.35, 2: 0.7}  # annotation frequency -> probability of an optional piece
 EXTRA_CLUTTER = {"HousePlant": 1, "Chair": 1}  # on ProcTHOR floors though not flagged onFloor
 
 # ProcTHOR's small-object sampler (allenai/procthor, generation/small_objects.py), as values: each
@@ -37,13 +36,17 @@ class Catalogue:
     assets: AssetDatabase
     by_type: dict[str, list[Asset]]
     doorways: list[Asset]
-    furniture: dict[str, list[tuple[str, float]]]  # room type -> [(furniture type, probability)]
+    furniture: dict[str, list[tuple[str, int]]]  # room type -> [(furniture type, frequency 1-2)]
     clutter: dict[str, tuple[list[str], np.ndarray]]  # room type -> (types, probabilities)
     receptacles: dict[str, dict[str, float]]  # receptacle type -> {object type: p}
     # (room type, receptacle type) -> (object types the room allows, their p, their keep threshold)
     spawn: dict[tuple[str, str], tuple[list[str], np.ndarray, np.ndarray]]
     small: dict[str, list[Asset]]  # object type -> the assets that may stand on a receptacle
     multiple: frozenset[str]  # object types a room may hold more than one of
+
+    def allowed_in(self, obj_type: str, room_type: str) -> bool:
+        """Whether the annotations put ``obj_type`` in rooms of ``room_type`` at all."""
+        return (self.assets.placement[ANNOTATION_KEY[room_type]].get(obj_type) or 0) > 0
 
     @lru_cache(maxsize=256)  # noqa: B019 (a catalogue lives as long as its asset database)
     def fitting(self, obj_type: str, small: bool = False) -> list[Asset]:
@@ -68,7 +71,7 @@ def catalogue(assets: AssetDatabase) -> Catalogue:
                      and t not in COMPANION_ONLY + NOT_FURNITURE + REQUIRED[room]]
         # big pieces first, so they find a wall before the small ones take it
         kinematic.sort(key=lambda t: -np.median([a.size[0] * a.size[2] for a in by_type[t]]))
-        furniture[room] = [(t, FREQUENCY_P[int(freq[t])]) for t in kinematic]
+        furniture[room] = [(t, int(freq[t])) for t in kinematic]
         loose = {t: float(freq[t]) for t in on_floor if not placement["isKinematic"].get(t)}
         if room != "Bathroom":
             loose.update({t: w for t, w in EXTRA_CLUTTER.items() if t not in loose})

@@ -12,8 +12,19 @@ from interpomdp.errors import HouseError
 from interpomdp.world.generator.config import UNIT, GeneratorConfig
 
 PUBLIC = ("Kitchen", "LivingRoom")
-ROOM_AREA = {"Kitchen": (9.0, 16.0), "LivingRoom": (14.0, 24.0), "Bedroom": (9.0, 15.0),
-             "Bathroom": (3.5, 6.0)}  # m², uniform
+# House and room sizes as ProcTHOR draws them (allenai/procthor, generation/interior_boundaries.py,
+# room_specs.py, utils/types.py SamplingVars): a grid of cells about 3 sqrt(n) on each side (ProcTHOR's
+# one spec with explicit dimensions, 8 rooms, is 13-16 x 5-8 cells), a few corner cuts, each cell
+# 1.6-2.2 m square; the area is shared by ratios in a public block (kitchen 3, the first living
+# room 3, others 2) and a private one (bedroom 2, bathroom 1), each about half the house.
+CELLS_PER_SQRT_ROOM = 3
+EIGHT_ROOM_CELLS = ((13, 16), (5, 8))  # inclusive ranges of x and z cells
+CELL_SCALE_M = (1.6, 2.2)
+MAX_CUT_CELLS = 6  # area of one corner cut, in cells
+RATIO = {"Kitchen": 3.0, "LivingRoom": 2.0, "Bedroom": 2.0, "Bathroom": 1.0}
+FIRST_LIVING_RATIO = 3.0
+PUBLIC_SHARE = (0.4, 0.6)  # uniform
+ROOM_JITTER = (0.8, 1.25)  # each room's ratio times this, uniform (ProcTHOR's growth is uneven)
 MIN_SIDE = {"Kitchen": 9, "LivingRoom": 9, "Bedroom": 10, "Bathroom": 6}  # lattice units
 MAX_ASPECT = 3.2
 DOOR_CELLS = 4  # a door hole spans 4 cells (1.0-1.08 m assets)
@@ -106,7 +117,7 @@ def _room_types(n: int, rng: np.random.Generator, corridor: bool) -> list[str]:
 
 def _layout(types: list[str], corridor: int | None, rng: np.random.Generator) -> np.ndarray | None:
     """Lattice labels for the rooms, or None when the draw gave an unusable shape."""
-    area = [rng.uniform(*ROOM_AREA[t]) / UNIT**2 for t in types]
+    area = _room_areas(types, corridor, rng)
     public = [i for i, t in enumerate(types) if t in PUBLIC and i != corridor]
     private = [i for i, t in enumerate(types) if t not in PUBLIC]
     rng.shuffle(public)
@@ -162,6 +173,42 @@ def _layout(types: list[str], corridor: int | None, rng: np.random.Generator) ->
     return labels
 
 
+def house_area(n: int, rng: np.random.Generator) -> float:
+    """A house's floor area in m² for ``n`` rooms, drawn as ProcTHOR draws its interior boundary."""
+    if n == 8:
+        (x0, x1), (z0, z1) = EIGHT_ROOM_CELLS
+        x, z = int(rng.integers(x0, x1 + 1)), int(rng.integers(z0, z1 + 1))
+    else:
+        centre = np.sqrt(n) * CELLS_PER_SQRT_ROOM
+        lo = int(max(2, centre - CELLS_PER_SQRT_ROOM // 2))
+        x, z = (int(v) for v in rng.integers(lo, int(centre + CELLS_PER_SQRT_ROOM // 2) + 1, 2))
+    inside = np.ones((z, x), bool)
+    for _ in range(round(rng.beta(0.5 * n, 6) * 10)):  # corner cuts
+        cx = int(rng.integers(1, max(2, min(x - 1, MAX_CUT_CELLS // 2))))
+        cz = int(rng.integers(1, max(1, min(MAX_CUT_CELLS // cx, z - 1)) + 1))
+        rows = slice(0, cz) if rng.random() < 0.5 else slice(z - cz, z)
+        cols = slice(0, cx) if rng.random() < 0.5 else slice(x - cx, x)
+        inside[rows, cols] = False
+    return float(inside.sum() * rng.uniform(*CELL_SCALE_M) ** 2)
+
+
+def _room_areas(types: list[str], corridor: int | None, rng: np.random.Generator) -> list[float]:
+    """Each room's area in lattice cells (the corridor's is set by the wing instead)."""
+    ratio = np.array([RATIO[t] for t in types]) * rng.uniform(*ROOM_JITTER, len(types))
+    living = [i for i, t in enumerate(types) if t == "LivingRoom" and i != corridor]
+    if living:
+        ratio[living[0]] *= FIRST_LIVING_RATIO / RATIO["LivingRoom"]
+    public = np.array([t in PUBLIC and i != corridor for i, t in enumerate(types)])
+    private = np.array([t not in PUBLIC for t in types])
+    total = house_area(len(types), rng) / UNIT**2
+    share = rng.uniform(*PUBLIC_SHARE) if public.any() and private.any() else float(public.any())
+    area = np.zeros(len(types))
+    for mask, part in ((public, share), (private, 1.0 - share)):
+        if mask.any():
+            area[mask] = total * part * ratio[mask] / ratio[mask].sum()
+    return area.tolist()
+
+
 def _interleave_baths(private: list[int], types: list[str], rng: np.random.Generator) -> list[int]:
     """Bedrooms in random order with the bathrooms spread between them (so each has a neighbour)."""
     beds = [i for i in private if types[i] == "Bedroom"]
@@ -183,10 +230,10 @@ def _wing(private: list[int], corridor: int, area: list[float], rng: np.random.G
         s = 0 if totals[0] <= totals[1] else 1
         sides[s].append(i)
         totals[s] += area[i]
-    depth = rng.uniform(12, 15)
+    depth = np.sqrt(np.mean([area[i] for i in private])) * rng.uniform(0.85, 1.15)
     length = max(MIN_SIDE["Bedroom"], round(sum(totals) / (2 * depth)))
     corridor_w = int(rng.integers(5, 7))
-    depths = [int(np.clip(round(t / length), 10, 18)) if t else 0 for t in totals]
+    depths = [int(np.clip(round(t / length), 10, 2 * depth)) if t else 0 for t in totals]
     z = 0
     for s, rooms in enumerate(sides):
         if s == 1:

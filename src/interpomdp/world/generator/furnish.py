@@ -21,6 +21,23 @@ from interpomdp.world.house import Item
 CENTRE_TYPES = ("DiningTable", "CoffeeTable")  # stand in the middle of a room, not at a wall
 CORRIDOR_FURNITURE = ("SideTable", "ShelvingUnit")
 FURNITURE_SHARE = 0.4  # stop adding optional furniture past this share of the room's floor
+# ProcTHOR's floor-object sampler (allenai/procthor, generation/objects.py), as values: a room's
+# priority types first, then up to 7 floor objects in all, each an asset group with p 0.6 (its
+# semantic groups, here by the piece that carries objects and how many of ProcTHOR's groups lead
+# with it: seven dining-table-with-chairs groups, four with a TV stand, ...), else one type drawn
+# uniformly among those the room type allows, the rarely placed ones (annotation frequency 1)
+# skipped with p 0.8; a type that is not multiplePerRoom is placed once per room. The larger the
+# room, the more of the 7 find a spot.
+PRIORITY = {"Kitchen": (), "LivingRoom": ("TVStand", "DiningTable"), "Bedroom": ("Dresser",),
+            "Bathroom": ()}  # beyond the required core (catalogue.REQUIRED)
+ASSET_GROUPS = {"Kitchen": (("DiningTable", 7),),
+                "LivingRoom": (("DiningTable", 7), ("TVStand", 4), ("ArmChair", 2)),
+                "Bedroom": (("DiningTable", 7), ("TVStand", 4), ("ArmChair", 2), ("Desk", 1)),
+                "Bathroom": ()}
+MAX_FLOOR_OBJECTS = 7
+P_ASSET_GROUP = 0.6
+P_SKIP_RARE = 0.8
+CHAIR_PITCH = 0.6  # metres of table edge per dining chair
 FRONT_CLEAR = 2  # cells kept free of furniture in front of a piece
 DOOR_CLEAR = 2  # cells kept free of furniture and clutter around a door hole
 OPEN_CLEAR = 2  # ... and along an open wall
@@ -229,16 +246,41 @@ class Furnisher:
             for ftype in REQUIRED[rtype]:
                 self._place_furniture(i, ftype, attempts=4)
             if rtype == "Kitchen":  # kitchens run counters along several walls
-                for p in (0.7, 0.35):
+                for p in (0.5,):
                     if self.rng.random() < p:
                         self._place_furniture(i, "CounterTop")
-            area = float(np.sum(self.plan.labels == i))
-            for ftype, p in self.cat.furniture[rtype]:
-                if self.occupied[self.room == i].sum() > FURNITURE_SHARE * area:
-                    break
-                if self.rng.random() < p:
-                    self._place_furniture(i, ftype)
+            self._sample_floor_objects(i, rtype)
         self._place_clutter()
+
+    def _sample_floor_objects(self, room: int, rtype: str) -> None:
+        """The room's priority pieces, then ProcTHOR's draws until 7 floor objects are drawn or the
+        floor runs out (a loose floor type drawn leaves its slot to the clutter pass)."""
+        placed = [p.asset.type for p in self.parts if p.room == room and p.asset.type != "Chair"]
+        once = {t for t in placed if t not in self.cat.multiple}
+        # loose floor types take their draw too (the clutter pass places such objects)
+        standalone = self.cat.furniture[rtype] + [(t, 2) for t in self.cat.clutter[rtype][0]]
+        area = float(np.sum(self.plan.labels == room))
+        for ftype in self.rng.permutation(PRIORITY[rtype]).tolist():
+            if ftype not in once and self._place_furniture(room, ftype):
+                placed.append(ftype)
+                once |= {ftype} - self.cat.multiple
+        for _ in range(MAX_FLOOR_OBJECTS - len(placed)):
+            if self.occupied[self.room == room].sum() > FURNITURE_SHARE * area:
+                break
+            groups = [(t, w) for t, w in ASSET_GROUPS[rtype] if t not in once]
+            if groups and self.rng.random() < P_ASSET_GROUP:
+                w = np.array([w for _, w in groups], float)
+                ftype = groups[int(self.rng.choice(len(groups), p=w / w.sum()))][0]
+            else:
+                skip_rare = self.rng.random() < P_SKIP_RARE
+                options = [t for t, f in standalone if t not in once and not (skip_rare and f == 1)]
+                if not options:
+                    continue
+                ftype = options[int(self.rng.integers(len(options)))]
+                if ftype in self.cat.clutter[rtype][0]:
+                    continue
+            if self._place_furniture(room, ftype):
+                once |= {ftype} - self.cat.multiple
 
     def _choose_asset(self, ftype: str, small: bool = False) -> Asset | None:
         options = self.cat.fitting(ftype, small)
@@ -264,16 +306,7 @@ class Furnisher:
         parts = [(asset, w / 2, d / 2, 0.0)]
         if not with_extras:
             return parts
-        if asset.type == "Bed":
-            table = self._choose_asset("SideTable", small=True)
-            if table is not None and table.size[0] < 0.7 and table.size[2] < 0.7:
-                tw, td = table.size[0], table.size[2]
-                parts = [(asset, tw + 0.05 + w / 2, d / 2, 0.0)]
-                if self.rng.random() < 0.8:
-                    parts.append((table, tw / 2, td / 2, 0.0))
-                if self.rng.random() < 0.6:
-                    parts.append((table, tw + 0.1 + w + tw / 2, td / 2, 0.0))
-        elif asset.type == "Desk":
+        if asset.type == "Desk":
             chair = self._choose_asset("Chair")
             if chair is not None:
                 parts.append((chair, w / 2, d + chair.size[2] / 2 - 0.15, 180.0))
@@ -342,7 +375,8 @@ class Furnisher:
         chair = self._choose_asset("Chair") if with_chairs and asset.type == "DiningTable" else None
         if chair is not None:
             cd = chair.size[2]
-            for x in ([-w / 4, w / 4] if w >= 1.2 + chair.size[0] else [0.0]):
+            k = int(np.clip(w // max(CHAIR_PITCH, chair.size[0] + 0.05), 1, 3))
+            for x in (np.arange(k) + 0.5) * w / k - w / 2:
                 local.append((chair, x, d / 2 + cd / 2 - 0.1, 180.0))
                 local.append((chair, x, -(d / 2 + cd / 2 - 0.1), 0.0))
         turn = 90.0 * int(self.rng.integers(2))

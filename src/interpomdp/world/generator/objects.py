@@ -18,6 +18,9 @@ HOUSE_BIAS = (-0.3, 0.1)  # ProcTHOR's per-house bias: this range scaled by a Be
 HOUSE_BIAS_BETA = (3.5, 1.9)
 MAX_OF_TYPE = 3  # instances of one type on one receptacle
 TV_ON_STAND = 0.8  # the real houses: 8 of their 9 TV stands carry a television
+# ProcTHOR's "sink-with-faucet" asset group: a bathroom sink comes with its faucet; a kitchen
+# counter's sink has its own, so the sampler adds no other faucet there (Faucet is one per room)
+BUILT_IN = {"Kitchen": ("Faucet",)}
 
 
 def place_objects(furnisher: Furnisher) -> list[str]:
@@ -45,7 +48,7 @@ class _Objects:
         wanted = self._sample(hosts)
         n_moved = round(self.config.misplaced_share * len(wanted))
         moved = set(self.rng.choice(len(wanted), n_moved, replace=False).tolist())
-        present = [set() for _ in self.plan.types]  # object types each room holds
+        present = [set(BUILT_IN.get(t, ())) for t in self.plan.types]  # object types per room
         for part in self.parts:
             present[part.room].add(part.asset.type)
         self.used = np.zeros(len(self.parts))  # top area each receptacle's objects cover
@@ -55,11 +58,16 @@ class _Objects:
                 tvs = [a for a in self.cat.by_type.get("Television", []) if a.size[0] <= width]
                 if tvs and self._put_object(k, "Television", tvs, fill=False):
                     present[self.parts[k].room].add("Television")
+        for k in hosts:
+            if self.parts[k].asset.type == "Sink" and "Faucet" not in present[self.parts[k].room] \
+                    and self._put_object(k, "Faucet", fill=False):
+                present[self.parts[k].room].add("Faucet")
         misplaced = []
         for j, (k, otype) in enumerate(wanted):
-            if j in moved:
+            if j in moved:  # to a receptacle that holds the type, in a room that never has it
                 odd = [h for h in hosts
-                       if otype not in self.cat.receptacles[self.parts[h].asset.type]]
+                       if otype in self.cat.receptacles[self.parts[h].asset.type]
+                       and not self.cat.allowed_in(otype, self.plan.types[self.parts[h].room])]
                 if odd:
                     k = odd[int(self.rng.integers(len(odd)))]
             room = self.parts[k].room
