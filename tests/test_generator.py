@@ -185,25 +185,44 @@ def test_children_sit_on_their_receptacles_footprint(loaded):
                 assert points_in_polygon(np.array([o.position]), corners)[0], o.id
 
 
-def test_small_objects_follow_receptacle_frequencies_except_the_misplaced(houses, loaded):
+def test_small_objects_stand_only_on_receptacles_whose_table_lists_them(houses, loaded):
+    """As ProcTHOR: every object on a receptacle whose receptacles.json entry lists its type (a
+    Television on its TV stand, a Faucet on its sink); a misplaced one is in a room type the
+    annotations never give its type."""
     table = default_assets().receptacles()
+    placement = default_assets().placement
+    key = {"Kitchen": "inKitchens", "LivingRoom": "inLivingRooms", "Bedroom": "inBedrooms",
+           "Bathroom": "inBathrooms"}
     total = misplaced = 0
     for seed, h in houses.items():
         house = loaded[seed]
         parent_type = {f.id: f.type for f in house.furniture}
+        room_type = {r.id: r.type for r in house.rooms}
         odd = set(h["metadata"]["generator"]["misplaced"])
         for o in house.objects:
             if o.parent is None:
                 continue
             total += 1
-            usual = o.type in table.get(parent_type[o.parent], {}) \
+            listed = o.type in table.get(parent_type[o.parent], {}) \
                 or (o.type, parent_type[o.parent]) == ("Television", "TVStand")
+            assert listed, f"seed {seed}: {o.id} on {parent_type[o.parent]}, whose table lacks it"
             if o.id in odd:
                 misplaced += 1
-                assert not usual, f"{o.id} is listed as misplaced but is usual there"
-            else:
-                assert usual, f"{o.id} on {parent_type[o.parent]} is not in receptacles.json"
+                assert not placement[key[room_type[o.room]]].get(o.type), \
+                    f"{o.id} is listed as misplaced but its room type holds it"
     assert 0.05 <= misplaced / total <= 0.15
+
+
+def test_faucets_stand_on_sinks_and_mugs_on_dining_tables_among_others(loaded):
+    holders: dict[str, Counter] = {}
+    for house in loaded.values():
+        parent_type = {f.id: f.type for f in house.furniture}
+        for o in house.objects:
+            holders.setdefault(o.type, Counter())[parent_type.get(o.parent)] += 1
+    assert set(holders["Faucet"]) == {"Sink"}
+    assert not {"Toilet", "Bed", "Chair"} & set(holders.get("Pot", {}))
+    assert "Sofa" not in holders.get("Microwave", {})
+    assert holders["Mug"]["DiningTable"] >= 0.15 * sum(holders["Mug"].values())
 
 
 def test_small_objects_keep_procthor_room_rules(houses, loaded):

@@ -19,7 +19,7 @@ HOUSE_BIAS_BETA = (3.5, 1.9)
 MAX_OF_TYPE = 3  # instances of one type on one receptacle
 TV_ON_STAND = 0.8  # the real houses: 8 of their 9 TV stands carry a television
 # ProcTHOR's "sink-with-faucet" asset group: a bathroom sink comes with its faucet; a kitchen
-# counter's sink has its own, so the sampler adds no other faucet there (Faucet is one per room)
+# counter has its own sink and faucet, so the sampler puts no faucet in a kitchen
 BUILT_IN = {"Kitchen": ("Faucet",)}
 
 
@@ -48,7 +48,7 @@ class _Objects:
         wanted = self._sample(hosts)
         n_moved = round(self.config.misplaced_share * len(wanted))
         moved = set(self.rng.choice(len(wanted), n_moved, replace=False).tolist())
-        present = [set(BUILT_IN.get(t, ())) for t in self.plan.types]  # object types per room
+        present = [set() for _ in self.plan.types]  # object types each room holds
         for part in self.parts:
             present[part.room].add(part.asset.type)
         self.used = np.zeros(len(self.parts))  # top area each receptacle's objects cover
@@ -91,7 +91,8 @@ class _Objects:
                     continue
                 names, p, keep = self.cat.spawn[(rtype, self.parts[k].asset.type)]
                 for j in np.flatnonzero(self.rng.random(len(names)) <= keep + bias):
-                    groups.append((k, names[j], p[j]))
+                    if names[j] not in BUILT_IN.get(rtype, ()):
+                        groups.append((k, names[j], p[j]))
             for g in self.rng.permutation(len(groups)):
                 k, otype, p = groups[g]
                 n = 1
