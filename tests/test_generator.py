@@ -335,10 +335,53 @@ def test_compare_finds_a_set_identical_to_itself_and_reports_the_split_half_nois
     assert result["coverage"] == 1.0 and result["missing_types"] == []
     assert result["type_tv_distance"] == 0.0 and result["objects_per_house_ratio"] == 1.0
     assert result["real_split_half_tv"]["splits"] == 10  # the 3 + 3 splits of 6 houses
+    assert result["real_split_half_tv"]["sampled"] is False
     assert 0.0 < result["real_split_half_tv"]["mean"] < 1.0
+    assert result["placement_tv_distance"] == 0.0
+    assert 0.0 < result["real_split_half_placement_tv"]["mean"] < 1.0
+    assert result["house_area"]["ratio"] == 1.0
+    for t in ("Kitchen", "Bedroom"):
+        area = result["room_area"][t]
+        assert area["ratio"] == 1.0 and area["real"] == area["generated"]
+        assert area["real"]["q25"] <= area["real"]["median"] <= area["real"]["q75"]
+    n_rooms = {len(h.rooms) for h in houses}
+    assert set(result["house_area"]["by_rooms"]) == n_rooms
     assert tv_distance(Counter(a=1), Counter(b=1)) == 1.0
     with pytest.raises(ConfigError, match="at least 2"):
         compare(houses[:1], houses)
+
+
+def test_split_halves_are_all_splits_when_few_and_a_seeded_sample_when_many():
+    from math import comb
+
+    from interpomdp.world.compare import placement_tv, split_halves
+
+    assert len(split_halves(6)) == 10 and len(split_halves(5)) == comb(5, 2)
+    halves = split_halves(40, max_splits=50, rng=np.random.default_rng(3))
+    assert len(halves) == 50 == len(set(halves))
+    assert all(len(h) == 20 and 0 in h for h in halves)  # each split once, named by its 0 half
+    assert halves == split_halves(40, max_splits=50, rng=np.random.default_rng(3))
+    assert halves != split_halves(40, max_splits=50, rng=np.random.default_rng(4))
+    with pytest.raises(ConfigError, match="at least 2"):
+        split_halves(1)
+    # weighted by the reference side's counts, over the types both sides have
+    real = {"Mug": Counter(DiningTable=3, Desk=1), "Faucet": Counter(Sink=1)}
+    assert placement_tv(real, {"Mug": Counter(DiningTable=1), "Faucet": Counter(Sink=5)}) \
+        == pytest.approx(0.25 * 4 / 5)
+
+
+def test_compare_of_40_houses_samples_its_splits_quickly(loaded):
+    import time
+
+    from interpomdp.world.compare import compare
+
+    houses = [loaded[i % len(loaded)] for i in range(40)]
+    start = time.perf_counter()
+    result = compare(houses, houses[:5], max_splits=20)
+    assert time.perf_counter() - start < 30
+    h = result["real_split_half_tv"]
+    assert h["splits"] == 20 and h["sampled"] is True and h["of"] == 68923264410
+    assert result["real_split_half_placement_tv"]["splits"] == 20
 
 
 def test_house_compare_prints_a_table_and_json(capsys, tmp_path):
@@ -349,12 +392,18 @@ def test_house_compare_prints_a_table_and_json(capsys, tmp_path):
     assert main(["house", "compare", "--generate", "3", "--houses", str(tmp_path), "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert {"coverage", "type_tv_distance", "real_split_half_tv", "receptacles",
-            "objects_per_house_ratio_by_room_type"} <= set(result)
+            "objects_per_house_ratio_by_room_type", "room_area", "house_area",
+            "placement_tv_distance", "real_split_half_placement_tv"} <= set(result)
+    assert result["settings"]["splits"] == 200
     assert result["generated"]["rooms_per_house"] == result["real"]["rooms_per_house"]
     assert main(["house", "compare", "--generate", "3", "--houses", str(tmp_path),
                  "--rooms", "default"]) == 0
     out = capsys.readouterr().out
     assert "coverage" in out and "Bedroom objects per room" in out
+    assert "placement TV distance" in out and "whole house" in out and "3 splits" in out
+    assert main(["house", "compare", "--generate", "1", "--houses", str(tmp_path),
+                 "--splits", "0"]) == 1
+    assert "--splits must be at least 1" in capsys.readouterr().err
     assert main(["house", "compare", "--generate", "0", "--houses", str(tmp_path)]) == 1
     assert "--generate must be at least 1" in capsys.readouterr().err
     assert main(["house", "compare", "--generate", "1", "--houses", str(tmp_path),

@@ -177,7 +177,6 @@ def compare(real: list[House], generated: list[House], max_splits: int = MAX_SPL
     total = comb(n, n // 2) // (2 if n % 2 == 0 else 1)
     halves = list(_pairs(real, split_halves(n, max_splits, np.random.default_rng(seed))))
     real_holders, gen_holders = _holders(real), _holders(generated)
-    gen_area, gen_house_area = _area_means(generated)
     half_type, half_placement, half_area, half_house = [], [], {t: [] for t in ROOM_TYPES}, []
     to_halves = []
     for a, b in halves:
@@ -218,7 +217,7 @@ def compare(real: list[House], generated: list[House], max_splits: int = MAX_SPL
         "objects_per_house_ratio_by_room_type": ratios,
         "room_area": areas,
         "house_area": {"real": r["house_area_m2"], "generated": g["house_area_m2"],
-                       "ratio": round(gen_house_area / _area_means(real)[1], 3),
+                       "ratio": round(_area_means(generated)[1] / _area_means(real)[1], 3),
                        "real_split_half_rel_diff": round(float(np.mean(half_house)), 3),
                        "by_rooms": by_rooms},
         "type_tv_distance": tv_distance(real_types, gen_types),

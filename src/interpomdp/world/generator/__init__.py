@@ -5,20 +5,24 @@
 ``json.dump`` and ``load_house`` reopens it). A house is made in four passes, all drawn from one
 ``numpy.random.default_rng(seed)``:
 
-1. **Floor plan** on a 0.25 m lattice: a public block (kitchen, living rooms) split by a squarified
+1. **Floor plan** on a 0.25 m lattice, house and room sizes drawn as ProcTHOR draws them (a grid
+   of 1.6-2.2 m cells about 3 sqrt(n) a side, shared by room-type ratios): a public block
+   (kitchen, living rooms) split by a squarified
    treemap beside a private block (bedrooms, bathrooms) that is either a treemap too or a wing of
    rooms on both sides of a corridor (a narrow LivingRoom). The plan is turned by one of the 8
    symmetries of the square. Rooms are joined along a spanning tree of the room adjacency
    (bathrooms as leaves) plus a few loops, by doors (``Doorway_*`` assets) or, between public
    rooms, by open walls.
-2. **Furniture** (kinematic) per room type, from the ``placement-annotations.json`` room
-   frequencies plus a required core (a kitchen has a counter and a fridge, ...): against walls
+2. **Furniture** (kinematic) per room type as ProcTHOR's floor-object sampler picks it: a
+   required core (a kitchen has a counter and a fridge, ...), ProcTHOR's priority types, then up
+   to 7 draws of asset groups (dining tables with chairs, ...) or annotated floor types: against walls
    with a clear strip in front, dining and coffee tables in the middle, never in front of a door,
    never cutting a room's floor in two.
 3. **Floor clutter**: non-kinematic movable floor objects (bins, plants, boxes, toys, chairs).
 4. **Small objects** on receptacles sampled as ProcTHOR samples them, from ``receptacles.json``
    and the room-type frequencies of ``placement-annotations.json``, until a receptacle's top is
-   full; a share moved to receptacles that never hold that type (``metadata.generator.misplaced``).
+   full, only ever on a receptacle whose table lists the type; a share moved to such a receptacle
+   in a room type that never holds the type (``metadata.generator.misplaced``).
 
 The generator rasterises exactly as :class:`interpomdp.world.grid.HouseGrid` does (0.25 m cells,
 walls on the +x / +z side of their line, items on the cells whose centres they cover) and repairs

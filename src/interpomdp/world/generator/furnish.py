@@ -26,8 +26,9 @@ FURNITURE_SHARE = 0.4  # stop adding optional furniture past this share of the r
 # semantic groups, here by the piece that carries objects and how many of ProcTHOR's groups lead
 # with it: seven dining-table-with-chairs groups, four with a TV stand, ...), else one type drawn
 # uniformly among those the room type allows, the rarely placed ones (annotation frequency 1)
-# skipped with p 0.8; a type that is not multiplePerRoom is placed once per room. The larger the
-# room, the more of the 7 find a spot.
+# skipped with p 0.8; the TV groups are allowed in half the rooms; each group and each type that
+# is not multiplePerRoom is placed once per room. The larger the room, the more of the 7 find a
+# spot.
 PRIORITY = {"Kitchen": (), "LivingRoom": ("TVStand", "DiningTable"), "Bedroom": ("Dresser",),
             "Bathroom": ()}  # beyond the required core (catalogue.REQUIRED)
 ASSET_GROUPS = {"Kitchen": (("DiningTable", 7),),
@@ -37,7 +38,8 @@ ASSET_GROUPS = {"Kitchen": (("DiningTable", 7),),
 MAX_FLOOR_OBJECTS = 7
 P_ASSET_GROUP = 0.6
 P_SKIP_RARE = 0.8
-CHAIR_PITCH = 0.6  # metres of table edge per dining chair
+P_ALLOW_TV_GROUP = 0.5
+CHAIR_PITCH = 0.75  # metres of table edge per dining chair
 FRONT_CLEAR = 2  # cells kept free of furniture in front of a piece
 DOOR_CLEAR = 2  # cells kept free of furniture and clutter around a door hole
 OPEN_CLEAR = 2  # ... and along an open wall
@@ -260,6 +262,8 @@ class Furnisher:
         # loose floor types take their draw too (the clutter pass places such objects)
         standalone = self.cat.furniture[rtype] + [(t, 2) for t in self.cat.clutter[rtype][0]]
         area = float(np.sum(self.plan.labels == room))
+        groups = [(t, w) for t, w in ASSET_GROUPS[rtype]
+                  if t != "TVStand" or self.rng.random() < P_ALLOW_TV_GROUP]
         for ftype in self.rng.permutation(PRIORITY[rtype]).tolist():
             if ftype not in once and self._place_furniture(room, ftype):
                 placed.append(ftype)
@@ -267,10 +271,11 @@ class Furnisher:
         for _ in range(MAX_FLOOR_OBJECTS - len(placed)):
             if self.occupied[self.room == room].sum() > FURNITURE_SHARE * area:
                 break
-            groups = [(t, w) for t, w in ASSET_GROUPS[rtype] if t not in once]
+            groups = [(t, w) for t, w in groups if t not in once]
             if groups and self.rng.random() < P_ASSET_GROUP:
                 w = np.array([w for _, w in groups], float)
                 ftype = groups[int(self.rng.choice(len(groups), p=w / w.sum()))][0]
+                groups = [g for g in groups if g[0] != ftype]
             else:
                 skip_rare = self.rng.random() < P_SKIP_RARE
                 options = [t for t, f in standalone if t not in once and not (skip_rare and f == 1)]
