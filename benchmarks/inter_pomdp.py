@@ -7,7 +7,7 @@
 - a summary per method: success rate, mean ± 95% CI of steps, collisions and detections, the ratio of
   mean steps to the Oracle's, the median / 90th percentile / maximum of the per-episode ratio, the
   median wall time per mission, and against the first method the paired difference of steps (mean ±
-  95% CI over the same episodes);
+  95% CI over the same episodes) and of detections and collisions;
 - how the two levels agree (first method): the primitives the Navigates took against the cost the high
   level planned them with, and how many distinct locations the robot drove to per target;
 - the ablations (``--ablations``, default all; ``--no-ablations`` skips them) on the same episodes, each
@@ -18,7 +18,8 @@ Houses: ``--houses PATH...`` (default: the default house and every house in
 seeds 10000 on). ``--relations BACKEND`` picks the relation model (``procthor-tables`` is privileged:
 for analysis only). ``--clutter-model placed|uniform`` picks the episodes' clutter model.
 ``--house-seed S`` starts the generated houses at seed S (default 10000).
-``--option KEY=VALUE`` (repeatable) sets an Inter-POMDP option for every Inter-POMDP and one-step run, the value read as JSON
+``--option KEY=VALUE`` (repeatable) sets an Inter-POMDP option for every Inter-POMDP and one-step
+run (other methods, such as ``greedy``, run their defaults), the value read as JSON
 (``floor_tile=null``, ``find_reward=200``); ``high.KEY`` / ``low.KEY`` set a planner option of a level
 (``high.num_sims=1000``, ``high.max_depth=4``). Wall times are only comparable on a quiet machine.
 
