@@ -175,3 +175,157 @@ def test_bench_writes_the_trace_of_every_episode_it_runs(tmp_path):
         record = next(r for r in result.records if r["method"] == method)
         assert trace["header"]["house"] == record["house"] == "generated-12"
         assert trace["result"]["total"] == record["total"]
+
+
+# -- a trace or house that attacks the page ------------------------------------------------------------
+
+PWN = "document.body.dataset.pwned=1"
+PAYLOADS = (f'<img src=x onerror="{PWN}">', f'<details open ontoggle="{PWN}">x</details>',
+            f'<svg><animate onbegin="{PWN}" attributeName="x" dur="1s"/></svg>', "<!--<script>",
+            f"</script><script>{PWN}</script>", "a\u2028b&amp;")
+DRAWN_SVGS = 17  # the legend's icons: 13 marks and 4 room floors
+
+
+def _hostile(trace: dict) -> dict:
+    """``trace`` with its strings replaced by markup: target types (everywhere they appear), room ids
+    and types, furniture ids and types, the house and the method."""
+    trace = json.loads(json.dumps(trace))
+    head = trace["header"]
+    renamed = {t["type"]: f"{PAYLOADS[i % len(PAYLOADS)]}{i}" for i, t in enumerate(head["targets"])}
+    for t in head["targets"]:
+        t["type"] = renamed[t["type"]]
+    for e in trace["events"]:
+        for key in ("newly_found", "targets", "missing"):
+            if key in e:
+                e[key] = [renamed.get(t, t) for t in e[key]]
+    for i, item in enumerate(head["rooms"] + head["furniture"]):
+        item["id"] = PAYLOADS[i % len(PAYLOADS)]
+        item["type"] = PAYLOADS[(i + 1) % len(PAYLOADS)]
+    head["house"], head["method"] = PAYLOADS[3] + PAYLOADS[0], PAYLOADS[2]
+    return trace
+
+
+def _write_trace(trace: dict, path) -> None:
+    lines = [trace["header"], *trace["events"]]
+    if trace["result"] is not None:
+        lines.append({"kind": "result", "result": trace["result"]})
+    path.write_text("".join(json.dumps(r) + "\n" for r in lines), encoding="utf-8")
+
+
+def test_the_page_embeds_no_markup_and_runs_only_its_own_script(traced, tmp_path):
+    from interpomdp.viz.replay import replay_html
+
+    html = replay_html(_hostile(traced[1]))
+    data = html.split('<script id="trace-data" type="application/json">', 1)[1].split("</script>", 1)[0]
+    assert not set("<>&\u2028\u2029") & set(data)
+    assert json.loads(data) == _hostile(traced[1])  # the same strings, escaped as JSON
+    policy = re.search(r'http-equiv="Content-Security-Policy" content="([^"]+)"', html).group(1)
+    assert "unsafe-inline" not in policy and "script-src 'sha256-" in policy
+    assert "innerHTML" not in html and "insertAdjacentHTML" not in html
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="no chromium on PATH (CI installs Debian's chromium)")
+def test_markup_in_a_trace_runs_nothing_and_the_page_still_draws(traced, tmp_path):
+    trace = _hostile(traced[1])
+    hostile, out = tmp_path / "hostile.jsonl", tmp_path / "hostile.html"
+    _write_trace(trace, hostile)
+    assert main(["replay", str(hostile), "--html", str(out)]) == 0
+    with Chromium(CHROMIUM) as browser:
+        browser.open(out)
+        browser.evaluate("document.getElementById('last').click()")
+        browser.evaluate("new Promise(r => setTimeout(r, 300))")  # time for onbegin / ontoggle
+        assert browser.evaluate("document.body.dataset.pwned") is None
+        assert browser.evaluate("document.querySelectorAll('img, details, animate, script').length") == 2
+        assert browser.evaluate("document.querySelectorAll('svg').length") == DRAWN_SVGS
+        assert browser.evaluate("[...document.querySelectorAll('*')].some(e => [...e.attributes]"
+                                ".some(a => a.name.startsWith('on')))") is False
+        assert browser.evaluate("document.getElementById('title').textContent").startswith(
+            trace["header"]["method"] + " on " + trace["header"]["house"])
+        types = browser.evaluate("[...document.querySelectorAll('#metrics tbody tr')]"
+                                 ".map(tr => tr.cells[0].textContent)")
+        assert sorted(types) == sorted(t["type"] for t in trace["header"]["targets"])
+        assert browser.evaluate("document.body.dataset.step") == str(
+            sum(e["kind"] == "step" for e in trace["events"]))
+        drawn = _canvas_stats(browser)
+        assert drawn["painted"] > 0.5 * drawn["total"] and drawn["colours"] > 8
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="no chromium on PATH (CI installs Debian's chromium)")
+def test_markup_in_a_house_file_its_name_and_its_ids_runs_nothing(tmp_path):
+    from house_fixtures import two_room_house
+
+    text = json.dumps(two_room_house())
+    for old, new in (("room|1", PAYLOADS[3]), ("room|2", PAYLOADS[0]), ("SideTable|2|0", PAYLOADS[1]),
+                     ("Apple|2|0|0", PAYLOADS[2])):
+        text = text.replace(json.dumps(old), json.dumps(new))
+    house = tmp_path / f"{PAYLOADS[3]}{PAYLOADS[0]}.json"
+    house.write_text(text, encoding="utf-8")
+    trace, out = tmp_path / "t.jsonl", tmp_path / "t.html"
+    assert main(["run", "--house", str(house), "--method", "oracle", "--targets", "Apple",
+                 "--trace", str(trace)]) == 0
+    assert main(["replay", str(trace), "--html", str(out)]) == 0
+    with Chromium(CHROMIUM) as browser:
+        browser.open(out)
+        browser.evaluate("document.getElementById('last').click()")
+        browser.evaluate("new Promise(r => setTimeout(r, 300))")
+        assert browser.evaluate("document.body.dataset.pwned") is None
+        assert browser.evaluate("document.querySelectorAll('img, details, animate, script').length") == 2
+        assert house.stem in browser.evaluate("document.getElementById('title').textContent")
+        assert browser.evaluate("document.body.dataset.found") == "Apple"
+        assert _canvas_stats(browser)["colours"] > 4
+
+
+def _header_set(key, value):
+    def mutate(trace):
+        trace["header"][key] = value
+    return mutate
+
+
+BROKEN_TRACES = {
+    "no shape": (lambda t: t["header"].pop("shape"), "missing field 'shape'"),
+    "text shape": (_header_set("shape", "40x40"), "header.shape: expected list"),
+    "huge shape": (_header_set("shape", [100000, 100000]), "not a grid of 1 to"),
+    "room not base64": (_header_set("room", "not base64!"), "header.room: not base64"),
+    "room of the wrong size": (_header_set("room", "AAAA"), "header.room: 3 cells"),
+    "no targets": (lambda t: t["header"].pop("targets"), "missing field 'targets'"),
+    "no house": (lambda t: t["header"].pop("house"), "missing field 'house'"),
+    "no method": (lambda t: t["header"].pop("method"), "missing field 'method'"),
+    "start off the grid": (_header_set("start", [-1, 0, 0]), "header.start: [-1, 0, 0] lies outside"),
+    "a pose off the grid": (lambda t: t["events"][-1].__setitem__("pose", [0, 10**6, 0]), "pose"),
+    "an unknown found target": (lambda t: next(e for e in t["events"] if e.get("newly_found"))
+                                ["newly_found"].append("Nothing"), "names no target"),
+}
+
+
+@pytest.mark.parametrize("case", list(BROKEN_TRACES))
+def test_a_broken_trace_is_one_line_naming_the_problem(case, traced, tmp_path, capsys):
+    trace = json.loads(json.dumps(traced[1]))
+    mutate, message = BROKEN_TRACES[case]
+    mutate(trace)
+    bad, out = tmp_path / "bad.jsonl", tmp_path / "bad.html"
+    _write_trace(trace, bad)
+    assert main(["replay", str(bad), "--html", str(out)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert message in err and str(bad) in err and "\n" not in err and len(err) < 300
+    assert not out.exists()
+
+
+RAW_TRACES = {
+    "NaN": (b'{"kind": "header", "format": 1, "cell_m": NaN}\n', "NaN is not a number"),
+    "infinite": (b'{"kind": "header", "format": 1, "cell_m": 1e999}\n', "out of range"),
+    "not UTF-8": (b'{"kind": "header", "house": "\xff\xfe"}\n', "not a text (UTF-8) file"),
+    "deep nesting": (b'{"kind": "header", "x": ' + b"[" * 100_000 + b"]" * 100_000 + b"}\n",
+                     "nested too deeply"),
+    "5000 digits": (b'{"kind": "header", "format": ' + b"9" * 5000 + b"}\n", "not a usable JSON line"),
+    "a list": (b"[1, 2]\n", "not a trace record"),
+}
+
+
+@pytest.mark.parametrize("case", list(RAW_TRACES))
+def test_an_unreadable_trace_is_one_line_naming_the_problem(case, tmp_path, capsys):
+    text, message = RAW_TRACES[case]
+    bad = tmp_path / "bad.jsonl"
+    bad.write_bytes(text)
+    assert main(["replay", str(bad), "--html", str(tmp_path / "bad.html")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert message in err and "\n" not in err and len(err) < 300

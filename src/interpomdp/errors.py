@@ -1,5 +1,10 @@
 """The project's error types: each one names what was wrong with the input, never a deep traceback."""
 
+import reprlib
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxstring, _REPR.maxother, _REPR.maxlist, _REPR.maxdict = 2, 50, 50, 4, 4
+
 
 class InterPOMDPError(Exception):
     """Base class for errors caused by bad input or configuration (the CLI prints them on one line)."""
@@ -28,3 +33,12 @@ def did_you_mean(name: str, choices) -> str:
     if not close:
         return ""
     return f" (did you mean {' or '.join(repr(c) for c in close)}?)"
+
+
+def shown(value, limit: int = 60) -> str:
+    """A short repr of any value for a message, however deep, long or large."""
+    try:
+        text = _REPR.repr(value)
+    except (ValueError, RecursionError):  # an int beyond Python's digit limit
+        return f"<a {type(value).__name__}>"
+    return text if len(text) <= limit else text[:limit - 3] + "..."

@@ -21,8 +21,9 @@ from typing import IO, NamedTuple
 
 import numpy as np
 
-from interpomdp.errors import ConfigError
+from interpomdp.errors import ConfigError, shown
 from interpomdp.robot import KnownMap, MoveResult, Observation, Pose
+from interpomdp.world.grid import MAX_CELLS
 
 TRACE_FORMAT = 1
 KINDS = {"free": 1, "wall": 2, "opening": 3, "furniture": 4, "obstacle": 5}  # the header's ``kind`` layer
@@ -213,31 +214,180 @@ class TracingRobot:
         return success
 
 
+def _finite(text: str) -> float:
+    value = float(text)
+    if not np.isfinite(value):
+        raise ValueError(f"a number out of range: {text[:20]}")
+    return value
+
+
+def _no_constant(text: str):
+    raise ValueError(f"{text} is not a number a trace holds")
+
+
 def read_trace(path: str | Path) -> dict:
-    """A trace file as ``{"header": ..., "events": [...], "result": ... or None}``, checked."""
+    """A trace file as ``{"header": ..., "events": [...], "result": ... or None}``, checked like a
+    house file: every field the replay draws is there and in range, else one :class:`ConfigError`."""
     path = Path(path)
     try:
         lines = path.read_text(encoding="utf-8").splitlines()
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read the trace ({exc.strerror or exc})") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a text (UTF-8) file, so no trace") from None
     records = []
     for number, line in enumerate(lines, 1):
         if not line.strip():
             continue
         try:
-            record = json.loads(line)
+            record = json.loads(line, parse_float=_finite, parse_constant=_no_constant)
         except json.JSONDecodeError as exc:
             raise ConfigError(f"{path}:{number}: not a JSON line ({exc.msg})") from None
+        except RecursionError:
+            raise ConfigError(f"{path}:{number}: JSON nested too deeply to be a trace record") from None
+        except ValueError as exc:  # NaN, 1e999 or an integer of thousands of digits
+            raise ConfigError(f"{path}:{number}: not a usable JSON line ({str(exc)[:80]})") \
+                from None
         if not isinstance(record, dict) or "kind" not in record:
             raise ConfigError(f"{path}:{number}: not a trace record (no \"kind\")")
-        records.append(record)
-    if not records or records[0]["kind"] != "header":
+        records.append((number, record))
+    if not records or records[0][1]["kind"] != "header":
         raise ConfigError(f"{path}: not an interpomdp trace (its first line is no header); "
                           "write one with `interpomdp run --trace FILE.jsonl`")
-    head = records[0]
+    head = records[0][1]
     if head.get("format") != TRACE_FORMAT:
-        raise ConfigError(f"{path}: trace format {head.get('format')!r}, this version reads "
+        raise ConfigError(f"{path}: trace format {shown(head.get('format'))}, this version reads "
                           f"{TRACE_FORMAT}")
-    result = next((r["result"] for r in records if r["kind"] == "result"), None)
-    events = [r for r in records[1:] if r["kind"] in ("step", "decision")]
+    check = _TraceCheck(path)
+    check.header(head)
+    events, result = [], None
+    for number, record in records[1:]:
+        check.line = number
+        if record["kind"] in ("step", "decision"):
+            getattr(check, record["kind"])(record)
+            events.append(record)
+        elif record["kind"] == "result":
+            result = check.result(record)
     return {"header": head, "events": events, "result": result}
+
+
+class _TraceCheck:
+    """The checks of one trace's records; each failure names the file, line and field."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.line = 1
+        self.shape = (0, 0)
+        self.targets: set[str] = set()
+
+    def fail(self, where: str, problem: str) -> ConfigError:
+        return ConfigError(f"{self.path}:{self.line}: {where}: {problem}")
+
+    def field(self, obj, key: str, kind, where: str):
+        if not isinstance(obj, dict):
+            raise self.fail(where, f"expected an object, got {shown(obj)}")
+        if key not in obj:
+            raise self.fail(where, f"missing field {key!r}")
+        value = obj[key]
+        if not isinstance(value, kind) or (isinstance(value, bool) and kind not in (bool, (bool,))):
+            want = kind.__name__ if isinstance(kind, type) else "/".join(k.__name__ for k in kind)
+            raise self.fail(f"{where}.{key}", f"expected {want}, got {shown(value)}")
+        return value
+
+    def integers(self, obj, key: str, where: str, n: int, high: tuple[int, ...] | None = None) -> list:
+        value = self.field(obj, key, list, where)
+        if len(value) != n or not all(isinstance(v, int) and not isinstance(v, bool) for v in value):
+            raise self.fail(f"{where}.{key}", f"expected {n} integers, got {shown(value)}")
+        if high is not None and not all(0 <= v < h for v, h in zip(value, high, strict=False)):
+            raise self.fail(f"{where}.{key}", f"{shown(value)} lies outside the {self.shape[0]} x "
+                                              f"{self.shape[1]} grid")
+        return value
+
+    def cells(self, value, where: str) -> None:
+        if not isinstance(value, list):
+            raise self.fail(where, f"expected a list of cells, got {shown(value)}")
+        for i, cell in enumerate(value):
+            self.integers({"cell": cell}, "cell", f"{where}[{i}]", 2, self.shape)
+
+    def layer(self, obj, key: str, where: str) -> None:
+        text = self.field(obj, key, str, where)
+        try:
+            size = len(base64.b64decode(text, validate=True))
+        except ValueError:
+            raise self.fail(f"{where}.{key}", "not base64") from None
+        if size != self.shape[0] * self.shape[1]:
+            raise self.fail(f"{where}.{key}", f"{size} cells, the {self.shape[0]} x {self.shape[1]} "
+                                              "grid has " f"{self.shape[0] * self.shape[1]}")
+
+    def number(self, obj, key: str, where: str) -> float:
+        return self.field(obj, key, (int, float), where)
+
+    def header(self, head: dict) -> None:
+        where = "header"
+        for key in ("method", "house"):
+            self.field(head, key, str, where)
+        self.field(head, "seed", int, where)
+        self.field(head, "step_limit", int, where)
+        rows, cols = self.integers(head, "shape", where, 2)
+        if not (rows > 0 and cols > 0 and rows * cols <= MAX_CELLS):
+            raise self.fail(f"{where}.shape", f"{rows} x {cols} cells: not a grid of 1 to {MAX_CELLS}")
+        self.shape = (rows, cols)
+        self.layer(head, "room", where)
+        self.layer(head, "layers", where)
+        kinds = self.field(head, "kinds", dict, where)
+        for kind in KINDS:
+            self.field(kinds, kind, int, f"{where}.kinds")
+        if self.number(head, "cell_m", where) <= 0:
+            raise self.fail(f"{where}.cell_m", f"not a positive size: {shown(head['cell_m'])}")
+        sensor = self.field(head, "sensor", dict, where)
+        for key in ("fov_deg", "depth_m"):
+            self.number(sensor, key, f"{where}.sensor")
+        rooms = self.field(head, "rooms", list, where)
+        if len(rooms) > 254:
+            raise self.fail(f"{where}.rooms", f"{len(rooms)} rooms, a trace holds at most 254")
+        for i, room in enumerate(rooms):
+            self.field(room, "type", str, f"{where}.rooms[{i}]")
+            self.integers(room, "center", f"{where}.rooms[{i}]", 2)
+        targets = self.field(head, "targets", list, where)
+        if not targets:
+            raise self.fail(f"{where}.targets", "no targets")
+        for i, target in enumerate(targets):
+            self.targets.add(self.field(target, "type", str, f"{where}.targets[{i}]"))
+            self.cells(self.field(target, "cells", list, f"{where}.targets[{i}]"),
+                       f"{where}.targets[{i}].cells")
+        self.integers(head, "start", where, 3, (*self.shape, 8))
+
+    def step(self, record: dict) -> None:
+        where = f"step {shown(record.get('step'))}"
+        self.field(record, "step", int, "step")
+        action = self.field(record, "action", str, where)
+        self.integers(record, "pose", where, 3, (*self.shape, 8))
+        if record.get("collided"):
+            self.integers(record, "blocked", where, 2, self.shape)
+        if action == "sense":
+            seen = self.field(record, "seen", list, where)
+            if not all(isinstance(k, int) and 0 <= k < self.shape[0] * self.shape[1] for k in seen):
+                raise self.fail(f"{where}.seen", "a cell index outside the grid")
+            self.field(record, "detections", list, where)
+            found = self.field(record, "newly_found", list, where)
+            if not all(isinstance(t, str) and t in self.targets for t in found):
+                raise self.fail(f"{where}.newly_found", f"{shown(found)} names no target of the header")
+
+    def decision(self, record: dict) -> None:
+        where = f"decision {shown(record.get('decision'))}"
+        self.field(record, "decision", int, "decision")
+        self.field(record, "at", int, where)
+        missing = self.field(record, "missing", list, where)
+        if not all(isinstance(t, str) for t in missing):
+            raise self.fail(f"{where}.missing", f"expected target types, got {shown(missing)}")
+        if "belief" in record:
+            self.number(self.field(record, "belief", dict, where), "max", f"{where}.belief")
+            self.layer(record["belief"], "u8", f"{where}.belief")
+
+    def result(self, record: dict) -> dict:
+        result = self.field(record, "result", dict, "result")
+        self.field(result, "success", bool, "result")
+        total = self.field(result, "total", dict, "result")
+        for key in ("nav_steps", "collisions", "detections"):
+            self.field(total, key, int, "result.total")
+        return result

@@ -20,13 +20,12 @@ What becomes what:
 from __future__ import annotations
 
 import json
-import reprlib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from interpomdp.errors import HouseError
+from interpomdp.errors import HouseError, shown
 from interpomdp.world.assets import AssetDatabase, default_assets
 from interpomdp.world.geometry import distance_to_polygon, points_in_polygon, self_crossing
 from interpomdp.world.house import Connection, House, Item, Room, SmallObject, Wall
@@ -39,16 +38,6 @@ MAX_VERTICES = 256  # corners of one room's floor polygon
 MAX_COUNTS = {"rooms": 200, "walls": 4000, "doors": 1000, "objects": 10_000}  # incl. children
 MAX_DEPTH = 32  # levels of objects nested in ``children``
 DOOR_TOLERANCE = 0.3  # metres: a door lies on the boundary of both rooms it joins
-_REPR = reprlib.Repr()
-_REPR.maxlevel, _REPR.maxstring, _REPR.maxother, _REPR.maxlist, _REPR.maxdict = 2, 50, 50, 4, 4
-
-
-def _shown(value: Any) -> str:
-    """A short repr of any parsed JSON value, however deep or large."""
-    try:
-        return _REPR.repr(value)[:60]
-    except (ValueError, RecursionError):  # an int beyond Python's digit limit
-        return f"<a {type(value).__name__}>"
 
 
 def load_house(path: str | Path, assets: AssetDatabase | None = None) -> House:
@@ -99,7 +88,7 @@ class _Parser:
         value = obj[key]
         if not isinstance(value, kind) or (isinstance(value, bool) and kind is not bool):
             want = kind.__name__ if isinstance(kind, type) else "/".join(k.__name__ for k in kind)
-            raise self.fail(f"{where}.{key}", f"expected {want}, got {_shown(value)}")
+            raise self.fail(f"{where}.{key}", f"expected {want}, got {shown(value)}")
         return value
 
     def number(self, obj: Any, key: str, where: str) -> float:
@@ -109,7 +98,7 @@ class _Parser:
         except OverflowError:
             value = float("inf")
         if not np.isfinite(value):
-            raise self.fail(f"{where}.{key}", f"not a finite number: {_shown(raw)}")
+            raise self.fail(f"{where}.{key}", f"not a finite number: {shown(raw)}")
         return value
 
     def optional_number(self, obj: dict, key: str, where: str, default: float = 0.0) -> float:
@@ -347,7 +336,7 @@ class _Parser:
         center = self.point(self.field(o, "position", dict, where), f"{where}.position")
         rotation = o.get("rotation") or {}
         if not isinstance(rotation, dict):
-            raise self.fail(f"{where}.rotation", f"expected an object, got {_shown(rotation)}")
+            raise self.fail(f"{where}.rotation", f"expected an object, got {shown(rotation)}")
         yaw = self.optional_number(rotation, "y", f"{where}.rotation")
         return oid, self.assets[asset_id], center, yaw
 
@@ -405,5 +394,5 @@ class _Parser:
         x, z = self.point(self.field(agent, "position", dict, where), f"{where}.position")
         rotation = agent.get("rotation") or {}
         if not isinstance(rotation, dict):
-            raise self.fail(f"{where}.rotation", f"expected an object, got {_shown(rotation)}")
+            raise self.fail(f"{where}.rotation", f"expected an object, got {shown(rotation)}")
         return x, z, self.optional_number(rotation, "y", f"{where}.rotation")
