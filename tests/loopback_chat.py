@@ -11,6 +11,8 @@ Each request takes the next behaviour from the script (the last one repeats):
 - ``("raw", body)`` answers ``body`` as-is (not a completion);
 - ``("huge", nbytes, declared)`` answers a completion of ``nbytes`` bytes, with a
   ``Content-Length`` when ``declared``, else ended by closing the connection;
+- ``("encoded", encoding, body)`` answers the bytes ``body`` (already compressed) with
+  ``Content-Encoding: encoding``;
 - ``("echo", template)`` answers ``template`` with ``{key}`` replaced by the request's bearer token
   (a server that echoes the API key), and puts the key in a response header too.
 
@@ -22,6 +24,7 @@ from __future__ import annotations
 import json
 import threading
 import time
+import zlib
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 
@@ -30,6 +33,15 @@ def completion(content: str) -> bytes:
             "choices": [{"index": 0, "finish_reason": "stop",
                          "message": {"role": "assistant", "content": content}}]}
     return json.dumps(body).encode()
+
+
+def gzip_bomb(nbytes: int) -> bytes:
+    """A gzip completion that inflates to about ``nbytes``, made without holding them."""
+    pack = zlib.compressobj(9, zlib.DEFLATED, zlib.MAX_WBITS | 16)
+    head, tail = completion("\0").split(b"\\u0000")
+    block = b"x" * (1 << 20)
+    parts = [pack.compress(head)] + [pack.compress(block) for _ in range(nbytes >> 20)]
+    return b"".join([*parts, pack.compress(tail), pack.flush()])
 
 
 class ChatServer:
@@ -64,6 +76,8 @@ class ChatServer:
                 elif kind == "huge":
                     filler = "x" * step[1]
                     self._send(200, completion(filler), declare=step[2])
+                elif kind == "encoded":
+                    self._send(200, step[2], {"Content-Encoding": step[1]})
                 elif kind == "echo":
                     self._send(200, completion(step[1].replace("{key}", key)), {"X-Echo": key})
                 else:

@@ -248,3 +248,99 @@ def test_llm_cached_answers_need_no_endpoint(server, tmp_path):
     again = model_for(server, tmp_path)
     assert ask(again).c_of[0, 0] == pytest.approx(0.9) and again.stats.requests == 0
     assert Path(tmp_path / "cache.sqlite").exists()
+
+
+def test_llm_gzip_bomb_is_refused_at_the_decoded_cap_with_bounded_memory(server, tmp_path, caplog):
+    import tracemalloc
+
+    from loopback_chat import gzip_bomb
+
+    bomb = gzip_bomb(200 << 20)  # 200 MB inflated from about 200 kB
+    assert len(bomb) < 400_000
+    server.script = [("encoded", "gzip", bomb)]
+    model = model_for(server, tmp_path, max_reply_bytes=1_000_000, timeout_s=10.0)
+    tracemalloc.start()
+    try:
+        with caplog.at_level(logging.INFO, logger="interpomdp"):
+            rel = ask(model)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 12_000_000, f"{peak / 1e6:.0f} MB held for a 1 MB cap"
+    assert "byte cap (decoded)" in caplog.text and model.stats.fallbacks == 1
+    np.testing.assert_array_equal(rel.c_of, commonsense().c_of)
+
+
+@pytest.mark.parametrize("encoding", ["gzip", "deflate"])
+def test_llm_compressed_reply_is_decoded(server, tmp_path, encoding):
+    import zlib
+
+    from loopback_chat import completion
+
+    pack = zlib.compressobj(6, zlib.DEFLATED, zlib.MAX_WBITS | (16 if encoding == "gzip" else 0))
+    server.script = [("encoded", encoding, pack.compress(completion(GOOD)) + pack.flush())]
+    model = model_for(server, tmp_path)
+    assert ask(model).c_of[0, 0] == pytest.approx(0.9) and model.stats.fallbacks == 0
+    assert server.requests[0]["headers"]["Accept-Encoding"] == "gzip, deflate"
+
+
+def test_llm_reply_in_an_encoding_not_asked_for_falls_back(server, tmp_path, caplog):
+    server.script = [("encoded", "br", b"\x0b\x02\x80{}\x03")]
+    with caplog.at_level(logging.INFO, logger="interpomdp"):
+        ask(model := model_for(server, tmp_path))
+    assert "encoding not asked for" in caplog.text and model.stats.fallbacks == 1
+
+
+def _cli(server, tmp_path, key: str, *command: str) -> subprocess.CompletedProcess:
+    env = {**os.environ, "INTERPOMDP_LLM_BASE_URL": server.url, "INTERPOMDP_LLM_API_KEY": key,
+           "INTERPOMDP_LLM_CACHE": str(tmp_path / "cache.sqlite"), "INTERPOMDP_LLM_TIMEOUT": "2",
+           "PYTHONPATH": os.pathsep.join(sys.path)}
+    return subprocess.run([sys.executable, "-m", "interpomdp.cli", *command], env=env,
+                          capture_output=True, text=True, timeout=60)
+
+
+QUERY = ("relations", "query", "Mug", "--backend", "llm", "--furniture", "Sofa", "CounterTop")
+
+
+@pytest.mark.parametrize("ending", ["\r", "\n", "\r\n", " \t"])
+def test_llm_key_from_a_crlf_env_file_is_trimmed_and_never_printed(server, tmp_path, ending):
+    server.script = [("ok", GOOD)]
+    done = _cli(server, tmp_path, KEY + ending, *QUERY)
+    assert done.returncode == 0, done.stderr
+    assert server.requests[0]["headers"]["Authorization"] == f"Bearer {KEY}"
+    assert KEY[:20] not in done.stdout + done.stderr and "falling back" not in done.stderr
+    assert LLMConfig.from_env({"INTERPOMDP_LLM_API_KEY": KEY + ending}).api_key == KEY
+
+
+@pytest.mark.parametrize("inside", ["\r", "\n", "\x07", "\x1b", " "])
+def test_llm_key_with_a_control_character_is_refused_in_one_line_unshown(server, tmp_path, inside):
+    key = KEY[:30] + inside + KEY[30:]
+    done = _cli(server, tmp_path, key, *QUERY)
+    assert done.returncode == 1 and done.stderr.count("\n") == 1, done.stderr
+    assert "API key" in done.stderr and "position 31" in done.stderr
+    assert KEY[:20] not in done.stdout + done.stderr and KEY[30:] not in done.stderr
+    assert not server.requests
+
+
+def test_llm_non_ascii_key_falls_back_to_commonsense_in_one_line(server, tmp_path, caplog):
+    key = KEY + "\u00e9"
+    done = _cli(server, tmp_path, key, *QUERY)
+    assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
+    assert done.stderr.count("\n") == 1 and "non-ASCII" in done.stderr and "commonsense" in done.stderr
+    assert KEY[:20] not in done.stdout + done.stderr and not server.requests
+    with caplog.at_level(logging.INFO, logger="interpomdp"):
+        model = model_for(server, tmp_path, api_key=key)
+        rel = ask(model)
+        ask(model)
+    np.testing.assert_array_equal(rel.c_of, commonsense().c_of)
+    assert caplog.text.count("non-ASCII") == 1 and model.stats.fallbacks == 2
+
+
+def test_llm_key_redaction_covers_its_escaped_forms():
+    from interpomdp.knowledge.llm import redact_key
+
+    key = KEY + "\u00e9\u2603"
+    for shown in (key, repr(key), repr(f"Bearer {key}".encode()), json.dumps(key), ascii(key),
+                  json.dumps(key, ensure_ascii=False)):
+        text = redact_key(f"Illegal header value {shown}", [key])
+        assert KEY[:20] not in text and "***" in text, text

@@ -7,13 +7,16 @@ llama.cpp server. The JSON answer is validated (known names only, probabilities 
 cached on disk in SQLite, keyed by model and prompt, so reruns are free and reproducible.
 
 Every request has a whole-request deadline (``timeout_s``: connecting, waiting and reading the reply
-together, however slowly the server trickles it) and a reply-size cap. Timeouts and server errors
+together, however slowly the server trickles it) and a reply-size cap on the decoded reply (a
+gzip or deflate reply is inflated a bounded chunk at a time). Timeouts and server errors
 are retried a bounded number of times with exponential backoff, or after the server's
 ``Retry-After``; when the endpoint still fails, the query is answered by the fallback model
 (commonsense) and a warning says why. After ``breaker_failures`` failed requests in a row the
 endpoint is not asked again in this process (a circuit breaker, announced once). The API key
 travels only in the ``Authorization`` header: it never enters logs, the cache or error messages,
-even when a server echoes it back. An unusable cache is warned about once and the run goes on
+even when a server echoes it back, in any escaped form. Whitespace around the key (a CRLF ``.env``
+file) is dropped; a key with a control character inside is refused; a non-ASCII key, which no HTTP
+header carries, is warned about once and the fallback answers. An unusable cache is warned about once and the run goes on
 without it.
 """
 
@@ -27,7 +30,8 @@ import re
 import sqlite3
 import threading
 import time
-from collections.abc import Callable, Mapping, Sequence
+import zlib
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from email.utils import parsedate_to_datetime
 from pathlib import Path
@@ -64,10 +68,9 @@ class _KeyRedactor(logging.Filter):
 
     def filter(self, record: logging.LogRecord) -> bool:
         message = record.getMessage()
-        for key in self.keys:
-            if key in message:
-                message = message.replace(key, "***")
-                record.msg, record.args = message, ()
+        redacted = redact_key(message, self.keys)
+        if redacted != message:
+            record.msg, record.args = redacted, ()
         return True
 
     def watch(self, key: str) -> None:
@@ -75,6 +78,35 @@ class _KeyRedactor(logging.Filter):
             for name in self.LOGGERS:
                 logging.getLogger(name).addFilter(self)
         self.keys.add(key)
+
+
+def _key_forms(key: str) -> list[str]:
+    """``key`` as text, as Python's repr, ascii and JSON escape it, and as bytes' repr shows its
+    UTF-8."""
+    forms = {key, repr(key)[1:-1], ascii(key)[1:-1], json.dumps(key)[1:-1], json.dumps(key, ensure_ascii=False)[1:-1],
+             repr(key.encode("utf-8", "surrogatepass"))[2:-1]}
+    return sorted((f for f in forms if f), key=len, reverse=True)
+
+
+def redact_key(text: str, keys) -> str:
+    """``text`` with every form of each of ``keys`` blanked out as ``***``."""
+    for key in keys:
+        for form in _key_forms(key):
+            text = text.replace(form, "***")
+    return text
+
+
+def _checked_key(key: str | None) -> str | None:
+    """The key without the whitespace around it (a CRLF ``.env`` file leaves a CR); a key with a
+    control character inside is refused, without showing it."""
+    if key is None:
+        return None
+    key = key.strip()
+    bad = next((i for i, ch in enumerate(key) if ch.isspace() or not ch.isprintable()), None)
+    if bad is not None:
+        raise ConfigError(f"the LLM API key (INTERPOMDP_LLM_API_KEY or OPENAI_API_KEY) holds a space or "
+                          f"control character at position {bad + 1}; it is not shown")
+    return key or None
 
 
 _REDACTOR = _KeyRedactor()
@@ -106,6 +138,7 @@ class LLMConfig:
     cache_path: Path | None = DEFAULT_CACHE
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "api_key", _checked_key(self.api_key))
         if not re.match(r"^https?://[^\s/]+", self.base_url):
             raise ConfigError(f"LLM base URL must start with http:// or https://, got "
                               f"{_without_query(self.base_url)!r}")
@@ -371,11 +404,19 @@ class LLMRelationModel(RelationModel):
                               "for a local server")
         if self.config.api_key:
             _REDACTOR.watch(self.config.api_key)
+        self._unusable = None  # why the endpoint cannot be asked at all
         self.fallback = CommonsenseModel(strict=False) if fallback == "commonsense" else fallback
         self._attributes = CommonsenseModel(strict=False)
         self.cache = RelationCache.open(self.config.cache_path) if self.config.cache_path else None
         self._client = client
         self.stats = LLMStats()
+        if self.config.api_key and not self.config.api_key.isascii():
+            self._unusable = ("the LLM API key (INTERPOMDP_LLM_API_KEY or OPENAI_API_KEY) holds "
+                              "non-ASCII characters, which no HTTP header carries")
+            if self.fallback is None:
+                raise LLMError(self._unusable)
+            log.warning("%s: not asking %s; %s answers instead", self._unusable,
+                        self._endpoint_for_logs(), self.fallback.name)
 
     def attributes(self, object_type: str) -> ObjectAttributes:
         return self._attributes.attributes(object_type)
@@ -453,6 +494,8 @@ class LLMRelationModel(RelationModel):
                     return answer
                 except InvalidAnswer as exc:
                     log.warning("ignoring an invalid cached LLM answer (%s)", exc)
+        if self._unusable:
+            raise CircuitOpen(self._unusable)  # announced once, when the model was made
         breaker = self._breaker()
         if breaker.open:
             raise CircuitOpen(f"{self.config.model} at {self._endpoint_for_logs()} failed "
@@ -524,7 +567,7 @@ class LLMRelationModel(RelationModel):
         return outcome["content"]
 
     def _exchange(self, messages: list[dict[str, str]], deadline: float) -> str:
-        headers = {"Content-Type": "application/json"}
+        headers = {"Content-Type": "application/json", "Accept-Encoding": "gzip, deflate"}
         if self.config.api_key:
             headers["Authorization"] = f"Bearer {self.config.api_key}"
         url = f"{self.config.base_url.rstrip('/')}/chat/completions"
@@ -541,10 +584,10 @@ class LLMRelationModel(RelationModel):
                 if declared.isdigit() and int(declared) > cap:
                     raise InvalidAnswer(f"reply of {int(declared)} bytes is over the {cap} byte cap")
                 body = bytearray()
-                for chunk in response.iter_bytes():
+                for chunk in _decoded(response.iter_raw(), response.headers.get("Content-Encoding", "")):
                     body += chunk
                     if len(body) > cap:
-                        raise InvalidAnswer(f"reply is over the {cap} byte cap")
+                        raise InvalidAnswer(f"reply is over the {cap} byte cap (decoded)")
                     if time.monotonic() > deadline:
                         raise _Retryable(f"no answer within {self.config.timeout_s:g} s")
         except httpx.TimeoutException:
@@ -569,8 +612,7 @@ class LLMRelationModel(RelationModel):
         return self._redact(_without_query(self.config.base_url))
 
     def _redact(self, text: str) -> str:
-        key = self.config.api_key
-        return text.replace(key, "***") if key else text
+        return redact_key(text, [self.config.api_key] if self.config.api_key else [])
 
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
@@ -582,6 +624,28 @@ class LLMRelationModel(RelationModel):
         if self._client is not None:
             self._client.close()
             self._client = None
+
+
+DECODED_CHUNK = 1 << 16  # bytes: the most one step of decompression makes
+
+
+def _decoded(raw: Iterator[bytes], encoding: str) -> Iterator[bytes]:
+    """The body of a reply as it arrives, decompressed a bounded chunk at a time, so that the reply
+    cap bounds the decoded size (a small gzip reply can inflate a thousandfold)."""
+    encoding = encoding.strip().lower()
+    if encoding in ("", "identity"):
+        yield from raw
+        return
+    if encoding not in ("gzip", "x-gzip", "deflate"):
+        raise InvalidAnswer(f"reply in an encoding not asked for ({encoding[:30]!r})")
+    inflate = zlib.decompressobj(zlib.MAX_WBITS | 32)  # a gzip or zlib header
+    try:
+        for chunk in raw:
+            while chunk:
+                yield inflate.decompress(chunk, DECODED_CHUNK)
+                chunk = inflate.unconsumed_tail
+    except zlib.error:
+        raise InvalidAnswer(f"reply is not valid {encoding}") from None
 
 
 class _Retryable(Exception):
