@@ -159,7 +159,7 @@ def test_scheduler_address_runs_the_bench_on_that_cluster(tmp_path, monkeypatch)
         with distributed.Client(cluster) as client:
             assert client.run(lambda: 1)  # the cluster is still up: the bench only disconnected
     assert result.ran == 2 and not result.failed
-    monkeypatch.setattr("interpomdp.eval.executors.CONNECT_TIMEOUT", "1s")
+    monkeypatch.setattr("interpomdp.eval.executors.CONNECT_TIMEOUT", 1.0)
     with pytest.raises(ConfigError, match="cannot reach the Dask scheduler"):
         run_bench([str(SMALL)], config, tmp_path / "nowhere", scheduler="tcp://127.0.0.1:9")
 
@@ -276,3 +276,170 @@ def test_a_dashboard_asked_for_without_bokeh_is_a_warning_not_a_listener(caplog)
                      for c in p.net_connections(kind="tcp") if c.status == psutil.CONN_LISTEN]
     assert "needs the 'bokeh' package" in caplog.text and links == []
     assert all(addr.ip.startswith("127.") for addr in listening), listening
+
+
+# -- hostile schedulers, absurd sizes, colliding names, unusable folders ---------------------------
+
+
+class _Listener:
+    """A TCP listener on loopback that answers each connection with ``reply`` (never, when None),
+    reading what the client sends first when ``read_first`` (an HTTP server waits for a request)."""
+
+    def __init__(self, reply: bytes | None = None, read_first: bool = False):
+        import socket
+        import threading
+
+        self.socket = socket.create_server(("127.0.0.1", 0))
+        self.port = self.socket.getsockname()[1]
+        self.held: list = []
+
+        def serve() -> None:
+            while True:
+                try:
+                    conn, _ = self.socket.accept()
+                except OSError:
+                    return
+                self.held.append(conn)
+                try:
+                    if read_first:
+                        conn.recv(4096)
+                    if reply is not None:
+                        conn.sendall(reply)
+                except OSError:
+                    pass
+
+        threading.Thread(target=serve, daemon=True).start()
+
+    def close(self) -> None:
+        for conn in self.held:
+            conn.close()
+        self.socket.close()
+
+
+HTTP_REPLY = b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\nConnection: close\r\n\r\n"
+
+
+@pytest.mark.parametrize("reply, read_first, message", [
+    (None, False, "no Dask handshake within 1 s"),  # accepts, never answers
+    (HTTP_REPLY, True, "its answer is not Dask's"),  # an HTTP server's error reply
+    (b"\x00\x01\x02\x03" * 8 + b"garbage" * 50, False, "its answer is not Dask's"),
+    (b"\xff" * 64, False, "its answer is not Dask's"),
+])
+def test_a_scheduler_that_is_not_dask_is_one_line_within_the_connect_timeout(
+        tmp_path, capsys, monkeypatch, reply, read_first, message):
+    import time
+
+    monkeypatch.setattr("interpomdp.eval.executors.CONNECT_TIMEOUT", 1.0)
+    listener = _Listener(reply, read_first)
+    try:
+        t0 = time.monotonic()
+        assert main(["bench", *ARGS, "--out", str(tmp_path / "out"), "--scheduler",
+                     f"tcp://127.0.0.1:{listener.port}"]) == 1
+        elapsed = time.monotonic() - t0
+    finally:
+        listener.close()
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err and "cannot reach the Dask scheduler" in err, err
+    assert elapsed < 1.0 + 4.0, f"{elapsed:.1f} s for a 1 s connect timeout"
+
+
+def test_a_real_http_server_as_scheduler_is_one_line_within_the_connect_timeout(tmp_path, capsys,
+                                                                                monkeypatch):
+    import threading
+    import time
+    from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
+
+    monkeypatch.setattr("interpomdp.eval.executors.CONNECT_TIMEOUT", 1.0)
+    class Quiet(SimpleHTTPRequestHandler):
+        def log_message(self, *args) -> None:
+            pass
+
+    httpd = ThreadingHTTPServer(("127.0.0.1", 0), Quiet)
+    httpd.daemon_threads = True
+    threading.Thread(target=httpd.serve_forever, daemon=True).start()
+    try:
+        t0 = time.monotonic()
+        assert main(["bench", *ARGS, "--out", str(tmp_path / "out"), "--scheduler",
+                     f"tcp://127.0.0.1:{httpd.server_address[1]}"]) == 1
+        elapsed = time.monotonic() - t0
+    finally:
+        httpd.shutdown()
+        httpd.server_close()
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot reach the Dask scheduler" in err, err
+    assert elapsed < 1.0 + 4.0, f"{elapsed:.1f} s for a 1 s connect timeout"
+
+
+def test_a_tls_scheduler_without_tls_settings_is_one_line(tmp_path, capsys):
+    assert main(["bench", *ARGS, "--out", str(tmp_path / "out"), "--scheduler",
+                 "tls://127.0.0.1:9"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "TLS settings" in err, err
+
+
+def test_more_workers_than_cores_are_capped_with_a_warning(tmp_path, monkeypatch, caplog):
+    monkeypatch.setattr("os.sched_getaffinity", lambda pid: {0})
+    config = BenchConfig(trials=1, methods=("oracle",), step_limit=200)
+    with caplog.at_level(logging.WARNING, logger="interpomdp"):
+        result = run_bench([str(SMALL)], config, tmp_path / "out", workers=999)
+    assert "--workers 999 is more than the 1 cores of this machine: using 1" in caplog.text
+    assert result.ran == 1 and not result.failed
+
+
+def test_an_absurd_trial_count_is_refused_at_once_with_a_limit_to_raise(tmp_path, capsys):
+    import time
+
+    out = tmp_path / "out"
+    t0 = time.monotonic()
+    assert main(["bench", "--houses", str(SMALL), "--trials", "100000", "--out", str(out)]) == 1
+    assert time.monotonic() - t0 < 5.0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "400,000 episodes" in err and "--max-episodes 20,000" in err
+    assert not out.exists()
+    config = BenchConfig(trials=3, methods=("oracle",), step_limit=50, max_episodes=3)
+    assert run_bench([str(SMALL)], config, out).ran == 3  # at the limit
+
+
+def test_houses_of_one_name_get_distinct_columns_and_trace_files(tmp_path):
+    names = ("a/h.json", "b/h.json", "x y.json", "x_y.json")
+    for name in names:
+        (tmp_path / name).parent.mkdir(exist_ok=True)
+        shutil.copy(SMALL, tmp_path / name)
+    refs = [str(tmp_path / n) for n in names]
+    traces = tmp_path / "tr"
+    config = BenchConfig(trials=1, methods=("oracle",), step_limit=100, trace_dir=str(traces))
+    result = run_bench(refs, config, tmp_path / "out")
+    assert result.ran == 4 and not result.failed
+    files = sorted(p.name for p in traces.glob("*.jsonl"))
+    assert len(files) == 4, files
+    assert "a_h_trial0_oracle.jsonl" in files and "x_y_trial0_oracle.jsonl" not in files
+    header = next(line for line in (tmp_path / "out" / "table.md").read_text().splitlines()
+                  if line.startswith("| Metric"))
+    columns = [c.strip() for c in header.strip("|").split("|")][2:]
+    assert len(set(columns)) == len(columns) == 3 * 3  # the first table: 3 houses x 3 targets
+    assert {c.rsplit(" ", 1)[0] for c in columns} == {"a/h", "b/h", "x y"}
+
+
+def _blocked_paths(tmp_path):
+    afile = tmp_path / "afile"
+    afile.write_text("keep me")
+    return {"a file": (afile, "is a file"), "under a file": (afile / "tr", "lies under the file"),
+            "unwritable": (Path("/proc/interpomdp-traces"), "cannot write in /proc")}
+
+
+@pytest.mark.parametrize("case", ["a file", "under a file", "unwritable"])
+def test_an_unusable_trace_dir_stops_the_bench_before_anything_is_written(tmp_path, capsys, case):
+    trace_dir, message = _blocked_paths(tmp_path)[case]
+    out = tmp_path / "out"
+    assert main(["bench", *ARGS, "--out", str(out), "--trace-dir", str(trace_dir)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--trace-dir" in err and message in err, err
+    assert not out.exists() and (tmp_path / "afile").read_text() == "keep me"
+
+
+def test_resume_where_the_episode_log_is_a_folder_is_one_line(tmp_path, capsys):
+    out = tmp_path / "out"
+    (out / "episodes.jsonl").mkdir(parents=True)
+    assert main(["bench", *ARGS, "--out", str(out), "--resume"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "is a folder, not an episode log" in err, err

@@ -79,3 +79,51 @@ def test_train_then_eval_the_learned_backend(house_file, tmp_path, capsys):
     assert main(["relations", "eval", "--backend", "learned", "--model", str(out),
                  "--houses", str(house_file), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["n"] > 0
+
+
+@pytest.mark.parametrize("typed, meant", [("Eggg", "Egg"), ("egg", "Egg"), ("Pilow", "Pillow")])
+@pytest.mark.parametrize("backend", ["commonsense", "procthor-tables"])
+def test_query_of_a_mistyped_type_is_refused_with_a_suggestion(typed, meant, backend, capsys):
+    assert main(["relations", "query", typed, "--furniture", "Sofa", "--backend", backend]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"unknown target type {typed!r}" in err, err
+    assert f"did you mean {meant!r}?" in err and backend in err
+
+
+@pytest.mark.parametrize("backend", ["commonsense", "procthor-tables"])
+def test_query_of_a_long_unknown_name_is_shown_shortened(backend, capsys):
+    assert main(["relations", "query", "Q" * 10_000, "--furniture", "Sofa", "--backend", backend]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "QQQ" in err and len(err) < 300
+
+
+@pytest.mark.parametrize("top", ["0", "-3"])
+def test_query_top_below_one_is_refused(top, capsys):
+    assert main(["relations", "query", "Mug", "--furniture", "Sofa", "--top", top]) == 1
+    assert f"--top must be at least 1, got {top}" in capsys.readouterr().err
+
+
+def test_query_top_limits_the_places_and_the_rooms(capsys):
+    assert main(["relations", "query", "Mug", "--furniture", "Sofa", "Bed", "CounterTop",
+                 "--top", "2"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    on, room = (next(line for line in lines if line.strip().startswith(k)) for k in ("on:", "room:"))
+    assert on.count(",") == 1 and room.count(",") == 1 and "Kitchen" in room
+
+
+@pytest.mark.parametrize("case", ["a folder", "under a file", "unwritable"])
+def test_train_out_is_checked_before_training(case, tmp_path, capsys):
+    import time
+
+    afile = tmp_path / "afile"
+    afile.write_text("keep me")
+    out = {"a folder": tmp_path, "under a file": afile / "model.pt",
+           "unwritable": "/proc/interpomdp-model.pt"}[case]
+    message = {"a folder": "is a folder", "under a file": "lies under the file",
+               "unwritable": "cannot write in /proc"}[case]
+    t0 = time.monotonic()
+    assert main(["relations", "train", "--out", str(out), "--generated", "1"]) == 1
+    assert time.monotonic() - t0 < 5.0  # no training ran
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--out" in err and message in err, err
+    assert afile.read_text() == "keep me"

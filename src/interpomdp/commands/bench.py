@@ -11,6 +11,7 @@ from pathlib import Path
 from interpomdp.errors import ConfigError
 from interpomdp.eval.bench import (
     DEFAULT_METHODS,
+    MAX_EPISODES,
     BenchConfig,
     house_refs,
     parse_rooms,
@@ -57,6 +58,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="also write each episode's trace to DIR/HOUSE_trialT_METHOD.jsonl "
                              "(play one with: interpomdp replay FILE.jsonl); on a Dask cluster, "
                              "a folder the workers can write to")
+    parser.add_argument("--max-episodes", type=int, default=MAX_EPISODES, metavar="N",
+                        help=f"refuse a bench of more episodes (houses x trials x methods) than N "
+                             f"(default {MAX_EPISODES}: a typo in --trials stops at once)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(func=run)
 
@@ -90,7 +94,8 @@ def run(args: argparse.Namespace) -> int:
     config = BenchConfig(trials=args.trials, num_targets=args.num_targets,
                          step_limit=args.step_limit, methods=methods,
                          agent_options=parse_agent_options(args.agent_option, methods),
-                         trace_dir=None if args.trace_dir is None else str(args.trace_dir))
+                         trace_dir=None if args.trace_dir is None else str(args.trace_dir),
+                         max_episodes=args.max_episodes)
     rooms = parse_rooms(args.rooms) if args.rooms else None
     refs = house_refs(args.houses or (), args.generate, rooms)
     t0 = time.perf_counter()

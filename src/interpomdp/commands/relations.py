@@ -8,7 +8,8 @@ import os
 import time
 from pathlib import Path
 
-from interpomdp.errors import ConfigError
+from interpomdp.errors import ConfigError, did_you_mean, shown
+from interpomdp.files import check_writable
 from interpomdp.knowledge import RELATION_MODELS, ROOM_TYPES, evaluate_receptacles, make_relation_model
 from interpomdp.world.house import House
 from interpomdp.world.procthor import load_house
@@ -51,7 +52,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     q.add_argument("targets", nargs="+", metavar="TYPE")
     q.add_argument("--furniture", nargs="+", metavar="TYPE",
                    help="furniture types (default: every type the house set uses)")
-    q.add_argument("--top", type=int, default=5, help="how many places to print per target")
+    q.add_argument("--top", type=int, default=5,
+                   help="how many furniture types and rooms to print per target (default 5)")
     q.set_defaults(func=run_query)
 
 
@@ -152,6 +154,7 @@ def run_eval(args: argparse.Namespace) -> int:
 def run_train(args: argparse.Namespace) -> int:
     from interpomdp.knowledge.learned import TrainConfig, generated_houses, train_relation_model
 
+    check_writable(args.out, "--out", folder=False)  # before training, not after it
     if args.houses:
         houses = load_houses(args.houses)
     else:
@@ -170,7 +173,15 @@ def run_train(args: argparse.Namespace) -> int:
 
 
 def run_query(args: argparse.Namespace) -> int:
+    if args.top < 1:
+        raise ConfigError(f"--top must be at least 1, got {args.top}")
     model = _model(args)
+    known = getattr(model, "types", None)  # the table backends know a fixed set of types
+    for target in args.targets:
+        if known is not None and target not in known:
+            raise ConfigError(f"unknown target type {shown(target)} for the {args.backend} relation "
+                              f"model{did_you_mean(target, known)} (it knows {len(known)} ProcTHOR "
+                              "object types)")
     furniture = args.furniture
     if furniture is None:
         houses, _ = evaluation_houses(None)
@@ -178,7 +189,7 @@ def run_query(args: argparse.Namespace) -> int:
     rel = model.relations(args.targets, furniture, rooms=ROOM_TYPES)
     for i, target in enumerate(rel.targets):
         places = sorted(zip(rel.c_of[i], rel.furniture, strict=True), reverse=True)[:args.top]
-        rooms = sorted(zip(rel.c_room[i], rel.rooms, strict=True), reverse=True)
+        rooms = sorted(zip(rel.c_room[i], rel.rooms, strict=True), reverse=True)[:args.top]
         print(f"{target}  ({rel.attributes[i].category}: {rel.attributes[i].usage})")
         print("  on:   " + ", ".join(f"{name} {p:.2f}" for p, name in places))
         print("  room: " + ", ".join(f"{name} {p:.2f}" for p, name in rooms))

@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import fcntl
 import functools
+import hashlib
 import inspect
 import json
 import logging
@@ -34,6 +35,7 @@ from interpomdp.agents import AGENTS, agent_class
 from interpomdp.errors import ConfigError, InterPOMDPError, did_you_mean
 from interpomdp.eval.executors import DASHBOARD, dask_client, run_dask, run_serial
 from interpomdp.eval.runner import RunConfig, run_episode
+from interpomdp.files import check_writable
 from interpomdp.sim.simulator import SimConfig
 from interpomdp.world.episode import EpisodeConfig, episode_for
 from interpomdp.world.grid import CELL_M, HouseGrid
@@ -49,6 +51,7 @@ GENERATED_PREFIX = "generated-"  # "generated-SEED[:MIN-MAX]", the generated hou
 LEGACY_PREFIX = "generated:"  # how benches written by earlier versions name them
 GENERATED_SEED_BASE = 10_000  # bench houses; the learned model trains on seeds from 0
 DEFAULT_METHODS = ("oracle", "csg-tl", "cos-pomdp", "inter-pomdp")
+MAX_EPISODES = 20_000  # houses x trials x methods; the paper's bench has 200
 
 
 @dataclass(frozen=True)
@@ -62,6 +65,7 @@ class BenchConfig:
     methods: tuple[str, ...] = DEFAULT_METHODS
     agent_options: dict = field(default_factory=dict)  # method -> constructor options
     trace_dir: str | None = None  # write each episode's trace here (see interpomdp.eval.trace)
+    max_episodes: int = MAX_EPISODES  # a larger bench is refused (a typo in --trials)
 
     def __post_init__(self) -> None:
         if self.trials < 1:
@@ -140,6 +144,7 @@ class Task:
     house: str  # a house JSON path, or "generated-SEED[:MIN-MAX]"
     trial: int
     method: str
+    name: str = field(default="", compare=False)  # the house's distinct name in its bench's files
 
     @property
     def key(self) -> tuple[str, int, str]:
@@ -213,16 +218,21 @@ def house_grid(ref: str, cell: float = CELL_M) -> HouseGrid:
 # -- episodes -----------------------------------------------------------------------------------
 
 
-def trace_path(trace_dir: str | Path, house: str, task: Task) -> Path:
-    """Where ``--trace-dir`` puts one episode's trace: DIR/HOUSE_trialT_METHOD.jsonl."""
-    name = re.sub(r"[^A-Za-z0-9_.@-]+", "_", f"{house}_trial{task.trial}_{task.method}")
-    return Path(trace_dir) / f"{name}.jsonl"
+def trace_path(trace_dir: str | Path, task: Task) -> Path:
+    """Where ``--trace-dir`` puts one episode's trace: DIR/HOUSE_trialT_METHOD.jsonl, HOUSE the
+    house's distinct name in the bench (:func:`~interpomdp.eval.report.house_names`)."""
+    name = f"{task.name or task.house}_trial{task.trial}_{task.method}"
+    return Path(trace_dir) / f"{_file_safe(name)}.jsonl"
+
+
+def _file_safe(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.@-]+", "_", text)
 
 
 def run_task(task: Task, config: BenchConfig) -> dict:
     """Run one episode and return its JSON record (the worker function)."""
     grid = house_grid(task.house, config.cell)
-    trace = None if config.trace_dir is None else trace_path(config.trace_dir, grid.name, task)
+    trace = None if config.trace_dir is None else trace_path(config.trace_dir, task)
     outcome = run_episode(grid, base_method(task.method), task.trial,
                           config.run_config(task.method), trace=trace)
     record = dict(outcome.result)
@@ -237,9 +247,19 @@ class EpisodeLog:
     def __init__(self, path: Path):
         self.path = path
 
+    def text(self) -> str:
+        """The log as it is on disk ("" before the first episode)."""
+        if not self.path.exists():
+            return ""
+        try:
+            return self.path.read_text(encoding="utf-8", errors="replace")
+        except OSError as exc:
+            what = "is a folder, not an episode log" if self.path.is_dir() else \
+                f"cannot be read ({exc.strerror or exc})"
+            raise ConfigError(f"{self.path}: {what}; move it away or choose another --out") from None
+
     def lines(self) -> list[str]:
-        return self.path.read_text(encoding="utf-8", errors="replace").splitlines() \
-            if self.path.exists() else []
+        return self.text().splitlines()
 
     def read(self) -> list[dict]:
         """Every good record (bad lines are skipped: :meth:`recover` sets them aside)."""
@@ -247,7 +267,7 @@ class EpisodeLog:
 
     def _scan(self) -> tuple[list[dict], list[tuple[int, str, str]]]:
         """(good records, [(line number, line, problem)]); a torn last line is neither."""
-        text = self.path.read_text(encoding="utf-8", errors="replace") if self.path.exists() else ""
+        text = self.text()
         lines = text.splitlines()
         records, bad, seen = [], [], {}
         for n, line in enumerate(lines, 1):
@@ -274,9 +294,9 @@ class EpisodeLog:
         """Make the log fit to append to: drop a torn last line, move every bad line to
         ``episodes.rejected.jsonl`` (with its line number and problem) and warn about each.
         Returns the (line number, problem) pairs set aside."""
-        if not self.path.exists():
+        text = self.text()
+        if not text:
             return []
-        text = self.path.read_text(encoding="utf-8", errors="replace")
         records, bad = self._scan()
         torn = bool(text) and not text.endswith("\n")
         if not bad and not torn:
@@ -343,7 +363,44 @@ class BenchResult:
 
 
 def plan_tasks(houses: Sequence[str], config: BenchConfig) -> list[Task]:
-    return [Task(h, t, m) for h in houses for t in range(config.trials) for m in config.methods]
+    """Every episode of the bench; each house named apart from the others (``a/h``, ``b/h``), and
+    two names that only their punctuation tells apart (``x y``, ``x_y``) given a short hash of
+    their reference in trace file names."""
+    from interpomdp.eval.report import house_names
+
+    names = house_names(houses)
+    safe = [_file_safe(names[h]) for h in houses]
+    for i, h in enumerate(houses):
+        if safe.count(safe[i]) > 1:
+            names[h] = f"{names[h]}-{hashlib.sha1(h.encode()).hexdigest()[:8]}"
+    tasks = [Task(h, t, m, names[h]) for h in houses for t in range(config.trials)
+             for m in config.methods]
+    if config.trace_dir is not None:
+        seen: dict[Path, Task] = {}
+        for task in tasks:
+            other = seen.setdefault(trace_path(config.trace_dir, task), task)
+            if other is not task:
+                raise ConfigError(f"--trace-dir: methods {other.method!r} and {task.method!r} would "
+                                  f"write the same trace file {trace_path(config.trace_dir, task).name}; "
+                                  "give them labels that differ in letters or digits")
+    return tasks
+
+
+def check_size(houses: Sequence[str], config: BenchConfig) -> None:
+    """Refuse a bench of more episodes than ``config.max_episodes`` (a typo like --trials 100000
+    would check and run them for days)."""
+    count = len(houses) * config.trials * len(config.methods)
+    if count > config.max_episodes:
+        raise ConfigError(f"{count:,} episodes ({len(houses)} houses x {config.trials} trials x "
+                          f"{len(config.methods)} methods) is more than --max-episodes "
+                          f"{config.max_episodes:,}; raise it to run them all")
+
+
+def check_trace_dir(trace_dir: str | Path | None) -> None:
+    """``--trace-dir`` must be a folder this process can write, or one it can create; checked
+    before any episode, creating nothing."""
+    if trace_dir is not None:
+        check_writable(trace_dir, "--trace-dir", folder=True)
 
 
 def run_bench(houses: Sequence[str], config: BenchConfig, out: str | Path, workers: int = 1,
@@ -367,6 +424,11 @@ def run_bench(houses: Sequence[str], config: BenchConfig, out: str | Path, worke
     An episode that raises the project's own error (bad input) stops the bench with that error;
     any other failure is reported in ``failed`` and the bench goes on.
     """
+    check_size(houses, config)
+    tasks = plan_tasks(houses, config)
+    if scheduler is None:  # on a cluster the workers write the traces, wherever they run
+        check_trace_dir(config.trace_dir)
+    workers = _capped(workers) if scheduler is None else workers
     out = _output_folder(out)
     with _locked(out):
         episodes = EpisodeLog(out / EPISODES)
@@ -374,7 +436,6 @@ def run_bench(houses: Sequence[str], config: BenchConfig, out: str | Path, worke
         set_aside = episodes.recover() if resume else []
         check_bench(houses, config)
         _write_config(out / CONFIG, config)
-        tasks = plan_tasks(houses, config)
         done = {record_key(r) for r in episodes.read()}
         todo = [t for t in tasks if t.key not in done]
         failed: list[tuple[Task, str]] = []
@@ -457,6 +518,15 @@ def _locked(out: Path) -> Iterator[None]:
             fcntl.flock(f, fcntl.LOCK_UN)
 
 
+def _capped(workers: int) -> int:
+    """``workers``, at most the cores this process may use (more only compete for them)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    if workers > cores:
+        log.warning("--workers %d is more than the %d cores of this machine: using %d", workers,
+                    cores, cores)
+    return min(workers, cores)
+
+
 def _execute(fn, calls, workers: int, scheduler: str | None, dashboard: str | None,
              on_dashboard) -> Iterable:
     if not calls:
@@ -489,8 +559,11 @@ def _check_config(path: Path, config: BenchConfig, resume: bool, episodes: Episo
 
 
 def _write_config(path: Path, config: BenchConfig) -> None:
-    path.write_text(json.dumps({**config.episode_fields(), "trials": config.trials,
-                                "methods": list(config.methods)}, indent=2, sort_keys=True))
+    try:
+        path.write_text(json.dumps({**config.episode_fields(), "trials": config.trials,
+                                    "methods": list(config.methods)}, indent=2, sort_keys=True))
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot write the bench settings ({exc.strerror or exc})") from None
 
 
 def _progress(total: int, initial: int, enabled: bool):

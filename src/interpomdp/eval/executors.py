@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib.util
 import logging
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any
@@ -20,7 +21,7 @@ from interpomdp.errors import ConfigError
 log = logging.getLogger(__name__)
 
 Outcome = tuple[int, Any, BaseException | None]
-CONNECT_TIMEOUT = "10s"  # how long to wait for a --scheduler before giving up
+CONNECT_TIMEOUT = 10.0  # seconds to wait for a --scheduler (connect and handshake) before giving up
 LOOPBACK = "127.0.0.1"
 DASHBOARD = f"{LOOPBACK}:0"  # the local cluster's dashboard: this machine only, a free port
 
@@ -53,10 +54,7 @@ def dask_client(workers: int | None = None, scheduler: str | None = None,
     except ImportError as exc:  # pragma: no cover - distributed is a core dependency
         raise ConfigError(f"the Dask executor needs the 'distributed' package ({exc})") from None
     if scheduler is not None:
-        try:
-            client = Client(scheduler, timeout=CONNECT_TIMEOUT)
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise ConfigError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from None
+        client = _connect(Client, scheduler)
         try:
             yield client
         finally:
@@ -76,6 +74,42 @@ def dask_client(workers: int | None = None, scheduler: str | None = None,
         if dashboard is not None and on_dashboard is not None:
             on_dashboard(cluster.dashboard_link)
         yield client
+
+
+def _connect(Client, scheduler: str):
+    """A client of ``scheduler``, or one ConfigError within :data:`CONNECT_TIMEOUT` seconds, whatever
+    listens there: nothing, a listener that never answers, an HTTP server, a garbage replier."""
+    if scheduler.startswith("tls://"):
+        import dask
+
+        if not dask.config.get("distributed.comm.tls.client.cert", None):
+            raise ConfigError(f"--scheduler {scheduler}: a tls:// scheduler needs Dask's TLS settings "
+                              "(distributed.comm.tls.ca-file, .client.cert and .client.key in the "
+                              "Dask configuration)")
+    outcome: dict = {}
+
+    def connect() -> None:
+        try:
+            outcome["client"] = Client(scheduler, timeout=f"{CONNECT_TIMEOUT}s")
+        except BaseException as exc:  # handed to the caller's thread
+            outcome["error"] = exc
+
+    # a listener that accepts and stays silent holds Dask's handshake past its own timeout: this
+    # thread is left to it (a daemon), the caller gets its answer at the deadline
+    thread = threading.Thread(target=connect, name="dask-connect", daemon=True)
+    thread.start()
+    thread.join(CONNECT_TIMEOUT + 1.0)
+    where = f"cannot reach the Dask scheduler at {scheduler!r}"
+    if thread.is_alive():
+        raise ConfigError(f"{where}: no Dask handshake within {CONNECT_TIMEOUT:g} s (is a Dask "
+                          "scheduler listening there?)")
+    error = outcome.get("error")
+    if isinstance(error, (OSError, TimeoutError)):
+        raise ConfigError(f"{where}: {str(error)[:200]}")
+    if error is not None:  # struct.error, ValueError, ...: whatever answered does not speak Dask
+        raise ConfigError(f"{where}: its answer is not Dask's ({type(error).__name__}: "
+                          f"{str(error)[:120]})")
+    return outcome["client"]
 
 
 def run_dask(client, fn: Callable, calls: Sequence[tuple]) -> Iterator[Outcome]:

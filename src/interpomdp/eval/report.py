@@ -49,10 +49,20 @@ def _methods(records: Sequence[dict], order: Sequence[str]) -> list[str]:
 
 
 def _houses(records: Sequence[dict]) -> list[str]:
-    seen: dict[str, str] = {}
-    for r in records:
-        seen.setdefault(r["house_ref"], r["house"])
-    return list(seen)
+    return list(dict.fromkeys(r["house_ref"] for r in records))
+
+
+def house_names(refs: Sequence[str]) -> dict[str, str]:
+    """A distinct name per house reference: a file's stem, with as many of its folders as tell two
+    files of one name apart (``a/h`` and ``b/h``); a generated house's reference is its name."""
+    parts = {ref: Path(ref).with_suffix("").parts if ref.endswith(".json") else (ref,) for ref in refs}
+    names = {}
+    for ref, own in parts.items():
+        others = [p for other, p in parts.items() if other != ref]
+        depth = next((d for d in range(1, len(own) + 1) if all(p[-d:] != own[-d:] for p in others)),
+                     None)
+        names[ref] = ref if depth is None else "/".join(own[-depth:])
+    return names
 
 
 def summarize(records: Sequence[dict], methods: Sequence[str], num_targets: int) -> dict:
@@ -113,7 +123,7 @@ def table_markdown(records: Sequence[dict], methods: Sequence[str], num_targets:
     aggregate over all houses with success rate and planning time."""
     methods = _methods(records, methods)
     houses = _houses(records)
-    names = {r["house_ref"]: r["house"] for r in records}
+    names = house_names(houses)
     lines: list[str] = []
     for start in range(0, len(houses), HOUSES_PER_TABLE):
         chunk = houses[start:start + HOUSES_PER_TABLE]

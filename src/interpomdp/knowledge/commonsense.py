@@ -13,7 +13,7 @@ import logging
 
 import numpy as np
 
-from interpomdp.errors import ConfigError
+from interpomdp.errors import ConfigError, did_you_mean, shown
 from interpomdp.knowledge.household import (
     COMPANIONS,
     FLOOR,
@@ -117,9 +117,10 @@ class CommonsenseModel(RelationModel):
 
     def _unknown(self, name: str, what: str) -> None:
         if self.strict:
-            raise ConfigError(f"unknown {what} type {name!r} for the commonsense relation model "
-                              f"(known: the {len(self.types)} ProcTHOR object types, {FLOOR!r}, "
-                              f"and rooms {', '.join(ROOM_TYPES)})")
+            raise ConfigError(f"unknown {what} type {shown(name)} for the commonsense relation model"
+                              f"{did_you_mean(str(name), (*self.types, FLOOR, *ROOM_TYPES))} (known: "
+                              f"the {len(self.types)} ProcTHOR object types, {FLOOR!r}, and rooms "
+                              f"{', '.join(ROOM_TYPES)})")
         log.debug("commonsense: unknown %s type %r gets uninformed affinities", what, name)
 
     @staticmethod

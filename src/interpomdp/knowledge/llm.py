@@ -16,8 +16,8 @@ endpoint is not asked again in this process (a circuit breaker, announced once).
 travels only in the ``Authorization`` header: it never enters logs, the cache or error messages,
 even when a server echoes it back, in any escaped form. Whitespace around the key (a CRLF ``.env``
 file) is dropped; a key with a control character inside is refused; a non-ASCII key, which no HTTP
-header carries, is warned about once and the fallback answers. An unusable cache is warned about once and the run goes on
-without it.
+header carries, is warned about once and the fallback answers. An unusable cache is warned about
+once and the run goes on without it.
 """
 
 from __future__ import annotations
@@ -83,8 +83,8 @@ class _KeyRedactor(logging.Filter):
 def _key_forms(key: str) -> list[str]:
     """``key`` as text, as Python's repr, ascii and JSON escape it, and as bytes' repr shows its
     UTF-8."""
-    forms = {key, repr(key)[1:-1], ascii(key)[1:-1], json.dumps(key)[1:-1], json.dumps(key, ensure_ascii=False)[1:-1],
-             repr(key.encode("utf-8", "surrogatepass"))[2:-1]}
+    forms = {key, repr(key)[1:-1], ascii(key)[1:-1], json.dumps(key)[1:-1],
+             json.dumps(key, ensure_ascii=False)[1:-1], repr(key.encode("utf-8", "surrogatepass"))[2:-1]}
     return sorted((f for f in forms if f), key=len, reverse=True)
 
 
