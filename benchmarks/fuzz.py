@@ -1,9 +1,10 @@
-"""Fuzz the house loader and ``house validate`` with thousands of hostile variants of real houses.
+"""Fuzz the house loader and ``house validate`` with thousands of hostile variants of real houses,
+or ``interpomdp replay`` with hostile variants of an episode trace (``--format trace``).
 
 The cases and the check are those of ``tests/test_fuzz.py`` (``tests/house_fuzz.py``): every case
 must be accepted or refused with the project's own error, within 5 s and 1 GB. Prints the counts:
 
-    python benchmarks/fuzz.py --cases 3000 [--jobs 2] [--seed 0]
+    python benchmarks/fuzz.py --cases 3000 [--format house|trace] [--jobs 2] [--seed 0]
 
 Exit status 1 when any case raised another exception or went over a bound.
 """
@@ -28,9 +29,10 @@ from hypothesis import seed as hypothesis_seed  # noqa: E402
 import house_fuzz  # noqa: E402
 
 
-def run_job(job: tuple[int, int]) -> dict:
-    """``cases`` cases drawn from hypothesis seed ``seed``: counts, extremes, unexpected details."""
-    seed, cases = job
+def run_job(job: tuple[int, int, str]) -> dict:
+    """``cases`` cases of ``fmt`` drawn from hypothesis seed ``seed``: counts, extremes, unexpected
+    details."""
+    seed, cases, fmt = job
     counts: Counter = Counter()
     worst = {"seconds": 0.0, "bytes": 0}
     unexpected: list[str] = []
@@ -39,7 +41,7 @@ def run_job(job: tuple[int, int]) -> dict:
         @hypothesis_seed(seed)
         @settings(max_examples=cases, deadline=None, database=None, phases=[Phase.generate],
                   suppress_health_check=list(HealthCheck))
-        @given(case=house_fuzz.cases())
+        @given(case=house_fuzz.FORMATS[fmt]())
         def one(case):
             outcome = house_fuzz.run_case(case, Path(folder))
             counts[outcome.kind] += 1
@@ -59,13 +61,16 @@ def run_job(job: tuple[int, int]) -> dict:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=3000, help="cases in all (default 3000)")
+    parser.add_argument("--format", choices=sorted(house_fuzz.FORMATS), default="house",
+                        help="what to fuzz: house files (house validate) or episode traces "
+                             "(replay); default house")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
     parser.add_argument("--seed", type=int, default=0, help="first hypothesis seed (default 0)")
     args = parser.parse_args()
     if args.cases < 1 or args.jobs < 1:
         parser.error("--cases and --jobs must be at least 1")
     share = [args.cases // args.jobs + (i < args.cases % args.jobs) for i in range(args.jobs)]
-    jobs = [(args.seed + i, n) for i, n in enumerate(share) if n]
+    jobs = [(args.seed + i, n, args.format) for i, n in enumerate(share) if n]
     t0 = time.perf_counter()
     if len(jobs) == 1:
         results = [run_job(jobs[0])]
@@ -77,7 +82,8 @@ def main() -> int:
     slowest = max(r["worst"]["seconds"] for r in results)
     most = max(r["worst"]["bytes"] for r in results)
     process_peak = max(r["worst"]["process_peak"] for r in results)
-    houses = ", ".join(name for name, _, _ in house_fuzz.base_houses())
+    houses = "an episode trace (Greedy in the two-room house)" if args.format == "trace" else \
+        ", ".join(name for name, _, _ in house_fuzz.base_houses())
     total = counts["accepted"] + counts["refused"] + counts["unexpected"]
     print(f"{total} cases ({counts['fields']} field mutations, {counts['text']} text mutations) "
           f"of {houses}; {elapsed:.0f} s with {len(jobs)} job(s), seeds {args.seed}.."

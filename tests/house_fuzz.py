@@ -2,6 +2,9 @@
 either accepts the file or refuses it with the project's own error, within 5 s and 1 GB (the rise
 of the process's peak resident memory over its size when the case starts).
 
+Trace cases (``trace_cases``) do the same to an episode trace (any of its records, or its text), and
+``interpomdp replay`` must write the page or refuse the trace with the project's error.
+
 Used by ``tests/test_fuzz.py`` (a few hundred cases in CI) and ``benchmarks/fuzz.py`` (thousands).
 A case mutates one real house (the shared ProcTHOR houses, else the synthetic two-room house)
 field by field (delete a field, put a hostile value in it, scale a number, reorder, duplicate or
@@ -60,11 +63,30 @@ def base_houses() -> tuple[tuple[str, dict, tuple], ...]:
     return tuple((name, data, tuple(json_paths(data))) for name, data in sources)
 
 
+@functools.lru_cache(maxsize=1)
+def base_trace() -> tuple[list, tuple]:
+    """(records, every path into them) of the trace the trace cases mutate: a Greedy episode in
+    the synthetic two-room house (small, with a belief at each decision)."""
+    import tempfile
+
+    from interpomdp.eval.runner import run_episode
+    from interpomdp.world.grid import HouseGrid
+    from interpomdp.world.procthor import house_from_json
+
+    grid = HouseGrid.from_house(house_from_json(two_room_house(), name="two-room"))
+    with tempfile.TemporaryDirectory() as folder:
+        out = Path(folder) / "trace.jsonl"
+        run_episode(grid, "greedy", 0, trace=out)
+        records = [json.loads(line) for line in out.read_text(encoding="utf-8").splitlines()]
+    return records, tuple(json_paths(records))
+
+
 @dataclass(frozen=True)
 class Case:
     house: str
     how: str  # "fields" or "text"
     content: bytes
+    format: str = "house"  # or "trace"
 
 
 @st.composite
@@ -85,7 +107,28 @@ def cases(draw) -> Case:
     return Case(name, "text", text.encode("utf-8", errors="surrogatepass"))
 
 
-def _mutate(draw, data: dict, paths: tuple) -> None:
+@st.composite
+def trace_cases(draw) -> Case:
+    base, paths = base_trace()
+    if draw(st.booleans()):
+        records = copy.deepcopy(base)
+        for _ in range(draw(st.integers(1, 3))):
+            _mutate(draw, records, paths)
+        try:
+            text = "\n".join(json.dumps(r) for r in records) + "\n"
+        except (ValueError, RecursionError):
+            text = "\n".join(json.dumps(r) for r in base) + "\n"
+        return Case("trace", "fields", text.encode("utf-8", errors="surrogatepass"), "trace")
+    text = "\n".join(json.dumps(r) for r in base) + "\n"
+    for _ in range(draw(st.integers(1, 3))):
+        text = _mutate_text(draw, text)
+    return Case("trace", "text", text.encode("utf-8", errors="surrogatepass"), "trace")
+
+
+FORMATS = {"house": cases, "trace": trace_cases}
+
+
+def _mutate(draw, data: dict | list, paths: tuple) -> None:
     path = draw(st.sampled_from(paths))
     parent = _at(data, path[:-1])
     if not isinstance(parent, (dict, list)) or not _has(parent, path[-1]):
@@ -176,10 +219,13 @@ def _warm_up(folder: Path) -> None:
 
 
 def run_case(case: Case, folder: Path) -> Outcome:
-    """``interpomdp house validate`` on the case's file, timed, its peak memory traced."""
+    """``interpomdp house validate`` on the case's file (``interpomdp replay`` on a trace), timed,
+    its peak memory traced."""
     _warm_up(folder)
-    path = folder / f"{case.house}.json"
+    path = folder / f"{case.house}.{'jsonl' if case.format == 'trace' else 'json'}"
     path.write_bytes(case.content)
+    command = ["replay", str(path), "--html", str(folder / "replay.html")] \
+        if case.format == "trace" else ["house", "validate", str(path)]
     out, err = io.StringIO(), io.StringIO()
 
     def hang(*_):
@@ -191,7 +237,7 @@ def run_case(case: Case, folder: Path) -> Outcome:
     t0 = time.perf_counter()
     try:
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            code = main(["house", "validate", str(path)])
+            code = main(command)
         kind, detail = ("accepted" if code == 0 else "refused"), err.getvalue().strip()
         if code not in (0, 1) or "Traceback" in detail:
             kind = "unexpected"

@@ -1,5 +1,6 @@
 """Property-based fuzzing of the house loader and ``house validate`` (hypothesis): every mutated real
-house is accepted or refused with a ``HouseError``, never another exception, within 5 s and 1 GB.
+house is accepted or refused with a ``HouseError``, never another exception, within 5 s and 1 GB;
+every mutated episode trace is replayed or refused the same way.
 
 ``INTERPOMDP_FUZZ_CASES`` sets the number of cases (default 200); ``benchmarks/fuzz.py`` runs
 thousands and prints the counts."""
@@ -11,7 +12,7 @@ import os
 import pytest
 from hypothesis import HealthCheck, given, settings
 
-from house_fuzz import MAX_BYTES, MAX_SECONDS, Case, cases, run_case
+from house_fuzz import MAX_BYTES, MAX_SECONDS, Case, cases, run_case, trace_cases
 
 CASES = int(os.environ.get("INTERPOMDP_FUZZ_CASES", "200"))
 
@@ -26,6 +27,17 @@ def folder(tmp_path_factory):
                                  HealthCheck.function_scoped_fixture])
 @given(case=cases())
 def test_fuzz_house_validate_accepts_or_refuses_in_bounds(folder, case: Case):
+    outcome = run_case(case, folder)
+    assert outcome.kind in ("accepted", "refused"), outcome.detail
+    assert outcome.seconds <= MAX_SECONDS, f"{outcome.seconds:.1f} s"
+    assert outcome.peak_bytes <= MAX_BYTES, f"{outcome.peak_bytes / 2**20:.0f} MiB"
+
+
+@settings(max_examples=max(CASES // 4, 1), deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                                 HealthCheck.function_scoped_fixture])
+@given(case=trace_cases())
+def test_fuzz_replay_writes_the_page_or_refuses_the_trace_in_bounds(folder, case: Case):
     outcome = run_case(case, folder)
     assert outcome.kind in ("accepted", "refused"), outcome.detail
     assert outcome.seconds <= MAX_SECONDS, f"{outcome.seconds:.1f} s"

@@ -43,13 +43,35 @@ def test_a_far_floor_vertex_is_refused_at_once(tmp_path, capsys):
 
 
 @needs_train_1
-def test_an_object_far_away_costs_no_more_than_the_house(tmp_path):
+@pytest.mark.parametrize("which, away", [("furniture", 30.0), ("furniture", 900.0), ("child", 30.0),
+                                         ("child", 900.0)])
+def test_an_object_outside_every_room_is_refused_at_once(tmp_path, capsys, which, away):
     data = json.loads(TRAIN_1.read_text())
-    data["objects"][0]["children"][0]["position"].update(x=999.0, z=-999.0)
-    t0 = time.monotonic()
-    grid = HouseGrid.from_house(house_from_json(data))
-    assert time.monotonic() - t0 < 3.0
-    assert grid.geometry.inside(*grid.object_cells.T).all()
+    furniture = next(o for o in data["objects"] if o.get("kinematic") and o.get("children"))
+    moved = furniture if which == "furniture" else furniture["children"][0]
+    x = max(p["x"] for r in data["rooms"] for p in r["floorPolygon"]) + away
+    moved["position"].update(x=x)
+    refused(tmp_path, data, f"object '{moved['id']}' at .* lies {away:.1f} m outside every room",
+            seconds=3.0)
+
+
+def test_a_duplicate_wall_id_is_refused(tmp_path, capsys):
+    data = two_room_house()
+    data["walls"][1]["id"] = data["walls"][0]["id"]
+    refused(tmp_path, data, "duplicate wall id", capsys)
+
+
+def test_an_agent_start_outside_the_house_is_warned_about_once(tmp_path, caplog):
+    import logging
+
+    data = two_room_house()
+    data["metadata"]["agent"]["position"].update(x=40.0, z=1.5)
+    path = tmp_path / "far-start.json"
+    path.write_text(json.dumps(data))
+    with caplog.at_level(logging.WARNING, logger="interpomdp"):
+        house = load_house(path)
+    assert house.agent_start is None
+    assert caplog.text.count("lies outside every room") == 1 and "metadata.agent.position" in caplog.text
 
 
 def test_deeply_nested_json_is_refused(tmp_path, capsys):

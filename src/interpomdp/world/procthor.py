@@ -20,6 +20,7 @@ What becomes what:
 from __future__ import annotations
 
 import json
+import logging
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +30,8 @@ from interpomdp.errors import HouseError, shown
 from interpomdp.world.assets import AssetDatabase, default_assets
 from interpomdp.world.geometry import distance_to_polygon, points_in_polygon, self_crossing
 from interpomdp.world.house import Connection, House, Item, Room, SmallObject, Wall
+
+log = logging.getLogger(__name__)
 
 ROOM_TYPES = ("Kitchen", "LivingRoom", "Bedroom", "Bathroom")
 ELEVATED = 0.25  # metres: a kinematic object whose bottom is higher stands on other furniture
@@ -129,7 +132,7 @@ class _Parser:
             furniture=furniture,
             objects=objects,
             obstacles=obstacles,
-            agent_start=self.agent_start(),
+            agent_start=self.agent_start(rooms),
         )
 
     def check_counts(self) -> None:
@@ -204,10 +207,13 @@ class _Parser:
         return uniq[0], uniq[1]
 
     def walls(self, raw: list, room_ids: set[str]) -> tuple[tuple[Wall, ...], list[Connection]]:
-        solid, empty = [], []
+        solid, empty, seen = [], [], set()
         for i, w in enumerate(raw):
             where = f"walls[{i}]"
             wid = self.field(w, "id", str, where)
+            if wid in seen:
+                raise self.fail(where, f"duplicate wall id {shown(wid)}")
+            seen.add(wid)
             room = self.field(w, "roomId", str, where)
             if room not in room_ids and room != "exterior":
                 raise self.fail(where, f"wall {wid!r} names unknown room {room!r}")
@@ -277,10 +283,10 @@ class _Parser:
         for i, o in enumerate(raw):
             where = f"objects[{i}]"
             oid, asset, center, yaw = self.pose(o, where)
-            room = self.room_of(center, rooms)
             bottom = self.height(o, where) - asset.size[1] / 2
             if o.get("kinematic") and self.assets.flag("onWall", asset.type):
                 continue
+            room = self.room_within(center, rooms, where, oid)
             if o.get("kinematic") and bottom > ELEVATED:
                 # a television on its stand, a microwave on a counter: an object, not floor furniture
                 elevated.append((oid, asset, center, self.height(o, where), room))
@@ -322,8 +328,8 @@ class _Parser:
         for j, c in enumerate(kids):
             cw = f"{where}.children[{j}]"
             cid, asset, pos, _ = self.pose(c, cw)
-            out.append(SmallObject(cid, asset.type, asset.asset_id, self.room_of(pos, rooms), pos,
-                                   self.height(c, cw), parent))
+            out.append(SmallObject(cid, asset.type, asset.asset_id, self.room_within(pos, rooms, cw, cid),
+                                   pos, self.height(c, cw), parent))
             out.extend(self.children(c, parent, cw, rooms))
         return out
 
@@ -371,6 +377,17 @@ class _Parser:
             if k >= 0:
                 self._room_cache[p] = rooms[k].id
 
+    def room_within(self, point: tuple[float, float], rooms: tuple[Room, ...], where: str,
+                    oid: str) -> str:
+        """The room an object stands in; an object outside every room is refused (a corrupt
+        position: the robot could never reach it, and the grid would clip it onto the border)."""
+        room = self.room_of(point, rooms)
+        if room is None:
+            gap = min(distance_to_polygon(np.asarray(point), r.polygon) for r in rooms)
+            raise self.fail(where, f"object {shown(oid)} at ({point[0]:g}, {point[1]:g}) lies "
+                                   f"{gap:.1f} m outside every room")
+        return room
+
     def room_of(self, point: tuple[float, float], rooms: tuple[Room, ...]) -> str | None:
         if point in self._room_cache:
             return self._room_cache[point]
@@ -383,7 +400,7 @@ class _Parser:
         k = int(np.argmin(dist))
         return rooms[k].id if dist[k] < 0.5 else None
 
-    def agent_start(self) -> tuple[float, float, float] | None:
+    def agent_start(self, rooms: tuple[Room, ...]) -> tuple[float, float, float] | None:
         metadata = self.data.get("metadata") or {}
         if not isinstance(metadata, dict):
             raise self.fail("metadata", f"expected an object, got {type(metadata).__name__}")
@@ -395,4 +412,9 @@ class _Parser:
         rotation = agent.get("rotation") or {}
         if not isinstance(rotation, dict):
             raise self.fail(f"{where}.rotation", f"expected an object, got {shown(rotation)}")
-        return x, z, self.optional_number(rotation, "y", f"{where}.rotation")
+        yaw = self.optional_number(rotation, "y", f"{where}.rotation")
+        if self.room_of((x, z), rooms) is None:
+            log.warning("%s: %s.position (%g, %g) lies outside every room: its episodes start at a "
+                        "random pose instead", self.source, where, x, z)
+            return None
+        return x, z, yaw
