@@ -48,6 +48,9 @@ def run_job(job: tuple[int, int, str]) -> dict:
             counts[case.how] += 1
             counts["over time"] += outcome.seconds > house_fuzz.MAX_SECONDS
             counts["over memory"] += outcome.peak_bytes > house_fuzz.MAX_BYTES
+            if outcome.seconds > worst["seconds"]:
+                worst["slowest"] = f"{case.how} mutation of {case.house}, {len(case.content)} bytes, " \
+                                   f"{outcome.kind}: {outcome.detail[:160]}"
             worst["seconds"] = max(worst["seconds"], outcome.seconds)
             worst["bytes"] = max(worst["bytes"], outcome.peak_bytes)
             if outcome.kind == "unexpected" and len(unexpected) < 10:
@@ -79,7 +82,7 @@ def main() -> int:
             results = pool.map(run_job, jobs)
     elapsed = time.perf_counter() - t0
     counts = sum((r["counts"] for r in results), Counter())
-    slowest = max(r["worst"]["seconds"] for r in results)
+    slowest, slowest_case = max((r["worst"]["seconds"], r["worst"].get("slowest", "")) for r in results)
     most = max(r["worst"]["bytes"] for r in results)
     process_peak = max(r["worst"]["process_peak"] for r in results)
     houses = "an episode trace (Greedy in the two-room house)" if args.format == "trace" else \
@@ -94,6 +97,7 @@ def main() -> int:
           f"{house_fuzz.MAX_BYTES / 2**30:g} GB: {counts['over memory']}; slowest case "
           f"{slowest:.2f} s; largest rise of a process's peak memory in one case "
           f"{most / 2**20:.0f} MiB, peak of a fuzzing process {process_peak / 2**20:.0f} MiB")
+    print(f"slowest case: {slowest_case}")
     for line in (u for r in results for u in r["unexpected"]):
         print(f"unexpected: {line}")
     return 1 if counts["unexpected"] or counts["over time"] or counts["over memory"] else 0

@@ -324,7 +324,7 @@ HTTP_REPLY = b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\nConnection: clos
     (HTTP_REPLY, True, "its answer is not Dask's"),  # an HTTP server's error reply
     (b"\x00\x01\x02\x03" * 8 + b"garbage" * 50, False, "its answer is not Dask's"),
     (b"\xff" * 64, False, "its answer is not Dask's"),
-])
+], ids=["silent", "http-error", "garbage", "ones"])
 def test_a_scheduler_that_is_not_dask_is_one_line_within_the_connect_timeout(
         tmp_path, capsys, monkeypatch, reply, read_first, message):
     import time

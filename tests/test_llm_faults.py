@@ -304,17 +304,24 @@ QUERY = ("relations", "query", "Mug", "--backend", "llm", "--furniture", "Sofa",
 
 @pytest.mark.parametrize("ending", ["\r", "\n", "\r\n", " \t"])
 def test_llm_key_from_a_crlf_env_file_is_trimmed_and_never_printed(server, tmp_path, ending):
+    assert LLMConfig.from_env({"INTERPOMDP_LLM_API_KEY": KEY + ending}).api_key == KEY
+    if ending != "\r":
+        return  # the whole command once, as a CRLF .env file leaves the key
     server.script = [("ok", GOOD)]
     done = _cli(server, tmp_path, KEY + ending, *QUERY)
     assert done.returncode == 0, done.stderr
     assert server.requests[0]["headers"]["Authorization"] == f"Bearer {KEY}"
     assert KEY[:20] not in done.stdout + done.stderr and "falling back" not in done.stderr
-    assert LLMConfig.from_env({"INTERPOMDP_LLM_API_KEY": KEY + ending}).api_key == KEY
 
 
 @pytest.mark.parametrize("inside", ["\r", "\n", "\x07", "\x1b", " "])
 def test_llm_key_with_a_control_character_is_refused_in_one_line_unshown(server, tmp_path, inside):
     key = KEY[:30] + inside + KEY[30:]
+    with pytest.raises(ConfigError, match="position 31") as refused:
+        LLMConfig(api_key=key)
+    assert KEY[:20] not in str(refused.value) and KEY[30:] not in str(refused.value)
+    if inside != "\r":
+        return  # the whole command once
     done = _cli(server, tmp_path, key, *QUERY)
     assert done.returncode == 1 and done.stderr.count("\n") == 1, done.stderr
     assert "API key" in done.stderr and "position 31" in done.stderr

@@ -55,8 +55,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="constructor option of one method (VALUE as JSON, else a string), "
                              "e.g. csg-tl.model_path=relations.pt; repeatable")
     parser.add_argument("--trace-dir", type=Path, metavar="DIR",
-                        help="also write each episode's trace to DIR/HOUSE_trialT_METHOD.jsonl "
-                             "(play one with: interpomdp replay FILE.jsonl); on a Dask cluster, "
+                        help="also write each episode's trace to DIR/HOUSE_trialT_METHOD.jsonl, "
+                             "HOUSE as table.md names it (a_h and b_h for a/h.json and b/h.json; "
+                             "play one with: interpomdp replay FILE.jsonl); on a Dask cluster, "
                              "a folder the workers can write to")
     parser.add_argument("--max-episodes", type=int, default=MAX_EPISODES, metavar="N",
                         help=f"refuse a bench of more episodes (houses x trials x methods) than N "
