@@ -319,6 +319,21 @@ class _Listener:
 HTTP_REPLY = b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\nConnection: close\r\n\r\n"
 
 
+def _bench_on_scheduler(port: int, tmp_path, capsys) -> str:
+    """The bench's stderr against a --scheduler on this loopback port, checked to be one line that
+    came within the connect timeout (set to 1 s)."""
+    import time
+
+    t0 = time.monotonic()
+    assert main(["bench", *ARGS, "--out", str(tmp_path / "out"), "--scheduler",
+                 f"tcp://127.0.0.1:{port}"]) == 1
+    elapsed = time.monotonic() - t0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot reach the Dask scheduler" in err, err
+    assert elapsed < 1.0 + 4.0, f"{elapsed:.1f} s for a 1 s connect timeout"
+    return err
+
+
 @pytest.mark.parametrize("reply, read_first, message", [
     (None, False, "no Dask handshake within 1 s"),  # accepts, never answers
     (HTTP_REPLY, True, "its answer is not Dask's"),  # an HTTP server's error reply
@@ -327,47 +342,32 @@ HTTP_REPLY = b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\nConnection: clos
 ], ids=["silent", "http-error", "garbage", "ones"])
 def test_a_scheduler_that_is_not_dask_is_one_line_within_the_connect_timeout(
         tmp_path, capsys, monkeypatch, reply, read_first, message):
-    import time
-
     monkeypatch.setattr("interpomdp.eval.executors.CONNECT_TIMEOUT", 1.0)
     listener = _Listener(reply, read_first)
     try:
-        t0 = time.monotonic()
-        assert main(["bench", *ARGS, "--out", str(tmp_path / "out"), "--scheduler",
-                     f"tcp://127.0.0.1:{listener.port}"]) == 1
-        elapsed = time.monotonic() - t0
+        assert message in _bench_on_scheduler(listener.port, tmp_path, capsys)
     finally:
         listener.close()
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and message in err and "cannot reach the Dask scheduler" in err, err
-    assert elapsed < 1.0 + 4.0, f"{elapsed:.1f} s for a 1 s connect timeout"
 
 
 def test_a_real_http_server_as_scheduler_is_one_line_within_the_connect_timeout(tmp_path, capsys,
                                                                                 monkeypatch):
     import threading
-    import time
     from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
 
-    monkeypatch.setattr("interpomdp.eval.executors.CONNECT_TIMEOUT", 1.0)
     class Quiet(SimpleHTTPRequestHandler):
         def log_message(self, *args) -> None:
             pass
 
+    monkeypatch.setattr("interpomdp.eval.executors.CONNECT_TIMEOUT", 1.0)
     httpd = ThreadingHTTPServer(("127.0.0.1", 0), Quiet)
     httpd.daemon_threads = True
     threading.Thread(target=httpd.serve_forever, daemon=True).start()
     try:
-        t0 = time.monotonic()
-        assert main(["bench", *ARGS, "--out", str(tmp_path / "out"), "--scheduler",
-                     f"tcp://127.0.0.1:{httpd.server_address[1]}"]) == 1
-        elapsed = time.monotonic() - t0
+        _bench_on_scheduler(httpd.server_address[1], tmp_path, capsys)
     finally:
         httpd.shutdown()
         httpd.server_close()
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "cannot reach the Dask scheduler" in err, err
-    assert elapsed < 1.0 + 4.0, f"{elapsed:.1f} s for a 1 s connect timeout"
 
 
 def test_a_tls_scheduler_without_tls_settings_is_one_line(tmp_path, capsys):

@@ -22,26 +22,28 @@ def folder(tmp_path_factory):
     return tmp_path_factory.mktemp("fuzz")
 
 
-@settings(max_examples=CASES, deadline=None, derandomize=True, database=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
-                                 HealthCheck.function_scoped_fixture])
+SETTINGS = dict(deadline=None, derandomize=True, database=None,
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                                       HealthCheck.function_scoped_fixture])
+
+
+def _in_bounds(case: Case, folder) -> None:
+    outcome = run_case(case, folder)
+    assert outcome.kind in ("accepted", "refused"), outcome.detail
+    assert outcome.seconds <= MAX_SECONDS, f"{outcome.seconds:.1f} s"
+    assert outcome.peak_bytes <= MAX_BYTES, f"{outcome.peak_bytes / 2**20:.0f} MiB"
+
+
+@settings(max_examples=CASES, **SETTINGS)
 @given(case=cases())
 def test_fuzz_house_validate_accepts_or_refuses_in_bounds(folder, case: Case):
-    outcome = run_case(case, folder)
-    assert outcome.kind in ("accepted", "refused"), outcome.detail
-    assert outcome.seconds <= MAX_SECONDS, f"{outcome.seconds:.1f} s"
-    assert outcome.peak_bytes <= MAX_BYTES, f"{outcome.peak_bytes / 2**20:.0f} MiB"
+    _in_bounds(case, folder)
 
 
-@settings(max_examples=max(CASES // 4, 1), deadline=None, derandomize=True, database=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
-                                 HealthCheck.function_scoped_fixture])
+@settings(max_examples=max(CASES // 4, 1), **SETTINGS)
 @given(case=trace_cases())
 def test_fuzz_replay_writes_the_page_or_refuses_the_trace_in_bounds(folder, case: Case):
-    outcome = run_case(case, folder)
-    assert outcome.kind in ("accepted", "refused"), outcome.detail
-    assert outcome.seconds <= MAX_SECONDS, f"{outcome.seconds:.1f} s"
-    assert outcome.peak_bytes <= MAX_BYTES, f"{outcome.peak_bytes / 2**20:.0f} MiB"
+    _in_bounds(case, folder)
 
 
 def test_fuzz_cases_cover_both_kinds_and_refusals_name_the_file(folder):
