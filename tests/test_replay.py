@@ -288,6 +288,8 @@ BROKEN_TRACES = {
     "room not base64": (_header_set("room", "not base64!"), "header.room: not base64"),
     "room of the wrong size": (_header_set("room", "AAAA"), "header.room: 3 cells"),
     "no targets": (lambda t: t["header"].pop("targets"), "missing field 'targets'"),
+    "a room the header does not list": (lambda t: t["header"].__setitem__("rooms", t["header"]["rooms"][:1]),
+                                        "the header lists 1 rooms"),
     "no house": (lambda t: t["header"].pop("house"), "missing field 'house'"),
     "no method": (lambda t: t["header"].pop("method"), "missing field 'method'"),
     "start off the grid": (_header_set("start", [-1, 0, 0]), "header.start: [-1, 0, 0] lies outside"),

@@ -309,15 +309,16 @@ class _TraceCheck:
         for i, cell in enumerate(value):
             self.integers({"cell": cell}, "cell", f"{where}[{i}]", 2, self.shape)
 
-    def layer(self, obj, key: str, where: str) -> None:
+    def layer(self, obj, key: str, where: str) -> bytes:
         text = self.field(obj, key, str, where)
         try:
-            size = len(base64.b64decode(text, validate=True))
+            cells = base64.b64decode(text, validate=True)
         except ValueError:
             raise self.fail(f"{where}.{key}", "not base64") from None
-        if size != self.shape[0] * self.shape[1]:
-            raise self.fail(f"{where}.{key}", f"{size} cells, the {self.shape[0]} x {self.shape[1]} "
-                                              "grid has " f"{self.shape[0] * self.shape[1]}")
+        if len(cells) != self.shape[0] * self.shape[1]:
+            raise self.fail(f"{where}.{key}", f"{len(cells)} cells, the {self.shape[0]} x "
+                                              f"{self.shape[1]} grid has {self.shape[0] * self.shape[1]}")
+        return cells
 
     def number(self, obj, key: str, where: str) -> float:
         return self.field(obj, key, (int, float), where)
@@ -332,7 +333,7 @@ class _TraceCheck:
         if not (rows > 0 and cols > 0 and rows * cols <= MAX_CELLS):
             raise self.fail(f"{where}.shape", f"{rows} x {cols} cells: not a grid of 1 to {MAX_CELLS}")
         self.shape = (rows, cols)
-        self.layer(head, "room", where)
+        room = self.layer(head, "room", where)
         self.layer(head, "layers", where)
         kinds = self.field(head, "kinds", dict, where)
         for kind in KINDS:
@@ -345,9 +346,12 @@ class _TraceCheck:
         rooms = self.field(head, "rooms", list, where)
         if len(rooms) > 254:
             raise self.fail(f"{where}.rooms", f"{len(rooms)} rooms, a trace holds at most 254")
-        for i, room in enumerate(rooms):
-            self.field(room, "type", str, f"{where}.rooms[{i}]")
-            self.integers(room, "center", f"{where}.rooms[{i}]", 2)
+        for i, entry in enumerate(rooms):
+            self.field(entry, "type", str, f"{where}.rooms[{i}]")
+            self.integers(entry, "center", f"{where}.rooms[{i}]", 2)
+        if max(room) > len(rooms):  # the layer holds 1 + the index of a cell's room, 0 outside
+            raise self.fail(f"{where}.room", f"room number {max(room)}, the header lists "
+                                             f"{len(rooms)} rooms")
         targets = self.field(head, "targets", list, where)
         if not targets:
             raise self.fail(f"{where}.targets", "no targets")
