@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from interpomdp.world.grid import HEADINGS
-from interpomdp.world.visibility import sees
+from interpomdp.world.visibility import sees_each
 
 _ANGLES = np.arctan2(HEADINGS[:, 0], HEADINGS[:, 1])
 
@@ -30,9 +30,7 @@ def viewpoints(codes: np.ndarray, targets: np.ndarray, stand: np.ndarray, depth:
     viewers = np.argwhere(stand & window)
     if len(viewers) == 0:
         return coverage > 0, coverage
-    for t in targets:
-        hit = sees(codes, viewers, (int(t[0]), int(t[1])), depth)
-        coverage[viewers[hit, 0], viewers[hit, 1]] += 1
+    coverage[viewers[:, 0], viewers[:, 1]] = sees_each(codes, viewers, targets, depth).sum(0)
     return coverage > 0, coverage
 
 

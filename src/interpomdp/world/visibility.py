@@ -1,14 +1,17 @@
-"""Fan-shaped camera visibility by vectorised ray casting on a grid of visibility codes.
+"""Fan-shaped camera visibility by ray casting on a grid of visibility codes.
 
 The codes (see :meth:`HouseGrid.visibility_codes`) say what a cell does to a ray: ``FREE`` lets it
 through, ``HARD`` (wall, outside, obstacle) stops it but is itself seen, and a furniture index lets the
 ray run across that furniture's top (seeing what stands on it) and stops it where it leaves the item.
+:func:`visible_along` states the rule on arrays; the fan and the line-of-sight test walk each ray in
+compiled code (``_fan_cells``, ``_sees_last``) by the same rule, stopping where the ray does.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from interpomdp.world.grid import FREE, HARD, HEADINGS
@@ -29,6 +32,63 @@ def visible_along(codes_on_rays: np.ndarray) -> np.ndarray:
     leave = (idx > enter[:, None]) & (codes_on_rays != item[:, None])
     exit_ = np.where(leave.any(1), leave.argmax(1), n)
     return (idx <= first_hard[:, None]) & (idx < exit_[:, None])
+
+
+@numba.njit(cache=True, nogil=True)
+def _fan_cells(codes, offsets, within, row, col):
+    """Flat cells (sorted, unique) the rays of ``offsets`` (rays, samples, 2) from (row, col) see
+    under :func:`visible_along`'s rule, the robot's own cell included."""
+    rows, cols = codes.shape
+    n_rays, n = offsets.shape[0], offsets.shape[1]
+    out = np.empty(n_rays * n + 1, np.int64)
+    k = 0
+    for i in range(n_rays):
+        item = -1
+        for j in range(n):
+            r, c = offsets[i, j, 0] + row, offsets[i, j, 1] + col
+            if not (0 <= r < rows and 0 <= c < cols and within[i, j]):
+                break  # off the map or past the depth: HARD, and not itself seen
+            code = codes[r, c]
+            if item >= 0:
+                if code != item:
+                    break  # the ray leaves the furniture it ran across
+            elif code >= 0:
+                item = code
+            out[k] = r * cols + c
+            k += 1
+            if code == HARD:
+                break
+    out[k] = row * cols + col
+    return np.unique(out[:k + 1])
+
+
+@numba.njit(cache=True, nogil=True)
+def _sees_last_each(codes, on_ray, viewers, ok):
+    """(targets, viewers): whether the last sample of each ray ``on_ray[t, v]`` ((2, samples):
+    rows, cols, ordered outwards) is seen under :func:`visible_along`'s rule, the viewer's own
+    cell never occluding; False where not ``ok``."""
+    n_t, n_v, _, n = on_ray.shape
+    out = np.zeros((n_t, n_v), np.bool_)
+    for i in range(n_t):
+        for k in range(n_v):
+            if not ok[i, k]:
+                continue
+            item = -1
+            seen = True
+            for j in range(n):
+                r, c = on_ray[i, k, 0, j], on_ray[i, k, 1, j]
+                code = FREE if (r == viewers[k, 0] and c == viewers[k, 1]) else codes[r, c]
+                if item >= 0:
+                    if code != item:
+                        seen = False
+                        break
+                elif code >= 0:
+                    item = code
+                if code == HARD and j < n - 1:
+                    seen = False
+                    break
+            out[i, k] = seen
+    return out
 
 
 @dataclass(frozen=True)
@@ -64,14 +124,7 @@ class FanSensor:
 
     def visible_cells(self, codes: np.ndarray, row: int, col: int, heading: int) -> np.ndarray:
         """Flat indices (sorted, unique) of the cells seen from a pose; the robot's own cell included."""
-        rows, cols = codes.shape
-        off = self.offsets[heading]
-        r, c = off[..., 0] + row, off[..., 1] + col
-        inside = (r >= 0) & (r < rows) & (c >= 0) & (c < cols) & self.within[heading]
-        rc, cc = np.where(inside, r, 0), np.where(inside, c, 0)
-        ray_codes = np.where(inside, codes[rc, cc], HARD)
-        seen = visible_along(ray_codes) & inside
-        return np.unique(np.append(rc[seen] * cols + cc[seen], row * cols + col))
+        return _fan_cells(codes, self.offsets[heading], self.within[heading], int(row), int(col))
 
 
 def sees(codes: np.ndarray, viewers: np.ndarray, target: tuple[int, int], depth: float) -> np.ndarray:
@@ -79,20 +132,19 @@ def sees(codes: np.ndarray, viewers: np.ndarray, target: tuple[int, int], depth:
 
     The 8 headings of 90 degrees cover every direction, so only range and occlusion matter.
     """
-    viewers = np.asarray(viewers).reshape(-1, 2)
-    tr, tc = target
-    d = np.hypot(viewers[:, 0] - tr, viewers[:, 1] - tc)
-    ok = d <= depth
-    result = np.zeros(len(viewers), bool)
-    if not ok.any():
-        return result
-    v = viewers[ok].astype(float)
+    return sees_each(codes, viewers, np.asarray([target]), depth)[0]
+
+
+def sees_each(codes: np.ndarray, viewers: np.ndarray, targets: np.ndarray,
+              depth: float) -> np.ndarray:
+    """(targets, viewers) bool: :func:`sees` for each of ``targets`` (an (n, 2) array)."""
+    viewers = np.asarray(viewers).reshape(-1, 2).astype(np.int64)
+    targets = np.asarray(targets).reshape(-1, 2).astype(np.int64)
+    ok = np.hypot(viewers[None, :, 0] - targets[:, None, 0],
+                  viewers[None, :, 1] - targets[:, None, 1]) <= depth
     n = int(np.ceil(depth / STEP)) + 1
     s = np.linspace(0, 1, n + 1)[1:]
-    pr = np.floor(0.5 + v[:, :1] + (tr - v[:, :1]) * s)
-    pc = np.floor(0.5 + v[:, 1:] + (tc - v[:, 1:]) * s)
-    ray_codes = codes[pr.astype(np.int64), pc.astype(np.int64)]
-    # the viewer's own cell never occludes
-    ray_codes = np.where((pr == v[:, :1]) & (pc == v[:, 1:]), FREE, ray_codes)
-    result[ok] = visible_along(ray_codes)[:, -1]
-    return result
+    v = viewers.astype(float)[None, :, :, None]  # (1, viewers, 2, 1)
+    t = targets[:, None, :, None]  # (targets, 1, 2, 1)
+    on_ray = np.floor(0.5 + v + (t - v) * s).astype(np.int64)  # (targets, viewers, 2, samples)
+    return _sees_last_each(codes, on_ray, viewers, ok)
