@@ -31,12 +31,19 @@ class NavGraph:
         self.blocked = blocked.astype(bool)
         self.extra = np.zeros(self.shape) if extra is None else np.asarray(extra, float)
         self._pose_graph: csr_matrix | None = None
+        self._reverse: csr_matrix | None = None
         self._cell_graph: csr_matrix | None = None
+        self._move_list: list[tuple[np.ndarray, np.ndarray]] | None = None
 
     # -- moves ----------------------------------------------------------------------------------
 
     def _moves(self):
         """For each heading: (source flat cells, target flat cells) of legal move_ahead steps."""
+        if self._move_list is None:
+            self._move_list = self._legal_moves()
+        return self._move_list
+
+    def _legal_moves(self):
         rows, cols = self.shape
         r, c = np.mgrid[0:rows, 0:cols]
         free = ~self.blocked
@@ -73,6 +80,21 @@ class NavGraph:
             self._pose_graph = csr_matrix(
                 (np.concatenate(w), (np.concatenate(src), np.concatenate(dst))), shape=(n * 8, n * 8))
         return self._pose_graph
+
+    @property
+    def reverse_pose_graph(self) -> csr_matrix:
+        """The pose graph with every edge reversed: costs-to-go by Dijkstra from the goals."""
+        if self._reverse is None:
+            self._reverse = self.pose_graph.T.tocsr()
+        return self._reverse
+
+    def move_costs(self) -> np.ndarray:
+        """(rows*cols*8,) the cost of ``move_ahead`` from each pose state (inf where illegal)."""
+        extra = self.extra.reshape(-1)
+        cost = np.full(self.blocked.size * 8, np.inf)
+        for h, (src, dst) in enumerate(self._moves()):
+            cost[src * 8 + h] = 1.0 + extra[dst]
+        return cost
 
     @property
     def cell_graph(self) -> csr_matrix:

@@ -31,7 +31,7 @@ class GoalField:
     def __init__(self, graph: NavGraph, goal: np.ndarray):
         self.shape = graph.shape
         states = np.flatnonzero(goal.reshape(-1))
-        self.dist = dijkstra(graph.pose_graph.T.tocsr(), indices=states, min_only=True)
+        self.dist = dijkstra(graph.reverse_pose_graph, indices=states, min_only=True)
         self.goal = goal.reshape(-1)
         rows, cols = self.shape
         n = rows * cols * 8
@@ -41,7 +41,7 @@ class GoalField:
         dr, dc = HEADINGS[head, 0], HEADINGS[head, 1]
         r2, c2 = np.clip(r + dr, 0, rows - 1), np.clip(c + dc, 0, cols - 1)
         self.ahead = (r2 * cols + c2) * 8 + head
-        move_cost = self._edge(graph, idx, self.ahead)
+        move_cost = graph.move_costs()
         self.move_cost = move_cost
         self.can_move = np.isfinite(move_cost)  # the known map allows this move_ahead
         options = np.stack([
@@ -51,11 +51,6 @@ class GoalField:
         ])
         self.policy = np.argmin(options, axis=0).astype(np.int8)  # MOVE_AHEAD, TURN_LEFT, TURN_RIGHT
         self.cols = cols
-
-    @staticmethod
-    def _edge(graph: NavGraph, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
-        w = np.asarray(graph.pose_graph[src, dst]).reshape(-1)
-        return np.where(w > 0, w, np.inf)
 
     def state(self, row: int, col: int, heading: int) -> int:
         return (row * self.cols + col) * 8 + heading
