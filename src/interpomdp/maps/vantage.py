@@ -17,11 +17,18 @@ The viewpoints of a location are recomputed when more of it has been seen and wh
 up within the camera's depth of it (it may hide the location from some cells); a pose's fan is
 recast when an obstacle turns up within the camera's depth of the pose. A look that clutter blocked
 then leads to another vantage pose rather than the same blocked one.
+
+What the known map alone decides, a whole location's viewpoints with no obstacle found near it and
+a pose's fan with none within the camera's depth, is the same in every mission in a house: it is
+kept per known map (:class:`HouseViews`, a few houses per process) and shared by every mission and
+method there, so each trial starts with the looks the earlier ones already cast.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+import hashlib
+from collections import OrderedDict
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
@@ -42,6 +49,45 @@ class Vantage(NamedTuple):
     heading: int
     share: float  # of the location's unseen part, what a look from the pose takes in
     steps: float  # path length from the robot to the cell
+
+
+class HouseViews:
+    """The views a house's known map alone decides, shared by the missions in it: per location,
+    its viewpoints (mask, share) while none of it has been seen and no obstacle is known near it;
+    per pose, the flat cells its fan sees while no obstacle is known within the camera's depth.
+    Arrays are read-only."""
+
+    MAX_HOUSES = 4  # known maps kept per process
+
+    _kept: ClassVar[OrderedDict[bytes, HouseViews]] = OrderedDict()
+
+    def __init__(self) -> None:
+        self.views: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self.fans: dict[tuple[int, int, int], np.ndarray] = {}
+
+    @classmethod
+    def of(cls, sem: SemanticMap, occ: OccupancyMap, fan: FanSensor) -> HouseViews:
+        """The shared views of the known map ``sem`` and ``occ`` were made from, seen by ``fan``."""
+        known = occ.known
+        digest = hashlib.blake2b(digest_size=16)
+        digest.update(repr((known.shape, fan.fov_deg, fan.depth, MAX_VIEW_TARGETS)).encode())
+        digest.update(np.ascontiguousarray(known.plan.visibility_codes()).tobytes())
+        digest.update(np.ascontiguousarray(occ.static_blocked).tobytes())
+        for loc in sem.locations:
+            digest.update(np.ascontiguousarray(loc.cells, np.int64).tobytes() + b"|")
+        key = digest.digest()
+        house = cls._kept.get(key)
+        if house is None:
+            house = cls._kept[key] = cls()
+            while len(cls._kept) > cls.MAX_HOUSES:
+                cls._kept.popitem(last=False)
+        cls._kept.move_to_end(key)
+        return house
+
+
+def _read_only(*arrays: np.ndarray) -> None:
+    for a in arrays:
+        a.flags.writeable = False
 
 
 class VantagePoints:
@@ -72,6 +118,7 @@ class VantagePoints:
         # location -> (key, what is left of it, viewpoint -> [(heading, fan share)] near facing it)
         self._looks: dict[int, tuple[tuple[float, int], np.ndarray,
                                      dict[int, list[tuple[int, float]]]]] = {}
+        self._house = HouseViews.of(sem, occ, self.fan)
 
     def near_obstacles(self, loc: int) -> int:
         """How many obstacles the agent knows within the camera's depth of ``loc`` (of its bounding
@@ -94,12 +141,18 @@ class VantagePoints:
         key = (float(self.sem.unseen[loc]), self.near_obstacles(loc))
         cached = self._cache.get(loc)
         if cached is None or cached[0] != key:
-            cells = self.sem.unseen_cells(loc)
-            mask, coverage = viewpoints(self.occ.visibility_codes(), cells,
-                                        ~self.occ.static_blocked, self.occ.known.depth_cells,
-                                        max_targets=MAX_VIEW_TARGETS)
-            cached = self._cache[loc] = (key, mask,
-                                         coverage / min(len(cells), MAX_VIEW_TARGETS))
+            static = key == (float(self.sem.size[loc]), 0)  # as the known map alone has it
+            shared = self._house.views.get(loc) if static else None
+            if shared is None:
+                cells = self.sem.unseen_cells(loc)
+                mask, coverage = viewpoints(self.occ.visibility_codes(), cells,
+                                            ~self.occ.static_blocked, self.occ.known.depth_cells,
+                                            max_targets=MAX_VIEW_TARGETS)
+                shared = (mask, coverage / min(len(cells), MAX_VIEW_TARGETS))
+                if static:
+                    _read_only(*shared)
+                    self._house.views[loc] = shared
+            cached = self._cache[loc] = (key, *shared)
         return cached[1], cached[2]
 
     def seen_from(self, row: int, col: int, heading: int) -> np.ndarray:
@@ -114,7 +167,12 @@ class VantagePoints:
         near = int(np.count_nonzero(
             self.occ.obstacle[max(row - d, 0):row + d + 1, max(col - d, 0):col + d + 1]))
         if cached is None or cached[1] != near:
-            cells = self.fan.visible_cells(self.occ.visibility_codes(), row, col, heading)
+            cells = self._house.fans.get(key) if near == 0 else None
+            if cells is None:
+                cells = self.fan.visible_cells(self.occ.visibility_codes(), row, col, heading)
+                if near == 0:
+                    _read_only(cells)
+                    self._house.fans[key] = cells
         else:
             cells = cached[2]
         self._fans[key] = (version, near, cells)
