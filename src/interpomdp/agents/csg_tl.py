@@ -23,8 +23,10 @@ is the vantage rule every method shares (:mod:`interpomdp.maps.vantage`).
 
 from __future__ import annotations
 
+import functools
 import logging
 import os
+from pathlib import Path
 
 import numpy as np
 from scipy import ndimage
@@ -64,6 +66,15 @@ def scene_graph_model(backend: str = "learned", path: str | None = None) -> Rela
         path = str(SHIPPED_MODEL)
     if not path:
         return _fallback(backend, f"no checkpoint given (set ${MODEL_ENV} or model_path)")
+    file = Path(path)
+    stamp = (file.stat().st_mtime_ns, file.stat().st_size) if file.is_file() else None
+    return _learned(str(file.resolve()), stamp)
+
+
+@functools.lru_cache(maxsize=4)
+def _learned(path: str, stamp: tuple[int, int] | None) -> RelationModel:
+    """The learned model of a checkpoint, loaded once per process (and again if the file changes:
+    ``stamp`` is its modification time and size); its queries leave it unchanged."""
     return make_relation_model("learned", path=path, strict=False)
 
 
