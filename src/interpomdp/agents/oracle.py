@@ -69,6 +69,7 @@ class OracleAgent(Agent):
         grid = self.episode.grid
         rows, cols = grid.shape
         out = []
+        headings: dict[tuple[int, int], list[int]] = {}  # per offset to the target, as below
         for i in self.episode.target_objects[k]:
             tr, tc = (int(v) for v in grid.object_cells[i])
             r0, r1 = max(tr - int(self.reach) - 1, 0), min(tr + int(self.reach) + 2, rows)
@@ -79,15 +80,25 @@ class OracleAgent(Agent):
             viewers = viewers[sees(self.codes, viewers, (tr, tc), self.reach)]
             target = tr * cols + tc
             for r, c in viewers:
-                bearing = np.arctan2(tr - r, tc - c)
-                for h, (dr, dc) in enumerate(HEADINGS):
-                    off = np.angle(np.exp(1j * (bearing - np.arctan2(dr, dc))))
-                    if (r, c) != (tr, tc) and abs(off) > np.deg2rad(self.fan.fov_deg / 2 + 10):
-                        continue
+                offset = (int(tr - r), int(tc - c))
+                if offset not in headings:
+                    headings[offset] = self._facing(*offset)
+                for h in headings[offset]:
                     seen = self.fan.visible_cells(self.codes, int(r), int(c), h)
                     if target in seen:
                         out.append((r * cols + c) * 8 + h)
         return np.unique(np.array(out, np.int64))
+
+    def _facing(self, dr: int, dc: int) -> list[int]:
+        """The headings whose fan (with 10 degrees to spare) may hold a cell ``(dr, dc)`` away;
+        every heading for the viewer's own cell."""
+        bearing = np.arctan2(np.int64(dr), np.int64(dc))
+        out = []
+        for h, (hr, hc) in enumerate(HEADINGS):
+            off = np.angle(np.exp(1j * (bearing - np.arctan2(hr, hc))))
+            if (dr, dc) == (0, 0) or abs(off) <= np.deg2rad(self.fan.fov_deg / 2 + 10):
+                out.append(h)
+        return out
 
     # -- tours ------------------------------------------------------------------------------------
 
