@@ -281,6 +281,7 @@ def test_correlational_belief_clears_seen_cells_and_moves_mass_near_a_close_land
     assert belief.belief.probs.reshape(20, 20)[5, 6] == pytest.approx(1.0)
 
 
+@pytest.mark.slow
 def test_cos_pomdp_finds_targets_on_a_small_house(grid):
     config = replace(short(1500, correlations=NO_CORRELATIONS, num_sims=60))
     r = run_episode(grid, "cos-pomdp", seed=0, config=config).result
@@ -328,6 +329,7 @@ def _cos_events(grid, monkeypatch, seed=0, step_limit=400, **options):
     return events, sim
 
 
+@pytest.mark.slow
 def test_cos_pomdp_replans_after_every_primitive_with_an_observation(grid, monkeypatch):
     events, sim = _cos_events(grid, monkeypatch, replan_every_primitive=True)
     assert sim.done and events.count("step") > 20
@@ -339,6 +341,7 @@ def test_cos_pomdp_replans_after_every_primitive_with_an_observation(grid, monke
     assert events.count("decide") < events.count("step") / 2
 
 
+@pytest.mark.slow
 def test_cos_pomdp_a_detection_on_the_way_ends_the_subgoal(grid, monkeypatch):
     detections = 0
     for seed in range(4):

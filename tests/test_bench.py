@@ -98,6 +98,7 @@ def test_bad_options_name_the_problem():
     assert house_refs(generate=2, rooms=(8, 9)) == ["generated-10000:8-9", "generated-10001:8-9"]
 
 
+@pytest.mark.slow
 def test_dask_worker_that_dies_loses_only_its_running_episode(full_run, tmp_path, monkeypatch):
     pytest.importorskip("distributed")
     faults = tmp_path / "faults"
@@ -138,6 +139,7 @@ def test_agent_options_reach_the_agent_and_bad_ones_are_refused(tmp_path, capsys
     assert "not in --methods" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_a_variant_label_runs_its_method_with_its_own_options(tmp_path):
     config = BenchConfig(trials=1, step_limit=120, methods=("greedy", "greedy@all-likely"),
                          agent_options={"greedy@all-likely": {"relations": "commonsense"}})
@@ -149,6 +151,7 @@ def test_a_variant_label_runs_its_method_with_its_own_options(tmp_path):
         BenchConfig(methods=("nope@x",))
 
 
+@pytest.mark.slow
 def test_scheduler_address_runs_the_bench_on_that_cluster(tmp_path, monkeypatch):
     distributed = pytest.importorskip("distributed")
     config = BenchConfig(trials=1, methods=("oracle", "greedy"), step_limit=200)
@@ -244,6 +247,7 @@ def test_a_corrupt_house_stops_the_bench_before_the_first_episode(tmp_path, caps
     assert not (out / "episodes.jsonl").exists()
 
 
+@pytest.mark.slow
 def test_local_dask_cluster_listens_on_loopback_only():
     pytest.importorskip("distributed")
     psutil = pytest.importorskip("psutil")

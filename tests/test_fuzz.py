@@ -24,6 +24,7 @@ def folder(tmp_path_factory):
 @settings(max_examples=CASES, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                  HealthCheck.function_scoped_fixture])
+@pytest.mark.slow
 @given(case=cases())
 def test_fuzz_house_validate_accepts_or_refuses_in_bounds(folder, case: Case):
     outcome = run_case(case, folder)

@@ -45,9 +45,11 @@ def test_same_seed_gives_the_same_house_byte_for_byte():
     assert a != json.dumps(generate_house(124), sort_keys=True)
 
 
-def test_all_200_seeds_load_connected_with_every_object_observable():
+@pytest.mark.slow
+@pytest.mark.parametrize("first", range(0, 200, 25))  # in eight parts, for the parallel workers
+def test_all_200_seeds_load_connected_with_every_object_observable(first):
     """Through the ProcTHOR loader and the occupancy grid, as any real house."""
-    for seed in range(200):
+    for seed in range(first, first + 25):
         house = house_from_json(generate_house(seed), name=f"generated-{seed}")
         grid = HouseGrid.from_house(house)
         reachable = grid.check_connected(grid.free & (grid.obstacle < 0))
@@ -268,6 +270,7 @@ def test_agent_starts_on_a_reachable_cell(loaded):
         assert yaw % 90 == 0
 
 
+@pytest.mark.slow
 def test_houses_do_not_depend_on_the_interpreter_hash_seed():
     import hashlib
     import os

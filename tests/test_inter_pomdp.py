@@ -32,12 +32,14 @@ def test_finds_all_targets_and_declares(grid):
     assert set(r["median_latency_s"]) == {"high", "low"}
 
 
+@pytest.mark.slow
 def test_same_seed_same_episode(grid):
     a = run_episode(grid, "inter-pomdp", seed=3).result
     b = run_episode(grid, "inter-pomdp", seed=3).result
     assert a["targets"] == b["targets"] and a["total"] == b["total"]
 
 
+@pytest.mark.slow
 def test_ablation_switches_change_behaviour(grid):
     full = run_episode(grid, "inter-pomdp", seed=2).result
     ablations = [{"tree": "states", "use_q_init": False}, {"use_informed_rollout": False},
@@ -57,6 +59,7 @@ def test_unknown_option_is_a_clear_error(grid):
         run_episode(grid, "inter-pomdp", seed=0, config=RunConfig(agent_options={"use_qinit": 1}))
 
 
+@pytest.mark.slow
 def test_run_cli_json_and_render(tmp_path, capsys):
     out = tmp_path / "run.png"
     assert main(["run", "--house", str(SMALL), "--seed", "1", "--json", "--render", str(out)]) == 0
@@ -73,6 +76,7 @@ def test_run_cli_unknown_target_is_one_line_error(capsys):
     assert "Unicorn" in err and "\n" not in err
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("suffix", [".gif", ".mp4"])
 def test_episode_animation(grid, tmp_path, suffix):
     from interpomdp.viz.episode import render_episode
@@ -281,6 +285,7 @@ def test_view_mass_is_what_a_sense_from_a_pose_would_take_in_of_the_belief(grid)
     assert m.view_mass(best, everyone) == 0.0
 
 
+@pytest.mark.slow
 def test_passing_senses_and_a_search_only_where_its_view_is_worth_it(grid):
     runs = {opts: run_episode(grid, "inter-pomdp", seed=1, config=RunConfig(agent_options=dict(opts)))
             for opts in [(("passing_sense", None),), (("passing_sense", 0.05),),

@@ -75,6 +75,7 @@ def _check_against_exact(planner, horizon: int, tolerance: float) -> None:
         assert values[a] <= exact[a] + 3 * 55 / math.sqrt(visits[a])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("horizon", [2, 3])
 def test_compiled_pouct_matches_exact_tiger_solution(horizon: int) -> None:
     options = PlannerOptions(

@@ -20,6 +20,7 @@ def house():
     return generated_house(2)
 
 
+@pytest.mark.slow
 def test_render_writes_a_png_of_a_generated_house(house, tmp_path):
     out = render_house(house, tmp_path / "deep" / "house.png", HouseGrid.from_house(house))
     assert out.exists()
@@ -74,6 +75,7 @@ def test_unwritable_output_is_a_clear_error(house, tmp_path):
         render_house(house, blocker / "house.png")
 
 
+@pytest.mark.slow
 def test_episode_pictures_explain_every_mark_and_videos_play_at_their_frame_rate(tmp_path):
     from interpomdp.eval.runner import run_episode
     from interpomdp.eval.trace import TraceRecorder

@@ -120,6 +120,7 @@ def _canvas_stats(browser) -> dict:
 
 @pytest.mark.skipif(CHROMIUM is None, reason="no chromium on PATH (CI installs Debian's chromium); "
                                              "the browser test of the replay page is skipped")
+@pytest.mark.slow
 def test_the_replay_page_plays_in_a_headless_chromium(page, traced):
     outcome, trace, _ = traced
     n = sum(e["kind"] == "step" for e in trace["events"])

@@ -198,6 +198,7 @@ FUZZ_VALUES = [None, "abc", -1, 0, 1e308, float("nan"), [], {}, [1, 2], {"x": 1}
                "", [{}]]
 
 
+@pytest.mark.slow
 @requires_real_houses
 def test_random_corruptions_of_a_real_house_fail_only_with_house_errors():
     base = json.loads((HOUSES_DIR / "zgao_houses_20_house_1.json").read_text(encoding="utf-8"))
