@@ -33,7 +33,9 @@ if not HAVE_ROS and os.environ.get("INTERPOMDP_REQUIRE_ROS") != "1":
 
 MISSION = ["--generate", "3", "--targets", "Apple", "--seed", "1"]
 LONG = ["--generate", "3", "--seed", "0", "--method", "random"]  # a mission long enough to interrupt
-_domains = itertools.count((os.getpid() % 50) * 4 + 20)  # 20..219, distinct per test in this run
+# 20..219, distinct per test in this run: each of the two pytest-xdist workers has its own hundred
+_worker = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw") or 0) % 2
+_domains = itertools.count(20 + 100 * _worker + (os.getpid() % 10) * 8)
 
 
 def _netns_prefix() -> list[str]:
