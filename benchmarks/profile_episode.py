@@ -1,13 +1,15 @@
 """Where one episode's time goes: cProfile of ``run_episode`` for a method on a house, the functions
 of most own time as a Markdown table.
 
-    python benchmarks/profile_episode.py HOUSE METHOD [--seed 0] [--top 12] [--out run.prof]
+    python benchmarks/profile_episode.py HOUSE METHOD [--seed 0] [--warm-up METHOD] [--top 12]
+        [--out run.prof]
     python benchmarks/profile_episode.py --show run.prof [--top 12]
 
 HOUSE is a house JSON file or a bench reference (``generated-10000:20-30``: a 20-30-room generated
-house). One warm-up episode of the same method (seed 99) runs first, unprofiled, to pay the one-off
-imports, compilations and loads, as a bench worker has after its first episode. ``--out`` keeps the
-raw profile (for ``--show``, ``python -m pstats`` or snakeviz).
+house). One warm-up episode (seed 99; of the same method unless ``--warm-up`` names another) runs
+first, unprofiled, to pay the one-off imports, compilations and loads, as a bench worker has after
+its first episode. ``--out`` keeps the raw profile (for ``--show``, ``python -m pstats`` or
+snakeviz).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("method", nargs="?")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--top", type=int, default=12)
+    ap.add_argument("--warm-up", metavar="METHOD", help="the warm-up episode's method (default: METHOD)")
     ap.add_argument("--out")
     ap.add_argument("--show", metavar="PROF", help="print the tables of a saved profile")
     args = ap.parse_args(argv)
@@ -37,7 +40,7 @@ def main(argv: list[str] | None = None) -> None:
     if not (args.house and args.method):
         ap.error("give HOUSE METHOD, or --show PROF")
     grid = house_grid(args.house)
-    run_episode(grid, args.method, 99)
+    run_episode(grid, args.warm_up or args.method, 99)
     profile = cProfile.Profile()
     t0 = time.perf_counter()
     profile.enable()
