@@ -100,3 +100,30 @@ def test_vantage_points_move_when_an_obstacle_turns_up_near_the_location(grid):
     moved, _ = vantage.views(loc)
     assert vantage.near_obstacles(loc) == 1 and moved.sum() < mask.sum()
     assert len(vantage.seen_from(*pose)) < len(fan)  # the clutter hides what is behind it
+
+
+def test_missions_in_one_house_share_only_what_the_known_map_decides(grid):
+    from interpomdp.maps.occupancy import OccupancyMap
+    from interpomdp.maps.vantage import HouseViews, VantagePoints
+
+    HouseViews._kept.clear()
+    known = robot_for(Simulator(episode_for(grid, 0), SimConfig(), np.random.default_rng(0))).known
+    first = VantagePoints(SemanticMap(known, floor_tile=6), OccupancyMap(known))
+    loc = next(loc.index for loc in first.sem.locations if loc.type == "Fridge")
+    mask, share = first.views(loc)
+    pose = (*(int(v) for v in np.argwhere(mask & ~first.occ.static_blocked)[0]), 0)
+    fan = first.seen_from(*pose)
+    assert not (mask.flags.writeable or share.flags.writeable or fan.flags.writeable)
+    # another episode of the house: its known map is the same, so it starts from those views
+    known_2 = robot_for(Simulator(episode_for(grid, 1), SimConfig(), np.random.default_rng(1))).known
+    second = VantagePoints(SemanticMap(known_2, floor_tile=6), OccupancyMap(known_2))
+    assert second.views(loc)[0] is mask and second.seen_from(*pose) is fan
+    # what the mission itself has found is never shared: an obstacle near the location, a look at it
+    second.occ.obstacle[tuple(np.argwhere(mask & ~second.occ.static_blocked)[1])] = True
+    second.occ.version += 1
+    assert second.views(loc)[0] is not mask and first.views(loc)[0] is mask
+    second.sem.observe(np.ravel_multi_index(second.sem.locations[loc].cells[:1].T, known.shape))
+    assert second.views(loc)[0] is not mask
+    # another tiling is another set of locations: nothing shared
+    third = VantagePoints(SemanticMap(known, floor_tile=None), OccupancyMap(known))
+    assert third._house is not first._house

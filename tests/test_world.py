@@ -220,3 +220,36 @@ def test_random_corruptions_of_a_real_house_fail_only_with_house_errors():
             observable_objects(grid, grid.obstacle, reachable, 8.0)
         except HouseError as exc:
             assert str(exc).startswith(("fuzz.json: ", "house: ")), (path, str(exc))
+
+
+def test_the_compiled_rays_follow_the_array_rule_of_visibility():
+    """The fan and the line-of-sight test walk each ray in compiled code; on random grids of walls,
+    furniture and free cells they see exactly what :func:`visible_along` says on the same rays."""
+    from interpomdp.world.grid import FREE, HARD
+    from interpomdp.world.visibility import STEP, FanSensor, sees, visible_along
+
+    rng = np.random.default_rng(0)
+    fan = FanSensor.make(90.0, 8.0)
+    for _ in range(40):
+        codes = rng.choice([FREE, FREE, FREE, HARD, 0, 1], size=(24, 30)).astype(np.int32)
+        row, col, h = int(rng.integers(24)), int(rng.integers(30)), int(rng.integers(8))
+        off = fan.offsets[h]
+        r, c = off[..., 0] + row, off[..., 1] + col
+        inside = (r >= 0) & (r < 24) & (c >= 0) & (c < 30) & fan.within[h]
+        rc, cc = np.where(inside, r, 0), np.where(inside, c, 0)
+        seen = visible_along(np.where(inside, codes[rc, cc], HARD)) & inside
+        expected = np.unique(np.append(rc[seen] * 30 + cc[seen], row * 30 + col))
+        assert np.array_equal(fan.visible_cells(codes, row, col, h), expected)
+        # line of sight from every cell within range to one target cell
+        tr, tc = int(rng.integers(24)), int(rng.integers(30))
+        viewers = np.argwhere(np.ones(codes.shape, bool))
+        ok = np.hypot(viewers[:, 0] - tr, viewers[:, 1] - tc) <= 6.0
+        s = np.linspace(0, 1, int(np.ceil(6.0 / STEP)) + 2)[1:]
+        v = viewers[ok].astype(float)
+        pr = np.floor(0.5 + v[:, :1] + (tr - v[:, :1]) * s)
+        pc = np.floor(0.5 + v[:, 1:] + (tc - v[:, 1:]) * s)
+        ray = codes[pr.astype(int), pc.astype(int)]
+        ray = np.where((pr == v[:, :1]) & (pc == v[:, 1:]), FREE, ray)
+        want = np.zeros(len(viewers), bool)
+        want[ok] = visible_along(ray)[:, -1]
+        assert np.array_equal(sees(codes, viewers, (tr, tc), 6.0), want)
