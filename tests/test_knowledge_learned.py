@@ -167,6 +167,22 @@ def test_checkpoint_round_trip_gives_the_same_answers(trained, tmp_path):
 
 
 @needs_torch
+def test_csg_tl_loads_a_checkpoint_once_per_process_and_again_when_it_changes(trained, tmp_path):
+    import os
+
+    from interpomdp.agents.csg_tl import scene_graph_model
+
+    model, _ = trained
+    path = model.save(tmp_path / "relations.pt")
+    first = scene_graph_model("learned", str(path))
+    assert scene_graph_model("learned", str(path)) is first  # the next episode's
+    model.save(path)
+    os.utime(path, ns=(1, 1))
+    again = scene_graph_model("learned", str(path))
+    assert again is not first and again.summary == first.summary
+
+
+@needs_torch
 def test_bad_checkpoint_and_unknown_types_are_clear_errors(trained, tmp_path):
     model, _ = trained
     junk = tmp_path / "junk.pt"
