@@ -35,12 +35,14 @@ def _in_bounds(case: Case, folder) -> None:
 
 
 @settings(max_examples=CASES, **SETTINGS)
+@pytest.mark.slow
 @given(case=cases())
 def test_fuzz_house_validate_accepts_or_refuses_in_bounds(folder, case: Case):
     _in_bounds(case, folder)
 
 
 @settings(max_examples=max(CASES // 4, 1), **SETTINGS)
+@pytest.mark.slow
 @given(case=trace_cases())
 def test_fuzz_replay_writes_the_page_or_refuses_the_trace_in_bounds(folder, case: Case):
     _in_bounds(case, folder)
