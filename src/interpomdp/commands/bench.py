@@ -16,7 +16,7 @@ from interpomdp.eval.bench import (
     parse_rooms,
     run_bench,
 )
-from interpomdp.eval.executors import DASHBOARD
+from interpomdp.eval.executors import DASHBOARD, require_cluster
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -86,6 +86,8 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--workers must be at least 1, got {args.workers}")
     if args.step_limit < 1:
         raise ConfigError(f"--step-limit must be at least 1, got {args.step_limit}")
+    if args.workers > 1 or args.scheduler:
+        require_cluster()
     methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
     config = BenchConfig(trials=args.trials, num_targets=args.num_targets,
                          step_limit=args.step_limit, methods=methods,

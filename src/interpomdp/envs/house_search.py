@@ -162,8 +162,9 @@ class HouseSearchEnv(gym.Env):
         return self._observation(), reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
-        """An (H, W, 3) uint8 top-down picture: the house, the cells seen (blue), obstacles found
-        (red), the target instances (stars, gold once found), the trajectory and the robot."""
+        """An (H, W, 3) uint8 top-down picture with its legend: the house with every obstacle of the
+        episode, the cells seen (blue), the target instances (stars, gold once found), the
+        trajectory, the collisions and the robot."""
         if self.render_mode is None or self._sim is None:
             return None
         return self._render_array()
@@ -199,36 +200,50 @@ class HouseSearchEnv(gym.Env):
 
     def _render_array(self) -> np.ndarray:
         import matplotlib.pyplot as plt
+        from matplotlib.lines import Line2D
+        from matplotlib.patches import Patch
 
-        from interpomdp.viz.house import ZORDER, draw_house, house_figure
+        from interpomdp.viz.episode import COLLISION_STYLE, PATH_COLOUR, count
+        from interpomdp.viz.house import ZORDER, add_legend, draw_house, house_figure, legend_handles
 
         grid, sim = self.grid, self._sim
         geo = grid.geometry
-        fig, ax = house_figure(grid.house)
+        obstacles = sim.episode.obstacles  # the house's and the episode's clutter
+        fig, ax = house_figure(grid.house, legend=True)
         try:
-            draw_house(ax, grid.house, grid, show_objects=False, show_agent=False)
+            draw_house(ax, grid.house, grid, show_objects=False, show_agent=False, obstacles=obstacles)
             x0, z0 = geo.origin
             extent = (x0, x0 + geo.shape[1] * geo.cell, z0, z0 + geo.shape[0] * geo.cell)
             seen = np.ma.masked_where(~(self._map.seen & ~self._map.blocked), self._map.seen)
             ax.imshow(seen, origin="lower", extent=extent, cmap="Blues", vmin=0, vmax=3,
                       alpha=0.45, zorder=ZORDER["overlay"], interpolation="nearest")
-            bumped = np.ma.masked_where(~self._map.obstacle, self._map.obstacle)
-            ax.imshow(bumped, origin="lower", extent=extent, cmap="Reds", vmin=0, vmax=1,
-                      zorder=ZORDER["overlay"], interpolation="nearest")
             for k, instances in enumerate(sim.episode.target_objects):
                 found = sim.episode.targets[k] in sim.found
                 pts = np.array([geo.to_world(*grid.object_cells[i]) for i in instances])
                 ax.scatter(pts[:, 0], pts[:, 1], marker="*", s=160, edgecolor="k",
                            color="gold" if found else "white", zorder=ZORDER["overlay"] + 2)
             path = np.array([geo.to_world(p.row, p.col) for p in sim.trajectory])
-            ax.plot(path[:, 0], path[:, 1], color="red", lw=1.4, zorder=ZORDER["overlay"] + 1)
+            ax.plot(path[:, 0], path[:, 1], color=PATH_COLOUR, lw=1.4, zorder=ZORDER["overlay"] + 1)
+            if sim.collisions:
+                bumps = np.array([geo.to_world(*cell) for _, cell in sim.collisions])
+                ax.scatter(bumps[:, 0], bumps[:, 1], zorder=ZORDER["overlay"] + 3, **COLLISION_STYLE)
             pose = sim.trajectory[-1]
-            ax.scatter(*path[-1], marker=(3, 0, -90 + 45 * pose.heading), s=110, color="red",
+            ax.scatter(*path[-1], marker=(3, 0, -90 + 45 * pose.heading), s=110, color=PATH_COLOUR,
                        edgecolor="k", zorder=ZORDER["overlay"] + 3)
+            add_legend(fig, ax, [
+                Line2D([], [], ls="", marker=(3, 0, -90), ms=9, mfc=PATH_COLOUR, mec="k",
+                       label="robot (points where it faces)"),
+                Line2D([], [], color=PATH_COLOUR, lw=1.4, label="trajectory"),
+                Patch(fc=plt.get_cmap("Blues")(1 / 3), alpha=0.6, label="cells seen"),
+                Line2D([], [], ls="", marker="*", ms=11, mfc="white", mec="k",
+                       label="target instance (gold once found)"),
+                Line2D([], [], ls="", marker="X", ms=8, mfc="black", mec="white",
+                       label="collision (the cell that stopped it)"),
+                *legend_handles(grid.house, show_objects=False, show_agent=False, obstacles=obstacles)])
             m = sim.metrics
-            ax.set_title(f"{grid.name}: found {len(sim.found)}/{len(sim.episode.targets)}, "
-                         f"{m.nav_steps} steps, {m.collisions} collisions, "
-                         f"{m.detections} detections", fontsize=9)
+            ax.set_title(f"{grid.name}: found {len(sim.found)} of {len(sim.episode.targets)}; "
+                         f"step {m.nav_steps + m.detections}: {m.nav_steps} navigation steps, "
+                         f"{m.detections} Senses, {count(m.collisions, 'collision')}", fontsize=9)
             fig.canvas.draw()
             return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
         finally:

@@ -38,6 +38,23 @@ def run_serial(fn: Callable, calls: Sequence[tuple]) -> Iterator[Outcome]:
             yield i, None, exc
 
 
+CLUSTER_EXTRA = "pip install 'interpomdp[cluster]'"
+
+
+def require_cluster() -> None:
+    """A one-line error naming the extra when the Dask packages are not installed."""
+    if importlib.util.find_spec("distributed") is None or importlib.util.find_spec("dask") is None:
+        raise ConfigError("a Dask cluster (--workers above 1, --scheduler) needs the cluster extra: "
+                          f"{CLUSTER_EXTRA}")
+
+
+def _distributed(*names: str) -> tuple:
+    require_cluster()
+    import distributed
+
+    return tuple(getattr(distributed, n) for n in names)
+
+
 @contextmanager
 def dask_client(workers: int | None = None, scheduler: str | None = None,
                 dashboard: str | None = DASHBOARD, on_dashboard: Callable[[str], None] | None = None):
@@ -48,10 +65,7 @@ def dask_client(workers: int | None = None, scheduler: str | None = None,
     with call stacks and logs) is served at ``dashboard``, by default on loopback at a free port;
     ``None`` turns it off; another address (``0.0.0.0:8787``) opens it to the network, deliberately.
     ``on_dashboard`` is called with its link once it is up (it needs the ``bokeh`` package)."""
-    try:
-        from distributed import Client, LocalCluster
-    except ImportError as exc:  # pragma: no cover - distributed is a core dependency
-        raise ConfigError(f"the Dask executor needs the 'distributed' package ({exc})") from None
+    Client, LocalCluster = _distributed("Client", "LocalCluster")
     if scheduler is not None:
         try:
             client = Client(scheduler, timeout=CONNECT_TIMEOUT)
@@ -84,7 +98,7 @@ def run_dask(client, fn: Callable, calls: Sequence[tuple]) -> Iterator[Outcome]:
     Tasks are submitted with ``pure=False`` (each is an episode to run, not a value to share) and
     ``retries=1``: an exception raised inside an episode is tried once more, then reported.
     """
-    from distributed import as_completed
+    (as_completed,) = _distributed("as_completed")
 
     futures = {}
     for i, args in enumerate(calls):

@@ -65,6 +65,7 @@ class Simulator:
         self.metrics = Metrics(list(episode.targets))
         self.trajectory: list[Pose] = [self.pose]
         self.senses: list[tuple[int, Pose, tuple[str, ...]]] = []  # (trajectory index, pose, found)
+        self.collisions: list[tuple[int, tuple[int, int]]] = []  # (trajectory index, blocking cell)
 
         objects = grid.house.objects
         self._object_flat = grid.flat(grid.object_cells)
@@ -102,6 +103,8 @@ class Simulator:
         if blocked is None:
             self.pose = Pose(*self.pose.ahead(), self.pose.heading)
         self.trajectory.append(self.pose)
+        if blocked is not None:
+            self.collisions.append((len(self.trajectory) - 1, blocked))
         self._tick()
         return MoveResult(self.pose, blocked is not None, blocked)
 

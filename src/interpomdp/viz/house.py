@@ -9,6 +9,8 @@ axes above :data:`ZORDER` ``"overlay"``, e.g.
 from __future__ import annotations
 
 import logging
+from collections import Counter
+from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib
@@ -21,13 +23,15 @@ from matplotlib import patheffects
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection, PolyCollection
+from matplotlib.colors import LinearSegmentedColormap
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
+from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 from scipy import ndimage
 
 from interpomdp.errors import InterPOMDPError
-from interpomdp.world.house import House
+from interpomdp.world.house import House, Item
 
 log = logging.getLogger(__name__)
 
@@ -40,6 +44,10 @@ OBSTACLE_COLOUR = "#d9534f"
 OBJECT_COLOUR = "#1f3a93"
 WALL_COLOUR = "#2b2b2b"
 DOOR_COLOUR = "#e08a1e"
+# a belief heat map in magenta, light to deep: a hue no floor, furniture, wall, door or marker has,
+# and never as dark as the furniture or the walls (the replay page's script holds the same stops)
+BELIEF_COLOURS = ("#f59ee0", "#e040c0", "#a0108e")
+BELIEF_CMAP = LinearSegmentedColormap.from_list("belief", BELIEF_COLOURS)
 ZORDER = {"floor": 0, "grid": 1, "furniture": 2, "obstacles": 3, "walls": 4, "doors": 5,
           "objects": 6, "labels": 7, "agent": 8, "overlay": 10}
 ABBREVIATIONS = {"CounterTop": "Counter", "DiningTable": "Table", "CoffeeTable": "Coffee",
@@ -49,12 +57,13 @@ ABBREVIATIONS = {"CounterTop": "Counter", "DiningTable": "Table", "CoffeeTable":
 
 def draw_house(ax: Axes, house: House, grid=None, *, show_obstacles: bool = True,
                show_objects: bool = True, show_labels: bool = True, show_agent: bool = True,
-               show_grid: bool = False) -> Axes:
+               show_grid: bool = False, obstacles: Sequence[Item] | None = None) -> Axes:
     """Draw ``house`` on ``ax``: floors by room type, walls, doors and open walls, furniture,
-    floor obstacles (hatched, red), small objects (dots) and the agent's start pose.
+    floor obstacles (hatched, red), small objects (dots), the agent's start pose and a metre scale.
 
     ``grid`` (a :class:`~interpomdp.world.grid.FloorPlan` / ``HouseGrid``) places the room labels
     in the most open part of each room and, with ``show_grid``, shades its wall and furniture cells.
+    ``obstacles`` replaces the house's floor obstacles (an episode's: the house's and its clutter).
     """
     rooms = house.rooms
     ax.add_collection(PolyCollection(
@@ -66,10 +75,9 @@ def draw_house(ax: Axes, house: House, grid=None, *, show_obstacles: bool = True
         ax.add_collection(PolyCollection(
             [f.corners() for f in house.furniture], facecolors=FURNITURE_COLOUR, alpha=0.85,
             edgecolors="#5b4a36", linewidths=0.6, zorder=ZORDER["furniture"]))
-    if show_obstacles and house.obstacles:
-        ax.add_collection(PolyCollection(
-            [o.corners() for o in house.obstacles], facecolors=OBSTACLE_COLOUR, alpha=0.75,
-            edgecolors="#7a1f1c", linewidths=0.6, hatch="////", zorder=ZORDER["obstacles"]))
+    obstacles = house.obstacles if obstacles is None else obstacles
+    if show_obstacles and obstacles:
+        ax.add_collection(obstacle_collection(obstacles, ZORDER["obstacles"]))
     ax.add_collection(LineCollection(
         [(w.start, w.end) for w in house.walls], colors=WALL_COLOUR, linewidths=2.2,
         capstyle="projecting", zorder=ZORDER["walls"]))
@@ -101,12 +109,35 @@ def draw_house(ax: Axes, house: House, grid=None, *, show_obstacles: bool = True
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("z (m)")
+    ax.add_artist(AnchoredSizeBar(ax.transData, 1.0, "1 m", "lower right", pad=0.3, borderpad=0.2,
+                                  sep=2, size_vertical=0.05, frameon=True, fontproperties={"size": 7}))
     return ax
 
 
+def obstacle_collection(obstacles: Sequence[Item], zorder: float) -> PolyCollection:
+    """Floor obstacles as the pictures draw them: red, hatched."""
+    return PolyCollection([o.corners() for o in obstacles], facecolors=OBSTACLE_COLOUR, alpha=0.75,
+                          edgecolors="#7a1f1c", linewidths=0.6, hatch="////", zorder=zorder)
+
+
+def room_names(house: House) -> list[str]:
+    """Each room's name for a reader: its type, numbered in house order where the type repeats
+    ("Bedroom 2"); never the house file's internal id."""
+    counts = Counter(r.type for r in house.rooms)
+    seen: Counter = Counter()
+    names = []
+    for room in house.rooms:
+        seen[room.type] += 1
+        name = ROOM_LABELS.get(room.type, room.type)
+        names.append(f"{name} {seen[room.type]}" if counts[room.type] > 1 else name)
+    return names
+
+
 def legend_handles(house: House, *, show_obstacles: bool = True, show_objects: bool = True,
-                   show_agent: bool = True, **_other_layers) -> list[Artist]:
+                   show_agent: bool = True, obstacles: Sequence[Item] | None = None,
+                   **_other_layers) -> list[Artist]:
     """Legend entries for what :func:`draw_house` draws of ``house`` with these switches."""
+    obstacles = house.obstacles if obstacles is None else obstacles
     types = [t for t in ROOM_COLOURS if any(r.type == t for r in house.rooms)]
     types += sorted({r.type for r in house.rooms} - set(ROOM_COLOURS))
     handles: list[Artist] = [Patch(fc=ROOM_COLOURS.get(t, "#eeeeee"), label=f"{ROOM_LABELS.get(t, t)} floor")
@@ -118,7 +149,7 @@ def legend_handles(house: House, *, show_obstacles: bool = True, show_objects: b
         handles.append(Line2D([], [], color="#7f7f7f", lw=1.0, ls=(0, (3, 3)), label="open passage"))
     if house.furniture:
         handles.append(Patch(fc=FURNITURE_COLOUR, ec="#5b4a36", label="furniture (labelled when large)"))
-    if show_obstacles and house.obstacles:
+    if show_obstacles and obstacles:
         handles.append(Patch(fc=OBSTACLE_COLOUR, ec="#7a1f1c", hatch="////", alpha=0.75,
                              label="floor obstacle"))
     if show_objects and house.objects:
@@ -176,10 +207,9 @@ def _summary(house: House) -> str:
 
 
 def _label_rooms(ax: Axes, house: House, grid, avoid=None) -> None:
-    for i, room in enumerate(house.rooms):
+    for i, (room, name) in enumerate(zip(house.rooms, room_names(house), strict=True)):
         x, z = _open_point(i, room, grid, avoid)
-        text = ROOM_LABELS.get(room.type, room.type)
-        ax.text(x, z, f"{text}\n{room.id}", ha="center", va="center", fontsize=6.5,
+        ax.text(x, z, name, ha="center", va="center", fontsize=6.5,
                 color="#333333", alpha=0.9, zorder=ZORDER["labels"],
                 bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.6})
 
