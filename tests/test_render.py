@@ -9,7 +9,7 @@ from PIL import Image
 
 from house_fixtures import TRAIN_1
 from interpomdp.errors import InterPOMDPError
-from interpomdp.viz.house import ZORDER, draw_house, house_figure, render_house
+from interpomdp.viz.house import ZORDER, draw_house, house_figure, render_house, room_names
 from interpomdp.world.generator import generated_house
 from interpomdp.world.grid import HouseGrid
 from interpomdp.world.procthor import load_house
@@ -47,7 +47,8 @@ def test_draw_house_puts_every_layer_on_one_axes_for_later_overlays(house):
     assert {ZORDER["floor"], ZORDER["furniture"], ZORDER["walls"], ZORDER["doors"],
             ZORDER["objects"]} <= set(orders)
     labels = [t.get_text() for t in ax.texts]
-    assert sum("room|" in t for t in labels) == len(house.rooms)
+    assert not any("room|" in t for t in labels)  # rooms by name, never by internal id
+    assert set(room_names(house)) <= set(labels)
     # a trajectory drawn afterwards lands above the house
     line, = ax.plot([0, 1], [0, 1], color="red", zorder=ZORDER["overlay"])
     assert line.get_zorder() > max(orders)
@@ -77,14 +78,16 @@ def test_unwritable_output_is_a_clear_error(house, tmp_path):
 def test_episode_pictures_explain_every_mark_and_videos_play_at_their_frame_rate(tmp_path):
     from interpomdp.eval.runner import run_episode
     from interpomdp.eval.trace import TraceRecorder
-    from interpomdp.viz.episode import _belief_at, _beliefs, _legend, render_episode
+    from interpomdp.viz.episode import EpisodeFigure, _belief_at, _beliefs, render_episode
     from interpomdp.world.houses import load_grid
 
     outcome = run_episode(load_grid(), "inter-pomdp", 0, trace=TraceRecorder())
-    house = outcome.simulator.episode.grid.house
-    labels = [h.get_label() for h in _legend(house, "inter-pomdp", outcome.trace.beliefs[-1])]
+    picture = EpisodeFigure(outcome)
+    labels = [h.get_label() for h in picture.ax.get_legend().legend_handles]
+    picture.close()
     for mark in ("start", "robot", "trajectory", "Sense that found nothing", "Sense that found a target",
-                 "inter-pomdp's belief", "wall", "door", "furniture", "floor obstacle"):
+                 "collision", "where a target really is", "inter-pomdp's belief", "wall", "door",
+                 "furniture", "floor obstacle"):
         assert any(label.startswith(mark) for label in labels), mark
     assert "agent start in the house file" not in labels  # the episode starts elsewhere
 

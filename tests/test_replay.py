@@ -126,7 +126,10 @@ def test_the_replay_page_plays_in_a_headless_chromium(page, traced):
     with Chromium(CHROMIUM) as browser:
         browser.open(page)
         assert browser.evaluate("document.body.dataset.step") == "0"
-        assert browser.evaluate("document.getElementById('steptotal').textContent") == str(n)
+        # the step count of every picture: navigation steps and Senses, the closing Declare not counted
+        total = outcome.result["total"]
+        assert browser.evaluate("document.getElementById('steptotal').textContent") == \
+            str(total["nav_steps"] + total["detections"])
         assert "inter-pomdp on" in browser.evaluate("document.getElementById('title').textContent")
         assert browser.evaluate("document.querySelectorAll('#legend li').length") >= 13
         assert browser.evaluate("document.querySelectorAll('#metrics tbody tr').length") == 3
@@ -158,7 +161,6 @@ def test_the_replay_page_plays_in_a_headless_chromium(page, traced):
         assert browser.evaluate("document.body.dataset.found").split(",") == found
         totals = browser.evaluate(
             "[...document.querySelectorAll('#metrics tfoot td')].map(td => td.textContent)")
-        total = outcome.result["total"]
         assert totals[2:] == [str(total["nav_steps"]), str(total["collisions"]), str(total["detections"])]
         shot = np.asarray(Image.open(io.BytesIO(browser.screenshot())).convert("RGB"))
         assert shot.std() > 20 and len(np.unique(shot.reshape(-1, 3), axis=0)) > 50

@@ -56,11 +56,10 @@ def scene_graph_model(backend: str = "learned", path: str | None = None) -> Rela
         return make_relation_model(backend)
     path = path or os.environ.get(MODEL_ENV)
     if not path and SHIPPED_MODEL.exists():
-        from interpomdp.knowledge.learned import learned_available
+        from interpomdp.knowledge.learned import LEARNED_INSTALL, learned_available
 
         if not learned_available():
-            return _fallback(backend, "torch / torch-geometric not installed "
-                                      "(pip install 'interpomdp[learned]')")
+            return _fallback(backend, f"torch / torch-geometric not installed ({LEARNED_INSTALL})")
         path = str(SHIPPED_MODEL)
     if not path:
         return _fallback(backend, f"no checkpoint given (set ${MODEL_ENV} or model_path)")

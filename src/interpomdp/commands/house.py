@@ -40,7 +40,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "validate", help="load, rasterise and check houses; exit 1 if any is unusable",
         description="Load and rasterise each house, check that every room is reachable and list "
                     "the objects no reachable cell can see. Prints one line per house.")
-    validate.add_argument("paths", nargs="*", type=Path, metavar="PATH", help="house JSON files")
+    validate.add_argument("paths", nargs="*", type=Path, metavar="PATH",
+                          help="house JSON files or folders of them")
     validate.add_argument("--generate", type=int, nargs="+", default=[], metavar="SEED",
                           help="generated houses to check as well")
     validate.add_argument("--cell", type=float, default=CELL_M, help="grid cell size, metres")
@@ -52,7 +53,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     render = sub.add_parser("render", help="draw a top-down picture of a house as PNG")
     _add_source(render)
-    render.add_argument("--out", type=Path, required=True, metavar="FILE.png")
+    render.add_argument("--out", type=Path, default=Path("house.png"), metavar="FILE.png",
+                        help="the picture to write (default ./house.png)")
     render.add_argument("--cell", type=float, default=CELL_M, help="grid cell size, metres")
     render.set_defaults(func=render_command)
 
@@ -206,7 +208,10 @@ def validate_command(args: argparse.Namespace) -> int:
         raise ConfigError("give at least one house file or --generate SEED")
     if not args.depth > 0:
         raise ConfigError(f"--depth must be positive, got {args.depth}")
-    sources = [(p, None) for p in args.paths] + [(None, s) for s in args.generate]
+    from interpomdp.eval.bench import house_refs  # folders expand to their *.json, as the bench's --houses
+
+    files = [Path(f) for f in house_refs(args.paths)] if args.paths else []
+    sources = [(p, None) for p in files] + [(None, s) for s in args.generate]
     invalid = 0
     for path, seed in sources:
         try:

@@ -59,15 +59,19 @@ def _backend_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--backend", default="commonsense", metavar="NAME",
                         help=f"relation backend: {', '.join(RELATION_MODELS)}")
     parser.add_argument("--model", type=Path, metavar="FILE",
-                        help="checkpoint of the learned backend (from 'interpomdp relations train')")
+                        help="checkpoint of the learned backend (from 'interpomdp relations train'; "
+                             "default: $INTERPOMDP_RELATION_MODEL, else the one shipped with interpomdp)")
 
 
 def _model(args: argparse.Namespace):
     if args.backend == "learned":
-        if args.model is None:
-            raise ConfigError("--backend learned needs --model FILE (train one with "
-                              "`interpomdp relations train --out FILE`)")
-        return make_relation_model("learned", path=args.model)
+        from interpomdp.knowledge.learned import default_checkpoint
+
+        path = args.model if args.model is not None else default_checkpoint()
+        if path is None:
+            raise ConfigError("--backend learned needs --model FILE: no checkpoint is shipped or set "
+                              "(train one with `interpomdp relations train --out FILE`)")
+        return make_relation_model("learned", path=path)
     if args.model is not None:
         raise ConfigError(f"--model is only for --backend learned, not {args.backend!r}")
     return make_relation_model(args.backend)

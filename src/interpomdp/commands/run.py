@@ -38,7 +38,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="checkpoint of the learned relation model (default: "
                         "$INTERPOMDP_RELATION_MODEL, else the one shipped with interpomdp)")
     p.add_argument("--seed", type=int, default=0, help="episode seed (clutter, targets, start)")
-    p.add_argument("--render", metavar="FILE", help="write FILE.png, FILE.gif or FILE.mp4")
+    p.add_argument("--render", metavar="FILE",
+                   help="draw the episode: FILE.png (the end), FILE.gif or FILE.mp4 (every step; MP4 "
+                        "needs the video extra)")
     p.add_argument("--trace", metavar="FILE.jsonl",
                    help="write every step and the belief at each high-level decision to FILE.jsonl "
                         "(play it with: interpomdp replay FILE.jsonl --html out.html)")
@@ -50,10 +52,13 @@ def check_args(args: argparse.Namespace) -> None:
     """The mistakes an argument can hold, found before any house is loaded or episode run."""
     if args.seed < 0:
         raise ConfigError(f"--seed must be a non-negative integer, got {args.seed}")
+    if args.num_targets < 1:
+        raise ConfigError(f"--num-targets must be at least 1, got {args.num_targets}")
     if args.render:
+        from interpomdp.viz.episode import check_picture_name
+
         out = Path(args.render)
-        if out.suffix.lower() not in (".png", ".gif", ".mp4"):
-            raise ConfigError(f"--render {out}: give a .png, .gif or .mp4 file name")
+        check_picture_name(out)
         if out.is_dir() or not out.parent.is_dir() or not os.access(out.parent, os.W_OK):
             where = "is a folder" if out.is_dir() else f"folder {out.parent} does not exist or " \
                                                         "cannot be written"
@@ -76,6 +81,8 @@ def run(args: argparse.Namespace) -> int:
         else None
     if args.targets is not None and not targets:
         raise ConfigError("--targets is empty")
+    if targets and len(set(targets)) != len(targets):
+        raise ConfigError(f"--targets names a type twice: {args.targets}")
     episode = EpisodeConfig(num_targets=len(targets) if targets else args.num_targets,
                             target_types=targets)
     options = {"relations": args.relations} if args.method in ("inter-pomdp", "one-step") else {}
@@ -83,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
     grid = load_grid(args.house, args.generate)
     # a picture draws the beliefs the trace records; without --trace it is kept in memory only
     trace = TraceRecorder(args.trace) if args.trace or args.render else None
-    outcome = run_episode(grid, args.method, args.seed, config, trace=trace)
+    outcome = run_episode(grid, args.method, args.seed, config, trace=trace, progress=True)
     if args.render:
         from interpomdp.viz.episode import render_episode
 

@@ -7,8 +7,8 @@ only the episodes that were running, and ``resume`` skips every (house, trial, m
 there. The outputs (``table.md``, ``summary.json``, ``aggregate.png``) are made from that file
 alone.
 
-One bench at a time writes a folder (``DIR/.lock``, held while it runs). On resume, a torn last
-line (a crash mid-write) is dropped and its episode run again; any other bad line (not JSON, a
+One bench at a time writes a folder (``DIR/.lock``, held while it runs, removed at its end). On resume,
+a torn last line (a crash mid-write) is dropped and its episode run again; any other bad line (not JSON, a
 record of the wrong shape, an episode recorded twice) is moved to ``DIR/episodes.rejected.jsonl``
 and named by its line number in a warning, never averaged. Houses, episodes and methods with their
 options are checked before the first episode runs (:func:`check_bench`).
@@ -453,7 +453,8 @@ def _locked(out: Path) -> Iterator[None]:
         try:
             yield
         finally:
-            f.truncate(0)
+            # removed while still held, so that no empty lock file stays behind
+            (out / LOCK).unlink(missing_ok=True)
             fcntl.flock(f, fcntl.LOCK_UN)
 
 

@@ -104,8 +104,9 @@ def _cell(values: Sequence[float]) -> str:
     if not values:
         return "-"
     v = np.asarray(values, float)
-    std = v.std(ddof=1) if v.size > 1 else 0.0
-    return f"{v.mean():.1f} ± {std:.1f}"
+    if v.size == 1:  # one episode has no spread to show
+        return f"{v[0]:.1f}"
+    return f"{v.mean():.1f} ± {v.std(ddof=1):.1f}"
 
 
 def table_markdown(records: Sequence[dict], methods: Sequence[str], num_targets: int) -> str:
@@ -121,7 +122,7 @@ def table_markdown(records: Sequence[dict], methods: Sequence[str], num_targets:
         header = ["Metric", "Method"] + [f"{names[h]} object_{i + 1}" for h in chunk
                                          for i in range(num_targets)]
         lines += [f"Houses {start + 1}-{start + len(chunk)} of {len(houses)}, "
-                  f"{len(trials)} trials each.", "",
+                  f"{len(trials)} {'trial' if len(trials) == 1 else 'trials'} each.", "",
                   "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
         for metric in METRICS:
             for m in methods:
@@ -132,7 +133,7 @@ def table_markdown(records: Sequence[dict], methods: Sequence[str], num_targets:
                             for i in range(num_targets)]
                 lines.append("| " + " | ".join(row) + " |")
         lines.append("")
-    lines += ["All houses: per episode (all targets), mean ± std.", "",
+    lines += ["All houses: per episode (all targets), mean ± std (the mean alone for one episode).", "",
               "| Method | Episodes | Success | Collisions | Navigation steps | Detections | "
               "Planning time / decision (ms) | Wall time / episode (s) |",
               "|---|---|---|---|---|---|---|---|"]
@@ -145,6 +146,10 @@ def table_markdown(records: Sequence[dict], methods: Sequence[str], num_targets:
             f"{np.mean([r['success'] for r in rs]):.0%}",
             *[_cell([r["total"][k] for r in rs]) for k in METRICS],
             f"{plan_ms:.1f}", f"{np.mean([r['wall_time_s'] for r in rs]):.2f}"]) + " |")
+    lines += ["", "Planning time / decision: the method's planning time over its decisions. Methods decide "
+              "at different grains: Inter-POMDP makes a high-level decision at every step, while the "
+              "Oracle, told where everything is, plans its whole tour in one long decision (an exact "
+              "shortest tour over target orders, instances and viewpoints) and then only drives it."]
     return "\n".join(lines) + "\n"
 
 

@@ -52,9 +52,11 @@ class EpisodeOutcome:
 
 def run_episode(grid: HouseGrid, method: str, seed: int = 0, config: RunConfig = RunConfig(),
                 episode: Episode | None = None,
-                trace: str | Path | TraceRecorder | None = None) -> EpisodeOutcome:
+                trace: str | Path | TraceRecorder | None = None,
+                progress: bool = False) -> EpisodeOutcome:
     """Run ``method`` on one seeded episode of ``grid``'s house until it declares or runs out;
-    with ``trace`` (a file, or a recorder), record the episode's trace (:mod:`interpomdp.eval.trace`)."""
+    with ``trace`` (a file, or a recorder), record the episode's trace (:mod:`interpomdp.eval.trace`);
+    with ``progress``, count the steps and finds on stderr while it runs, when stderr is a terminal."""
     agent_class(method)  # an unknown method fails before any work
     episode = episode if episode is not None else episode_for(grid, seed, config.episode_config)
     sim = Simulator(episode, config.sim, seed_stream(seed, SIM_STREAM))
@@ -65,6 +67,9 @@ def run_episode(grid: HouseGrid, method: str, seed: int = 0, config: RunConfig =
         recorder.start(sim, method, seed)
         robot = recorder.wrap(robot)
         recorder.watch(agent)
+    bar = _progress_bar(sim, method, grid.name, progress)
+    if bar is not None:
+        robot = _CountingRobot(robot, lambda: _advance(bar, sim))
     t0 = time.perf_counter()
     try:
         agent.run(robot, seed_stream(seed, AGENT_STREAM))
@@ -75,6 +80,9 @@ def run_episode(grid: HouseGrid, method: str, seed: int = 0, config: RunConfig =
         if recorder is not None:
             recorder.close()
         raise
+    finally:
+        if bar is not None:
+            bar.close()
     wall = time.perf_counter() - t0
     m = sim.metrics.as_dict()
     stats = agent.stats
@@ -94,3 +102,52 @@ def run_episode(grid: HouseGrid, method: str, seed: int = 0, config: RunConfig =
     if recorder is not None:
         recorder.finish(result)
     return EpisodeOutcome(result, sim, agent, recorder)
+
+
+def _progress_bar(sim: Simulator, method: str, house: str, enabled: bool):
+    """A tqdm bar on stderr counting the steps, or None (not asked for, or stderr no terminal)."""
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    bar = tqdm(total=sim.config.step_limit, desc=f"{method} on {house}", unit="step", leave=False,
+               disable=None, bar_format="{desc}: step {n} (limit {total}), {postfix} [{elapsed}]")
+    if bar.disable:
+        return None
+    _advance(bar, sim)
+    return bar
+
+
+def _advance(bar, sim: Simulator) -> None:
+    m = sim.metrics
+    bar.set_postfix_str(f"{len(sim.found)} of {len(sim.episode.targets)} targets found", refresh=False)
+    bar.update(m.nav_steps + m.detections - bar.n)  # redraws at most ten times a second
+
+
+class _CountingRobot:
+    """A robot that passes every call on and calls ``after`` once each action is done."""
+
+    def __init__(self, robot, after):
+        self._robot, self._after = robot, after
+
+    def __getattr__(self, name):  # known, pose, found, done, steps_left
+        return getattr(self._robot, name)
+
+    def _then(self, result):
+        self._after()
+        return result
+
+    def move_ahead(self):
+        return self._then(self._robot.move_ahead())
+
+    def turn_left(self):
+        return self._then(self._robot.turn_left())
+
+    def turn_right(self):
+        return self._then(self._robot.turn_right())
+
+    def sense(self):
+        return self._then(self._robot.sense())
+
+    def declare(self):
+        return self._then(self._robot.declare())

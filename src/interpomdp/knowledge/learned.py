@@ -46,6 +46,8 @@ log = logging.getLogger(__name__)
 CHECKPOINT_FORMAT = "interpomdp-relations-gatv2/2"  # /2: text node features
 MODEL_ENV = "INTERPOMDP_RELATION_MODEL"  # default checkpoint of the learned model
 SHIPPED_MODEL = DATA_DIR.parent / "models" / "csg-gatv2.pt"  # trained at the paper's settings
+# the CPU build of torch first: without the pin pip pulls the CUDA build (gigabytes)
+LEARNED_INSTALL = "pip install torch==2.13.0 && pip install 'interpomdp[learned]'"
 
 
 def default_checkpoint() -> Path | None:
@@ -60,7 +62,7 @@ def _gatv2():
         gatv2 = importlib.import_module("interpomdp.knowledge.gatv2")
     except ImportError as exc:
         raise ConfigError(f"the learned relation backend needs torch and torch-geometric ({exc}); "
-                          "install them with: pip install 'interpomdp[learned]'") from None
+                          f"install them (the CPU build) with: {LEARNED_INSTALL}") from None
     return gatv2
 
 

@@ -357,7 +357,7 @@ def check_picture_name(out: Path) -> None:
     """A one-line error for a picture name the renderer cannot write, before any episode runs."""
     suffix = out.suffix.lower()
     if suffix not in (".png", ".gif", ".mp4"):
-        raise ConfigError(f"--render wants a .png, .gif or .mp4 file, got {out.name!r}")
+        raise ConfigError(f"--render {out}: give a .png, .gif or .mp4 file name")
     if suffix == ".mp4" and importlib.util.find_spec("imageio_ffmpeg") is None:
         raise ConfigError(f"--render {out.name}: an MP4 needs the video extra: {VIDEO_EXTRA} "
                           "(a .gif or .png needs nothing more)")

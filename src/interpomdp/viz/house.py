@@ -46,7 +46,7 @@ WALL_COLOUR = "#2b2b2b"
 DOOR_COLOUR = "#e08a1e"
 # a belief heat map in magenta, light to deep: a hue no floor, furniture, wall, door or marker has,
 # and never as dark as the furniture or the walls (the replay page's script holds the same stops)
-BELIEF_COLOURS = ("#f59ee0", "#e040c0", "#a0108e")
+BELIEF_COLOURS = ("#ec6cd0", "#d22fb4", "#9a0a88")
 BELIEF_CMAP = LinearSegmentedColormap.from_list("belief", BELIEF_COLOURS)
 ZORDER = {"floor": 0, "grid": 1, "furniture": 2, "obstacles": 3, "walls": 4, "doors": 5,
           "objects": 6, "labels": 7, "agent": 8, "overlay": 10}
