@@ -21,9 +21,12 @@ from interpomdp.eval.executors import DASHBOARD, require_cluster
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "bench", help="benchmark methods on houses (Table I, Figure 3)",
-        description="Run every (house, trial, method) episode of the paper's Table I protocol and "
-                    "write DIR/episodes.jsonl, table.md, summary.json and aggregate.png.")
+        "bench", help="benchmark methods on houses (the paper's results table and bar chart)",
+        description="Run every (house, trial, method) episode of the paper's protocol and write "
+                    "DIR/episodes.jsonl, table.md (the paper's Table I: the metrics per target in "
+                    "the order found, mean ± std), summary.json and aggregate.png (its Figure 3: "
+                    "the same as bar charts, with each method's success rate and its 95% Wilson "
+                    "interval). docs/glossary.md explains the terms.")
     houses = parser.add_mutually_exclusive_group()
     houses.add_argument("--houses", nargs="+", metavar="PATH",
                         help="ProcTHOR house JSON files or folders of them")

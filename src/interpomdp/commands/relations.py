@@ -28,8 +28,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     help="house JSON files or folders (default: $INTERPOMDP_HOUSES, else "
                          "shared/procthor/houses next to the checkout, else 10 generated houses)")
     ev.add_argument("--furniture-only", action="store_true",
-                    help="rank by C_of of the furniture type alone, without the room affinity")
-    ev.add_argument("--json", action="store_true", help="print JSON (keys top1, top3, mrr, n, ...)")
+                    help="rank by C_of (how likely the object is on a furniture type) alone, "
+                         "without C_room (how likely it is in a room type)")
+    ev.add_argument("--json", action="store_true",
+                    help="print JSON (keys top1, top3, mrr: the mean reciprocal rank of the true "
+                         "receptacle, n, ...)")
     ev.set_defaults(func=run_eval)
 
     tr = sub.add_parser("train", help="train the learned GATv2 relation model (needs torch, pyg)")
@@ -46,7 +49,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     tr.add_argument("--json", action="store_true", help="print the training summary as JSON")
     tr.set_defaults(func=run_train)
 
-    q = sub.add_parser("query", help="print C_of / C_room of target types (most likely first)")
+    q = sub.add_parser("query", help="print where target types are likely: on which furniture "
+                                     "(C_of) and in which room (C_room), most likely first")
     _backend_options(q)
     q.add_argument("targets", nargs="+", metavar="TYPE")
     q.add_argument("--furniture", nargs="+", metavar="TYPE",
