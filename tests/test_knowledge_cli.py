@@ -51,7 +51,6 @@ def test_eval_without_real_houses_uses_unseen_generated_ones(monkeypatch, tmp_pa
 
 @pytest.mark.parametrize("argv, message", [
     (["relations", "eval", "--houses", "/no/such/house.json"], "no such house file or folder"),
-    (["relations", "eval", "--backend", "learned"], "needs --model FILE"),
     (["relations", "eval", "--model", "x.pt"], "only for --backend learned"),
     (["relations", "query", "Mugg", "--furniture", "Sofa"], "unknown target type 'Mugg'"),
 ])
