@@ -15,7 +15,7 @@ from PIL import Image
 
 from interpomdp.eval.runner import run_episode
 from interpomdp.eval.trace import TraceRecorder
-from interpomdp.viz.episode import BELIEF_ALPHA, EpisodeFigure, belief_scale, render_episode
+from interpomdp.viz.episode import BELIEF_ALPHA, EpisodeFigure, belief_scale, count, render_episode
 from interpomdp.viz.house import (
     BELIEF_CMAP,
     BELIEF_COLOURS,
@@ -56,7 +56,8 @@ def test_the_picture_draws_every_obstacle_of_the_episode_and_marks_each_collisio
     total = outcome.result["total"]
     steps = total["nav_steps"] + total["detections"]
     title = picture.title.get_text()
-    assert f"step {steps} of {steps}" in title and "1 collision;" in title
+    assert f"step {steps} of {steps}" in title and f"{count(sim.metrics.collisions, 'collision')};" in title
+    assert count(1, "collision") == "1 collision" and count(3, "collision") == "3 collisions"
     assert "moves" not in title
     picture.close()
 

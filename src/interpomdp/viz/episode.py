@@ -30,6 +30,7 @@ from matplotlib.collections import PolyCollection
 from matplotlib.colors import Normalize
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
+from matplotlib.transforms import Bbox
 
 from interpomdp.errors import ConfigError
 from interpomdp.viz.house import (
@@ -191,7 +192,7 @@ class EpisodeFigure:
         if self.image is not None:
             fig.colorbar(ScalarMappable(Normalize(0.0, self.vmax), BELIEF_CMAP), ax=ax, fraction=0.035,
                          pad=0.02, location="bottom", alpha=BELIEF_ALPHA,
-                         label=f"{self.method}'s belief per cell of the targets still missing (one scale "
+                         label=f"{self.method}'s belief per cell of the targets still missing\n(one scale "
                                "for the whole episode, clipped at its 95th percentile)")
         self.title = self._add(ax.set_title(self._title(len(sim.trajectory) - 1), fontsize=9, loc="left"))
         fig.canvas.draw()  # lays the figure out once: the labels and the frames measure against it
@@ -200,6 +201,10 @@ class EpisodeFigure:
         renderer = fig.canvas.get_renderer()
         self.labels.taken += [text.get_window_extent(renderer) for text in ax.texts
                               if text.get_text() in names]
+        for _, pose, found in sim.senses:  # and off the stars of the finds, drawn above them
+            if found:
+                x, y = ax.transData.transform(self.geo.to_world(pose.row, pose.col))
+                self.labels.taken.append(Bbox.from_extents(x - 9, y - 9, x + 9, y + 9))
         for k, points in enumerate(self.instances):
             for x, z in points:
                 self.fixed.append(self.labels.add(x, z, episode.targets[k], TARGET_COLOUR))
