@@ -73,11 +73,13 @@ class RoomInfo:
 @dataclass(frozen=True)
 class SensorSpec:
     """The camera: a fan of ``fov_deg`` degrees and ``depth_m`` metres; targets count as found when
-    detected within ``found_m`` metres."""
+    detected within ``found_m`` metres by a Sense, or within ``declare_m`` by a ``declare_found``
+    (COS-POMDP's Done: its paper's success distance)."""
 
     fov_deg: float = FOV_DEG
     depth_m: float = DEPTH_M
     found_m: float = DEPTH_M
+    declare_m: float = 1.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,7 +114,7 @@ class Detection:
 
 @dataclass(frozen=True, eq=False)
 class Observation:
-    """What one Sense returns."""
+    """What one Sense (or one streamed camera frame) returns."""
 
     targets: tuple[Detection, ...]  # target types seen within the found distance
     landmarks: tuple[Detection, ...]  # every other small object seen
@@ -154,5 +156,16 @@ class Robot(Protocol):
     def turn_right(self) -> MoveResult: ...
 
     def sense(self) -> Observation: ...
+
+    def frame(self) -> Observation:
+        """The camera's current frame, as it streams: no step, no detection, and it finds nothing
+        (``newly_found`` is empty); a target in it is reported all the same."""
+        ...
+
+    def declare_found(self, target: str) -> bool:
+        """Declare ``target`` found here (COS-POMDP's Done): one detection, one step. True when an
+        instance is in the camera's view within ``SensorSpec.declare_m``: it is found; else a false
+        declaration, counted."""
+        ...
 
     def declare(self) -> bool: ...

@@ -207,6 +207,15 @@ class TracingRobot:
                             newly_found=list(obs.newly_found))
         return obs
 
+    def frame(self) -> Observation:
+        return self._robot.frame()  # free and finding nothing: not an action of the trace
+
+    def declare_found(self, target: str) -> bool:
+        success = self._robot.declare_found(target)
+        self._recorder.step("declare_found", self._robot.pose, target=target, success=bool(success),
+                            newly_found=[target] if success else [])
+        return success
+
     def declare(self) -> bool:
         success = self._robot.declare()
         self._recorder.step("declare", self._robot.pose, success=bool(success))

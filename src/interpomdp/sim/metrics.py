@@ -13,7 +13,7 @@ class TargetMetrics:
     found: bool = False
     nav_steps: int = 0  # primitive motion actions
     collisions: int = 0
-    detections: int = 0  # Sense actions
+    detections: int = 0  # Sense actions and ``declare_found`` (COS-POMDP's Done)
 
 
 @dataclass
@@ -23,6 +23,7 @@ class Metrics:
     nav_steps: int = 0
     collisions: int = 0
     detections: int = 0
+    false_declarations: int = 0  # ``declare_found`` with the target not in view within reach
     success: bool = False
     declared: bool = False
     end_reason: str = ""
@@ -55,5 +56,5 @@ class Metrics:
             "end_reason": self.end_reason,
             "targets": [asdict(t) for t in self.per_target()],
             "total": {"nav_steps": self.nav_steps, "collisions": self.collisions,
-                      "detections": self.detections},
+                      "detections": self.detections, "false_declarations": self.false_declarations},
         }

@@ -128,31 +128,68 @@ class Simulator:
         self._act()
         self.metrics.count(detection=True)
         p = self.pose
+        obs, hit = self._look(self.config.sensor.found_m)
+        newly = []
+        for i in hit:
+            t = self.episode.targets[self._object_target[i]]
+            if t not in self.found:
+                self.found.add(t)
+                newly.append(t)
+                self.metrics.target_found(t)
+        self.senses.append((len(self.trajectory) - 1, p, tuple(newly)))
+        self._tick()
+        return Observation(obs.targets, obs.landmarks, obs.seen, obs.obstacle_cells, tuple(newly))
+
+    def frame(self) -> Observation:
+        """The camera's frame at the current pose: free, and it finds nothing."""
+        self._act()
+        return self._look(self.config.sensor.found_m)[0]
+
+    def declare_found(self, target: str) -> bool:
+        """COS-POMDP's Done: ``target`` is found when an instance of it is in view within
+        ``declare_m``; else a false declaration. One detection, one step, either way."""
+        self._act()
+        if target not in self.episode.targets:
+            raise InterPOMDPError(f"declare_found: {target!r} is not a target of this mission "
+                                  f"({', '.join(self.episode.targets)})")
+        self.metrics.count(detection=True)
+        k = self.episode.targets.index(target)
+        _, hit = self._look(self.config.sensor.declare_m)
+        success = bool(np.any(self._object_target[hit] == k))
+        newly = ()
+        if not success:
+            self.metrics.false_declarations += 1
+        elif target not in self.found:
+            self.found.add(target)
+            self.metrics.target_found(target)
+            newly = (target,)
+        self.senses.append((len(self.trajectory) - 1, self.pose, newly))
+        self._tick()
+        return success
+
+    def _look(self, within_m: float) -> tuple[Observation, np.ndarray]:
+        """What the camera sees from the current pose (``newly_found`` empty), and the indices of
+        the target instances among it within ``within_m``."""
+        p = self.pose
         seen = self.fan.visible_cells(self.codes, p.row, p.col, p.heading)
         hit = np.flatnonzero(np.isin(self._object_flat, seen))
         if self.config.detect_prob < 1.0 and hit.size:
             hit = hit[self.rng.random(hit.size) < self.config.detect_prob]
         grid = self.episode.grid
         cell_m = grid.geometry.cell
-        targets, landmarks, newly = [], [], []
+        targets, landmarks, near = [], [], []
         for i in hit:
             r, c = (int(v) for v in grid.object_cells[i])
             dist = float(np.hypot(r - p.row, c - p.col)) * cell_m
             det = Detection(str(self._object_type[i]), (r, c), int(grid.furniture[r, c]), dist)
-            k = self._object_target[i]
-            if k >= 0 and dist <= self.config.sensor.found_m:
+            if self._object_target[i] >= 0 and dist <= within_m:
                 targets.append(det)
-                t = self.episode.targets[k]
-                if t not in self.found:
-                    self.found.add(t)
-                    newly.append(t)
-                    self.metrics.target_found(t)
+                near.append(i)
             else:
                 landmarks.append(det)
         obstacle_cells = seen[self.episode.obstacle.reshape(-1)[seen] >= 0]
-        self.senses.append((len(self.trajectory) - 1, p, tuple(newly)))
-        self._tick()
-        return Observation(tuple(targets), tuple(landmarks), seen, obstacle_cells, tuple(newly))
+        return Observation(tuple(targets), tuple(landmarks), seen, obstacle_cells, ()), \
+            np.array(near, int)
 
     def declare(self) -> bool:
         self._act()
@@ -211,6 +248,12 @@ class SimulatedRobot:
 
     def sense(self) -> Observation:
         return self.__sim.sense()
+
+    def frame(self) -> Observation:
+        return self.__sim.frame()
+
+    def declare_found(self, target: str) -> bool:
+        return self.__sim.declare_found(target)
 
     def declare(self) -> bool:
         return self.__sim.declare()
