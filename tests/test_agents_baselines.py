@@ -12,13 +12,14 @@ import numpy as np
 import pytest
 
 from house_fixtures import HOUSES_DIR
-from interpomdp.agents.cos_pomdp import CorrelationalBelief
+from interpomdp.agents.cos_pomdp import CorrelationalBelief, COSPOMDPAgent
 from interpomdp.agents.csg_tl import CSGTLAgent, known_house
 from interpomdp.agents.greedy import LOOK_COST, GreedyAgent
+from interpomdp.errors import InterPOMDPError
 from interpomdp.eval.runner import RunConfig, run_episode
 from interpomdp.knowledge.correlations import CorrelationModel
 from interpomdp.maps.vantage import VantagePoints
-from interpomdp.robot import Detection, Observation
+from interpomdp.robot import Detection, Observation, Pose
 from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
 from interpomdp.world.episode import EpisodeConfig, episode_for
 from interpomdp.world.grid import HEADINGS
@@ -281,11 +282,87 @@ def test_correlational_belief_clears_seen_cells_and_moves_mass_near_a_close_land
     assert belief.belief.probs.reshape(20, 20)[5, 6] == pytest.approx(1.0)
 
 
-def test_cos_pomdp_finds_targets_on_a_small_house(grid):
-    config = replace(short(1500, correlations=NO_CORRELATIONS, num_sims=60))
+@pytest.mark.parametrize("observe", ["frame", "sense"])
+def test_cos_pomdp_finds_targets_on_a_small_house(grid, observe):
+    config = replace(short(1500, correlations=NO_CORRELATIONS, num_sims=60, observe=observe))
     r = run_episode(grid, "cos-pomdp", seed=0, config=config).result
     assert sum(t["found"] for t in r["targets"]) >= 2, r
     assert r["decisions"] > 0 and "high" in r["median_latency_s"]
+    again = run_episode(grid, "cos-pomdp", seed=0, config=config).result
+    assert again["total"] == r["total"] and again["targets"] == r["targets"]  # same seed, same run
+
+
+def _target_in_view(sim, within_m, beyond_m=-1.0):
+    """A pose whose camera sees an instance of the first target within ``within_m`` (and beyond
+    ``beyond_m``), or None."""
+    grid, cell = sim.episode.grid, sim.episode.grid.geometry.cell
+    for i in sim.episode.target_objects[0]:
+        tr, tc = (int(v) for v in grid.object_cells[i])
+        for r, c in np.argwhere(sim.passable):
+            if not beyond_m < np.hypot(r - tr, c - tc) * cell <= within_m:
+                continue
+            for h in range(8):
+                if tr * grid.shape[1] + tc in sim.fan.visible_cells(sim.codes, int(r), int(c), h):
+                    return Pose(int(r), int(c), h)
+    return None
+
+
+def test_a_done_declares_the_target_found_in_view_within_reach_else_counts_false(grid):
+    sim = Simulator(episode_for(grid, 0))
+    robot = robot_for(sim)
+    target = sim.episode.targets[0]
+    frame = robot.frame()  # free: no step, no detection, finds nothing
+    assert sim.metrics.nav_steps == sim.metrics.detections == 0 and not frame.newly_found
+    left = robot.steps_left
+    assert _target_in_view(sim, 10.0) is not None
+    if target not in {d.type for d in frame.targets}:
+        assert not robot.declare_found(target)  # a Done on nothing
+        assert sim.metrics.false_declarations == 1 and sim.metrics.detections == 1
+        assert robot.steps_left == left - 1 and target not in robot.found
+    sim.pose = _target_in_view(sim, sim.config.sensor.declare_m)
+    seen = robot.frame()
+    assert target in {d.type for d in seen.targets} and target not in robot.found
+    assert robot.declare_found(target) and target in robot.found
+    assert sim.metrics.found_order[0].type == target
+    assert sim.metrics.as_dict()["total"]["false_declarations"] == sim.metrics.false_declarations
+    # in view but beyond the paper's success distance: a false declaration too
+    far = Simulator(episode_for(grid, 0))
+    far.pose = _target_in_view(far, far.config.sensor.found_m, far.config.sensor.declare_m + 0.3)
+    assert target in {d.type for d in robot_for(far).frame().targets}
+    assert not robot_for(far).declare_found(target) and far.metrics.false_declarations == 1
+    with pytest.raises(InterPOMDPError, match="not a target"):
+        robot.declare_found("NoSuchThing")
+
+
+def test_cos_pomdp_detections_are_its_dones_and_a_sense_keeps_its_own_count(grid):
+    config = short(1500, correlations=NO_CORRELATIONS, num_sims=60)
+    episode = episode_for(grid, 0)
+    sim = Simulator(episode, config.sim)
+    agent = COSPOMDPAgent(correlations=NO_CORRELATIONS, num_sims=60)
+    dones = []
+    robot = robot_for(sim)
+    declare_found = robot.declare_found
+
+    class Counting:
+        def __getattr__(self, name):
+            return getattr(robot, name)
+
+        def declare_found(self, target):
+            dones.append(target)
+            return declare_found(target)
+
+        def sense(self):
+            raise AssertionError("observe=frame never senses")
+
+    agent.run(Counting(), np.random.default_rng(0))
+    assert dones and sim.metrics.detections == len(dones)
+    assert sim.metrics.false_declarations == len(dones) - len(sim.metrics.found_order)
+    assert sim.senses and all(found in ((), (t,)) for (_, _, found), t in
+                              zip(sim.senses, dones, strict=True))
+    # observe=sense: its looks are Senses, each a detection, as every method's
+    r = run_episode(grid, "cos-pomdp", seed=0, config=short(600, correlations=NO_CORRELATIONS,
+                                                            num_sims=40, observe="sense")).result
+    assert r["total"]["detections"] > 0 and r["total"]["false_declarations"] == 0
 
 
 def test_csg_tl_scene_graph_of_the_known_map_has_the_true_rooms_furniture_and_passages(grid):
@@ -301,10 +378,11 @@ def test_csg_tl_scene_graph_of_the_known_map_has_the_true_rooms_furniture_and_pa
 
 def _cos_events(grid, monkeypatch, seed=0, step_limit=400, **options):
     """Run COS-POMDP, logging its decisions, primitives and Senses (with whether they detected)."""
-    import interpomdp.agents.cos_pomdp as cos
+    import interpomdp.agents.cos_pomdp.agent as cos
     from interpomdp.agents.base import step as primitive
 
     events = []
+    options.setdefault("observe", "sense")
     agent = cos.COSPOMDPAgent(correlations=NO_CORRELATIONS, num_sims=40, **options)
     decide, sense = agent._decide, agent._sense
 
@@ -365,7 +443,7 @@ def test_cos_pomdp_topological_pomdp_lumps_cells_exactly_and_its_sampler_is_stea
     model = topo.model
     s = int(topo.state(0, topo.cell_class[2], 0))
     nxt, obs, reward, _ = model.step(s, 1, np.random.default_rng(0))  # MoveTopo to place 1
-    assert obs == 1 and reward == -10 and nxt == topo.state(1, topo.cell_class[2], 1)
+    assert obs == 1 and reward == -10 and nxt == topo.state(1, topo.cell_class[2], 2)
     rng = np.random.default_rng(0)
     assert model.step(nxt, topo.done, rng)[2] == 100  # Done with it in view
     assert model.step(s, topo.done, rng)[2] == -100
@@ -388,30 +466,34 @@ def test_cos_pomdp_topological_pomdp_lumps_cells_exactly_and_its_sampler_is_stea
 def test_cos_pomdp_local_rollouts_follow_the_original_action_prior():
     from interpomdp.agents.cos_pomdp import LocalModel
     from interpomdp.robot import MOVE_AHEAD, TURN_LEFT, TURN_RIGHT
+    from interpomdp.world.grid import FREE
+    from interpomdp.world.visibility import FanSensor
 
     blocked = np.zeros((20, 20), bool)
-    coords = np.array([[10, 19], [10, 11]])  # out of view ahead of a robot facing +col; just ahead
-    def view(r, c, h):  # an open room: the targets within 8 cells and 45 degrees
-        heading = np.arctan2(*HEADINGS[h])
-        out = set()
-        for i, (tr, tc) in enumerate(coords):
-            off = np.arctan2(tr - r, tc - c) - heading
-            if np.hypot(tr - r, tc - c) <= 8 and abs(np.arctan2(np.sin(off), np.cos(off))) <= np.pi / 4:
-                out.add(i)
-        return out
-
-    model = LocalModel(blocked, coords, view)
+    codes = np.full((20, 20), FREE, np.int32)  # an open room
+    coords = np.array([[10, 19], [10, 12], [10, 11]])  # out of view ahead; in view; just ahead
+    model = LocalModel(blocked, codes, FanSensor.make(90.0, 8.0), coords, done_cells=1.5)
     rng = np.random.default_rng(0)
     east = next(h for h in range(8) if tuple(HEADINGS[h]) == (0, 1))
     west = (east + 4) % 8
+    assert not model.sees(10, 10, east, 0) and model.sees(10, 10, east, 1)
     # the target far ahead: the move that brings the robot closer, never a turn
-    assert {model.rollout((10, 10, east, 0), 0, None, rng) for _ in range(30)} == {MOVE_AHEAD}
-    # in view: Done (when it would succeed) or the move closer
-    picks = {model.rollout((10, 10, east, 1), 0, None, rng) for _ in range(50)}
-    assert picks == {model.done, MOVE_AHEAD}
+    assert {model.rollout((10, 10, east, 0), rng) for _ in range(30)} == {MOVE_AHEAD}
+    # in view beyond the Done distance: only the move closer; within it, Done too
+    assert {model.rollout((10, 10, east, 1), rng) for _ in range(30)} == {MOVE_AHEAD}
+    assert {model.rollout((10, 10, east, 2), rng) for _ in range(50)} == {model.done, MOVE_AHEAD}
     # behind the robot: a turn towards it
-    assert {model.rollout((10, 10, west, 1), 0, None, rng) for _ in range(30)} <= {TURN_LEFT,
-                                                                                   TURN_RIGHT}
+    assert {model.rollout((10, 10, west, 2), rng) for _ in range(30)} <= {TURN_LEFT, TURN_RIGHT}
+    # the search walks up to a target in view and declares it
+    from interpomdp.belief.histogram import HistogramBelief
+    from interpomdp.planning import PlannerOptions
+    from interpomdp.robot import Pose
+
+    options = PlannerOptions(num_sims=150, max_depth=20, discount=0.95, exploration=100.0)
+    near = HistogramBelief(np.array([0.0, 0.0, 1.0]))
+    assert model.plan(Pose(10, 10, east), near, options, rng)[0] == model.done
+    ahead = HistogramBelief(np.array([0.0, 1.0, 0.0]))
+    assert model.plan(Pose(10, 10, east), ahead, options, rng)[0] == MOVE_AHEAD
 
 
 def test_cos_pomdp_tree_holds_no_action_prior_by_default(grid, monkeypatch):

@@ -31,18 +31,17 @@ from interpomdp.agents.cos_pomdp.models import CorrelationalBelief
 from interpomdp.agents.cos_pomdp.options import COSPOMDPOptions
 from interpomdp.agents.cos_pomdp.planner import (
     LocalModel,
-    LocalRoot,
     TopoGraph,
     TopoPOMDP,
+    hidden_keys_of,
     link_places,
     sample_places,
 )
 from interpomdp.agents.visiting import Driver
 from interpomdp.knowledge.correlations import CorrelationModel, default_correlations
 from interpomdp.maps.occupancy import OccupancyMap
-from interpomdp.planning import POUCT, SearchHooks
 from interpomdp.planning.compiled import TabularPOUCT
-from interpomdp.robot import TURN_LEFT, Observation, Pose, Robot
+from interpomdp.robot import Observation, Pose, Robot
 from interpomdp.world.visibility import FanSensor
 
 log = logging.getLogger(__name__)
@@ -84,6 +83,7 @@ class _Mission:
     seen: dict = field(default_factory=dict)  # pose -> the cells the camera sees (agent's map)
     nearest: np.ndarray | None = None  # per cell its nearest reachable cell
     seen_key: int = -1  # the map version ``seen`` and ``nearest`` hold for
+    hidden_keys: np.ndarray | None = None  # ``hidden`` for the local planner (None: to rebuild)
     graph_seed: int = 0
     graphs: int = 0  # topological graphs sampled (all targets)
     replans: int = 0  # high-level decisions (all targets)
@@ -218,7 +218,11 @@ class COSPOMDPAgent(Agent):
                 primitive = subgoal.path.pop(0)
             result = step(robot, primitive, driver.occupancy)
             stuck = 0
-            detected = frames and not robot.done and self._frame(m, target, belief)
+            detected = False
+            if frames and not robot.done:
+                saw, detected = self._frame(m, target, belief)
+                if not (saw or detected):
+                    planned_at = belief.version  # it saw none of the belief: the same problem
             if subgoal is None:
                 continue
             if result.collided:
@@ -266,13 +270,15 @@ class COSPOMDPAgent(Agent):
         class."""
         if m.robot.done or m.robot.steps_left < 2:
             return False
-        return self._observe(m, target, belief, m.driver.sense)
+        return self._observe(m, target, belief, m.driver.sense)[1]
 
-    def _frame(self, m: _Mission, target: str, belief: CorrelationalBelief) -> bool:
-        """The camera's frame after a primitive (``observe="frame"``); True as for a Sense."""
+    def _frame(self, m: _Mission, target: str, belief: CorrelationalBelief) -> tuple[bool, bool]:
+        """The camera's frame after a primitive (``observe="frame"``): whether its view held some
+        of the belief, whether it detected the target or a correlated class."""
         return self._observe(m, target, belief, m.robot.frame)
 
-    def _observe(self, m: _Mission, target: str, belief: CorrelationalBelief, look) -> bool:
+    def _observe(self, m: _Mission, target: str, belief: CorrelationalBelief,
+                 look) -> tuple[bool, bool]:
         pose = m.robot.pose
         predicted = self._seen_from(pose.row, pose.col, pose.heading)
         obs = look()
@@ -283,10 +289,13 @@ class COSPOMDPAgent(Agent):
         hidden = np.setdiff1d(predicted, obs.seen)
         if not np.array_equal(hidden, m.hidden.get(pose, ())):
             m.hidden[pose] = hidden
+            m.hidden_keys = None
             m.views.pop((pose.row, pose.col, pose.heading), None)
+        in_view = belief.index[obs.seen]
+        saw = bool(belief.probs[in_view[in_view >= 0]].any())
         belief.update(obs, target)
         watched = {target, *(c for c, *_ in belief.classes)}
-        return any(d.type in watched for d in (*obs.targets, *obs.landmarks))
+        return saw, any(d.type in watched for d in (*obs.targets, *obs.landmarks))
 
     def _done(self, m: _Mission, target: str, belief: CorrelationalBelief) -> bool:
         """The Done action: with frames, a declaration (False when it was false); with Senses, a
@@ -384,17 +393,18 @@ class COSPOMDPAgent(Agent):
 
     def _local_step(self, m: _Mission, belief: CorrelationalBelief) -> int | None:
         """One primitive of the local POUCT under Stay (None: it chose Done)."""
-        model = LocalModel(m.driver.occupancy.blocked, belief.coords,
-                           lambda r, c, h: self._view_of(belief, r, c, h), self.done_cells)
+        occupancy = m.driver.occupancy
         with self.stats.timed("low"):
-            planner = POUCT(model, self.options.planner, SearchHooks(rollout_policy=model.rollout))
-            action = planner.plan(LocalRoot(belief.belief, m.robot.pose), m.rng)
-            self.stats.simulations.append(planner.last_stats.simulations)
+            if m.hidden_keys is None:
+                m.hidden_keys = hidden_keys_of(m.hidden, occupancy.blocked.shape)
+            model = LocalModel(occupancy.blocked, self._codes(), self.fan, belief.coords,
+                               m.hidden_keys, self.done_cells)
+            action, values = model.plan(m.robot.pose, belief.belief, self.options.planner, m.rng)
+            self.stats.simulations.append(self.options.num_sims)
             if action == model.done and not belief.probs[self._view_now(belief) == 2].any():
                 # as at the high level: a Done with nothing of the belief in view would only give up
-                values = planner.root_action_values()
-                values.pop(model.done, None)
-                action = max(values, key=values.__getitem__) if values else TURN_LEFT
+                values.pop(model.done)
+                action = max(values, key=values.__getitem__)
         return None if action == model.done else action
 
     def _graph(self, m: _Mission, belief: CorrelationalBelief) -> TopoGraph:

@@ -23,15 +23,26 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components, shortest_path
 
 from interpomdp.belief.histogram import HistogramBelief
+from interpomdp.belief.sampling import cumulative
 from interpomdp.planning.compiled import TabularHooks
 from interpomdp.planning.tabular import TabularPOMDP
-from interpomdp.robot import MOVE_AHEAD, REWARD_ACTION, TURN_LEFT, TURN_RIGHT, declare_reward
-from interpomdp.world.grid import HEADINGS
+from interpomdp.robot import (
+    MOVE_AHEAD,
+    REWARD_ACTION,
+    REWARD_DECLARE_FAILURE,
+    REWARD_DECLARE_SUCCESS,
+    TURN_LEFT,
+    TURN_RIGHT,
+    declare_reward,
+)
+from interpomdp.world.grid import HARD, HEADINGS
+from interpomdp.world.visibility import FanSensor
 
 STEP_COST = -REWARD_ACTION  # COS-POMDP's step cost; its Done earns ``declare_reward``
 
@@ -189,96 +200,241 @@ class TopoPOMDP:
         return HistogramBelief(out)
 
 
+# -- low level: the local POUCT under Stay, compiled ----------------------------------------------
+# A state is (row, col, heading, target): the robot's pose and the target's belief index; actions
+# MOVE_AHEAD, TURN_LEFT, TURN_RIGHT and DONE; observation 1 when the target is in view.
+
+DONE = 3
+
+
+@numba.njit(cache=True)
+def _ahead(blocked, headings, r, c, h):
+    """The cell a move ahead reaches on the agent's map ((-1, -1): blocked)."""
+    dr, dc = headings[h, 0], headings[h, 1]
+    r2, c2 = r + dr, c + dc
+    if not (0 <= r2 < blocked.shape[0] and 0 <= c2 < blocked.shape[1]) or blocked[r2, c2]:
+        return -1, -1
+    if dr != 0 and dc != 0 and (blocked[r, c2] or blocked[r2, c]):
+        return -1, -1
+    return r2, c2
+
+
+@numba.njit(cache=True)
+def _sees(codes, offsets, within, hidden, depth, r, c, h, tr, tc):
+    """Whether the camera at (r, c, h) sees cell (tr, tc): ``FanSensor.visible_cells`` on the
+    agent's map for one cell, less the cells a look from that pose missed (``hidden``: sorted keys
+    ``pose * n_cells + cell``)."""
+    rows, cols = codes.shape
+    seen = tr == r and tc == c
+    if not seen:
+        if (tr - r) ** 2 + (tc - c) ** 2 > (depth + 1.0) ** 2:
+            return False
+        for ray in range(offsets.shape[1]):
+            item = -100
+            entered = False
+            for k in range(offsets.shape[2]):
+                rr, cc = r + offsets[h, ray, k, 0], c + offsets[h, ray, k, 1]
+                inside = within[h, ray, k] and 0 <= rr < rows and 0 <= cc < cols
+                code = codes[rr, cc] if inside else HARD
+                if entered and code != item:
+                    break  # the ray left the furniture it ran across
+                if not entered and code >= 0:
+                    entered, item = True, code
+                if inside and rr == tr and cc == tc:
+                    seen = True
+                    break
+                if code == HARD:
+                    break
+            if seen:
+                break
+    if seen and hidden.size:
+        key = ((r * cols + c) * 8 + h) * (rows * cols) + tr * cols + tc
+        i = np.searchsorted(hidden, key)
+        if i < hidden.size and hidden[i] == key:
+            return False
+    return seen
+
+
+@numba.njit(cache=True)
+def _facing_error(headings, r, c, h, tr, tc):
+    off = math.atan2(tr - r, tc - c) - math.atan2(headings[h, 0], headings[h, 1])
+    return abs(math.atan2(math.sin(off), math.cos(off)))
+
+
+@numba.njit(cache=True)
+def _succeeds(codes, offsets, within, hidden, depth, done_cells, r, c, h, tr, tc):
+    """Whether a Done would succeed: the target in view (within ``done_cells`` when >= 0)."""
+    if done_cells >= 0 and math.hypot(tr - r, tc - c) > done_cells:
+        return False
+    return _sees(codes, offsets, within, hidden, depth, r, c, h, tr, tc)
+
+
+@numba.njit(cache=True)
+def _rollout_action(env, r, c, h, tr, tc, rng):
+    """The original's rollout policy: a random preferred action, else a random legal one.
+    Preferred: Done when it would succeed; the first primitive (move ahead, turn left, turn right)
+    that brings the robot closer to the target or turns it towards it; a primitive after which the
+    target would be seen."""
+    blocked, codes, offsets, within, hidden, headings, depth, done_cells = env
+    options = np.empty(4, np.int64)
+    n = 0
+    if _succeeds(codes, offsets, within, hidden, depth, done_cells, r, c, h, tr, tc):
+        options[n] = DONE
+        n += 1
+    ar, ac = _ahead(blocked, headings, r, c, h)
+    if ar >= 0 and math.hypot(tr - ar, tc - ac) < math.hypot(tr - r, tc - c):
+        options[n] = MOVE_AHEAD
+        n += 1
+    else:
+        if ar >= 0 and _sees(codes, offsets, within, hidden, depth, ar, ac, h, tr, tc):
+            options[n] = MOVE_AHEAD
+            n += 1
+        error = _facing_error(headings, r, c, h, tr, tc)
+        for action in (TURN_LEFT, TURN_RIGHT):
+            h2 = (h + 1) % 8 if action == TURN_LEFT else (h + 7) % 8
+            if _facing_error(headings, r, c, h2, tr, tc) < error:
+                options[n] = action
+                n += 1
+                break
+            if _sees(codes, offsets, within, hidden, depth, r, c, h2, tr, tc):
+                options[n] = action
+                n += 1
+    if n == 0:  # the legal actions
+        if ar >= 0:
+            options[n] = MOVE_AHEAD
+            n += 1
+        for action in (TURN_LEFT, TURN_RIGHT, DONE):
+            options[n] = action
+            n += 1
+    return options[int(rng.random() * n)]
+
+
+@numba.njit(cache=True)
+def _local_step(env, r, c, h, tr, tc, action):
+    """One step of the local model: (row, col, heading, observation, reward, terminal)."""
+    blocked, codes, offsets, within, hidden, headings, depth, done_cells = env
+    if action == DONE:
+        ok = _succeeds(codes, offsets, within, hidden, depth, done_cells, r, c, h, tr, tc)
+        return r, c, h, 0, REWARD_DECLARE_SUCCESS if ok else REWARD_DECLARE_FAILURE, True
+    if action == MOVE_AHEAD:
+        ar, ac = _ahead(blocked, headings, r, c, h)
+        if ar >= 0:
+            r, c = ar, ac
+    else:
+        h = (h + 1) % 8 if action == TURN_LEFT else (h + 7) % 8
+    seen = _sees(codes, offsets, within, hidden, depth, r, c, h, tr, tc)
+    return r, c, h, 1 if seen else 0, -STEP_COST, False
+
+
+@numba.njit(cache=True)
+def _local_search(env, coords, r0, c0, h0, targets, max_depth, gamma, explore, rng):
+    """POUCT from the robot's pose, one simulation per root target in ``targets``; returns the
+    root's (Q, N) per action (N = -1 for an illegal action). The tree is the one of
+    :class:`~interpomdp.planning.pouct.POUCT`: a node per new history, its legal actions fixed at
+    its first state (only moves that change the pose, and Done), UCB1, rollouts by
+    :func:`_rollout_action`."""
+    blocked, headings = env[0], env[5]
+    cap = targets.size + 1
+    v_visits = np.zeros(cap)
+    legal = np.zeros((cap, 4), np.bool_)
+    q_n = np.zeros((cap, 4))
+    q_v = np.zeros((cap, 4))
+    child = np.full((cap, 4, 2), -1, np.int64)
+    path_v = np.zeros(max_depth, np.int64)
+    path_a = np.zeros(max_depth, np.int64)
+    rewards = np.zeros(max_depth)
+    legal[0, 1:] = True
+    legal[0, 0] = _ahead(blocked, headings, r0, c0, h0)[0] >= 0
+    nodes = 1
+    for sim in range(targets.size):
+        tr, tc = coords[targets[sim], 0], coords[targets[sim], 1]
+        r, c, h = r0, c0, h0
+        v, depth, tail = 0, 0, 0.0
+        while True:
+            log_n = math.log(v_visits[v] + 1.0)
+            a, best = -1, -np.inf
+            for qa in range(4):
+                if not legal[v, qa]:
+                    continue
+                if q_n[v, qa] == 0.0:
+                    a = qa
+                    break
+                score = q_v[v, qa] + explore * math.sqrt(log_n / q_n[v, qa])
+                if score > best:
+                    best, a = score, qa
+            r, c, h, obs, reward, done = _local_step(env, r, c, h, tr, tc, a)
+            path_v[depth], path_a[depth], rewards[depth] = v, a, reward
+            depth += 1
+            if done or depth >= max_depth:
+                break
+            nxt = child[v, a, obs]
+            if nxt < 0:
+                child[v, a, obs] = nodes
+                legal[nodes, 1:] = True
+                legal[nodes, 0] = _ahead(blocked, headings, r, c, h)[0] >= 0
+                nodes += 1
+                scale, d = 1.0, depth
+                while d < max_depth:
+                    action = _rollout_action(env, r, c, h, tr, tc, rng)
+                    r, c, h, _, reward, done = _local_step(env, r, c, h, tr, tc, action)
+                    tail += scale * reward
+                    scale *= gamma
+                    d += 1
+                    if done:
+                        break
+                break
+            v = nxt
+        ret = tail
+        for i in range(depth - 1, -1, -1):
+            ret = rewards[i] + gamma * ret
+            v, a = path_v[i], path_a[i]
+            q_n[v, a] += 1.0
+            q_v[v, a] += (ret - q_v[v, a]) / q_n[v, a]
+            v_visits[v] += 1.0
+    return q_v[0], np.where(legal[0], q_n[0], -1.0)
+
+
+def hidden_keys_of(hidden: dict, shape: tuple[int, int]) -> np.ndarray:
+    """The sorted keys ``pose * n_cells + cell`` of ``hidden`` (pose -> flat cells) for
+    :func:`_sees`."""
+    rows, cols = shape
+    keys = [((p.row * cols + p.col) * 8 + p.heading) * (rows * cols) + np.asarray(cells, np.int64)
+            for p, cells in hidden.items()]
+    return np.unique(np.concatenate(keys)).astype(np.int64) if keys else np.zeros(0, np.int64)
+
+
 class LocalModel:
     """The low level under Stay: primitives on the agent's map, the same target belief, Done as at
-    the high level (the target in view, within ``done_cells`` when given). ``view(row, col,
-    heading)``: the target cells (belief indices) the camera sees from a pose, by the same sensor
-    model as the belief's update."""
+    the high level (the target in view, within ``done_cells`` when given); what a pose sees is
+    the belief update's own sensor model (the camera's fan on the agent's map, ``codes``, less the
+    cells a look from that pose missed: ``hidden``, pose -> flat cells)."""
 
-    def __init__(self, blocked: np.ndarray, coords: np.ndarray, view, done_cells: float | None = None):
-        self.blocked = blocked
-        self.done_cells = done_cells
-        self.coords = coords
-        self.xy = coords.tolist()
-        self._angle = [math.atan2(*HEADINGS[h]) for h in range(8)]
-        self.view = view
-        self.done = 3
-        self.actions = [MOVE_AHEAD, TURN_LEFT, TURN_RIGHT, self.done]
-        self._turns = [TURN_LEFT, TURN_RIGHT, self.done]
+    def __init__(self, blocked: np.ndarray, codes: np.ndarray, fan: FanSensor, coords: np.ndarray,
+                 hidden: dict | np.ndarray | None = None, done_cells: float | None = None):
+        hidden_keys = hidden if isinstance(hidden, np.ndarray) else hidden_keys_of(hidden or {},
+                                                                                   codes.shape)
+        self.env = (np.ascontiguousarray(blocked), np.ascontiguousarray(codes), fan.offsets,
+                    fan.within, hidden_keys, HEADINGS.astype(np.int64), float(fan.depth),
+                    -1.0 if done_cells is None else float(done_cells))
+        self.coords = np.ascontiguousarray(coords, np.int64)
+        self.done = DONE
 
-    def legal_actions(self, state) -> list[int]:
-        """As the original's: only the primitives that change the pose (and Done)."""
-        r, c, h, _ = state
-        return self.actions if self._ahead(r, c, h) is not None else self._turns
+    def plan(self, pose, belief: HistogramBelief, options, rng: np.random.Generator):
+        """One decision: ``options.num_sims`` simulations (root targets drawn from ``belief``);
+        returns the best visited root action and the root's values per legal action."""
+        targets = np.searchsorted(cumulative(belief.probs), rng.random(options.num_sims),
+                                  side="right").astype(np.int64)
+        q, n = _local_search(self.env, self.coords, pose.row, pose.col, pose.heading, targets,
+                             options.max_depth, options.discount, options.exploration, rng)
+        values = {a: float(q[a]) for a in range(4) if n[a] >= 0}
+        visited = [a for a in values if n[a] > 0] or list(values)
+        return max(visited, key=values.__getitem__), values
 
-    def _ahead(self, r: int, c: int, h: int) -> tuple[int, int] | None:
-        """The cell a move ahead reaches on the agent's map (None: blocked)."""
-        dr, dc = HEADINGS[h]
-        r2, c2 = r + int(dr), c + int(dc)
-        if 0 <= r2 < self.blocked.shape[0] and 0 <= c2 < self.blocked.shape[1] and \
-                not self.blocked[r2, c2] and not (dr and dc and (
-                    self.blocked[r, c2] or self.blocked[r2, c])):
-            return r2, c2
-        return None
+    def rollout(self, state, rng: np.random.Generator) -> int:
+        """A rollout action at ``state`` = (row, col, heading, target index)."""
+        r, c, h, t = state
+        return int(_rollout_action(self.env, r, c, h, self.coords[t, 0], self.coords[t, 1], rng))
 
-    def _sees(self, r, c, h, target) -> bool:
-        return target in self.view(r, c, h)
+    def sees(self, r: int, c: int, h: int, t: int) -> bool:
+        return bool(_sees(*self.env[1:5], self.env[6], r, c, h, *self.coords[t]))
 
-    def _succeeds(self, r, c, h, target) -> bool:
-        """Whether a Done would succeed: the target in view (within the Done distance)."""
-        if self.done_cells is not None:
-            tr, tc = self.xy[target]
-            if math.hypot(tr - r, tc - c) > self.done_cells:
-                return False
-        return self._sees(r, c, h, target)
-
-    def _facing_error(self, r, c, h, target) -> float:
-        tr, tc = self.xy[target]
-        off = math.atan2(tr - r, tc - c) - self._angle[h]
-        return abs(math.atan2(math.sin(off), math.cos(off)))
-
-    def rollout(self, state, depth, context, rng: np.random.Generator) -> int:
-        """The original's rollout policy: a random preferred action, else a random legal one.
-        Preferred: Done when it would succeed; the first primitive (move ahead, turn left, turn
-        right) that brings the robot closer to the target or turns it towards it; a primitive
-        after which the target would be seen."""
-        r, c, h, target = state
-        tr, tc = self.xy[target]
-        preferred = [self.done] if self._succeeds(r, c, h, target) else []
-        ahead = self._ahead(r, c, h)
-        if ahead is not None and math.hypot(tr - ahead[0], tc - ahead[1]) < math.hypot(
-                tr - r, tc - c):
-            preferred.append(MOVE_AHEAD)
-        else:
-            if ahead is not None and self._sees(*ahead, h, target):
-                preferred.append(MOVE_AHEAD)
-            error = self._facing_error(r, c, h, target)
-            for action, h2 in ((TURN_LEFT, (h + 1) % 8), (TURN_RIGHT, (h - 1) % 8)):
-                if self._facing_error(r, c, h2, target) < error:
-                    preferred.append(action)
-                    break
-                if self._sees(r, c, h2, target):
-                    preferred.append(action)
-        options = preferred or self.legal_actions(state)
-        return options[int(rng.random() * len(options))]
-
-    def step(self, state, action: int, rng: np.random.Generator):
-        r, c, h, target = state
-        if action == self.done:
-            ok = self._succeeds(r, c, h, target)
-            return state, 0, declare_reward(ok), True
-        if action == MOVE_AHEAD:
-            r, c = self._ahead(r, c, h) or (r, c)
-        else:
-            h = (h + (1 if action == TURN_LEFT else -1)) % 8
-        return (r, c, h, target), int(self._sees(r, c, h, target)), -STEP_COST, False
-
-
-class LocalRoot:
-    """Root states of the local POUCT: the robot's pose, the target's cell drawn from the belief."""
-
-    def __init__(self, belief: HistogramBelief, pose):
-        self.belief, self.pose = belief, pose
-
-    def sample(self, rng):
-        return self.pose.row, self.pose.col, self.pose.heading, self.belief.sample(rng)
