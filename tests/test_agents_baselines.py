@@ -534,3 +534,24 @@ def test_cos_pomdp_place_covers_the_cells_mapped_to_it_as_the_original(grid, cov
     mapped = [(int(nr.flat[f]), int(nc.flat[f])) in places for f in belief.flat]
     assert np.array_equal(graph.covered, mapped)
     assert 0 < belief.probs[graph.covered].sum() < belief.probs[graph.around.any(axis=0)].sum()
+
+
+def test_cos_pomdp_compiled_camera_sees_what_the_fan_sensor_sees(grid):
+    from interpomdp.agents.cos_pomdp.planner import LocalModel, mark_seen
+    from interpomdp.world.visibility import FanSensor
+
+    sim = Simulator(episode_for(grid, 0))
+    codes, fan = sim.codes, FanSensor.make(90.0, 8.0)
+    cells = np.argwhere(sim.passable)[::97]
+    coords = np.argwhere(np.ones(grid.shape, bool))
+    model = LocalModel(~sim.passable, codes, fan, coords)
+    for r, c in cells[:12]:
+        for h in (0, 3, 6):
+            seen = np.zeros(grid.shape, bool)
+            mark_seen(codes, fan.offsets, fan.within, np.array([[r, c]]), np.array([h]), seen)
+            expected = fan.visible_cells(codes, int(r), int(c), h)
+            assert np.array_equal(np.flatnonzero(seen), expected)
+            near = [i for i in range(coords.shape[0])
+                    if np.abs(coords[i] - (r, c)).max() <= 9][::3]
+            assert [model.sees(int(r), int(c), h, i) for i in near] == [
+                int(coords[i, 0] * grid.shape[1] + coords[i, 1]) in set(expected) for i in near]

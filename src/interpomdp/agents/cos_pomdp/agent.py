@@ -35,6 +35,7 @@ from interpomdp.agents.cos_pomdp.planner import (
     TopoPOMDP,
     hidden_keys_of,
     link_places,
+    mark_seen,
     sample_places,
 )
 from interpomdp.agents.visiting import Driver
@@ -148,12 +149,10 @@ class COSPOMDPAgent(Agent):
         """The cells an object can be in (floor and furniture tops) that the camera can see from
         somewhere the robot can reach (a target elsewhere could never be found)."""
         plan = known.plan
-        codes = driver.occupancy.visibility_codes()
-        seen = np.zeros(plan.free.size, bool)
-        for r, c in np.argwhere(driver.stand):
-            for h in range(0, 8, 2):  # four 90 degree fans see all around
-                seen[self.fan.visible_cells(codes, int(r), int(c), h)] = True
-        return (plan.room >= 0) & ~plan.wall & seen.reshape(plan.free.shape)
+        seen = np.zeros(plan.free.shape, bool)
+        mark_seen(driver.occupancy.visibility_codes(), self.fan.offsets, self.fan.within,
+                  np.argwhere(driver.stand), np.arange(0, 8, 2), seen)  # four fans see all round
+        return (plan.room >= 0) & ~plan.wall & seen
 
     # -- one target ---------------------------------------------------------------------------------
 

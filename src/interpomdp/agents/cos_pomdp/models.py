@@ -78,7 +78,7 @@ class CorrelationalBelief:
             kernel = ((dist <= radius) if close else (dist < radius)).astype(float)
             count = np.rint(fftconvolve(mask, kernel, mode="same"))
             norm = count if close else mask.sum() - count
-            self.classes.append((cls_type, radius, close, kernel,
+            self.classes.append((cls_type, radius, close, np.argwhere(kernel) - kernel.shape[0] // 2,
                                  np.maximum(norm.reshape(-1)[self.flat], 1.0)))
         self.known = {t: m for t, m in (known or {}).items() if m.any()}
         lik = np.ones(self.flat.size)
@@ -105,7 +105,7 @@ class CorrelationalBelief:
                 i = self.index[r * self.space.shape[1] + c]
                 if i >= 0:
                     lik[i] = 1.0
-        for cls_type, radius, close, kernel, norm in self.classes:
+        for cls_type, radius, close, offsets, norm in self.classes:
             if cls_type in self.known:
                 continue
             cells = [d.cell for d in obs.landmarks if d.type == cls_type]
@@ -114,17 +114,17 @@ class CorrelationalBelief:
                 where[tuple(np.asarray(cells).T)] = True
                 lik *= self._detected(where, radius, close, norm)
             elif seen_idx.size:
-                inside = self._within(seen_idx, kernel)
+                inside = self._within(seen_idx, offsets)
                 if not close:
                     inside = seen_idx.size - inside
                 p = np.clip(1.0 - inside / norm, 0.0, 1.0)
                 lik *= (1 - self.false_rate) * p + self.false_rate
         self._apply(lik)
 
-    def _within(self, seen_idx: np.ndarray, kernel: np.ndarray) -> np.ndarray:
-        """Per belief cell, how many of the seen belief cells ``kernel`` around it holds."""
-        grid = _count_within(self.coords[seen_idx], np.argwhere(kernel) - kernel.shape[0] // 2,
-                             self.space.shape)
+    def _within(self, seen_idx: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+        """Per belief cell, how many of the seen belief cells lie at one of ``offsets`` (a
+        symmetric kernel) from it."""
+        grid = _count_within(self.coords[seen_idx], offsets, self.space.shape)
         return grid[self.coords[:, 0], self.coords[:, 1]]
 
     def _detected(self, footprint: np.ndarray, radius: float, close: bool,

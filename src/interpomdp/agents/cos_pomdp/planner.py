@@ -256,6 +256,32 @@ def _sees(codes, offsets, within, hidden, depth, r, c, h, tr, tc):
 
 
 @numba.njit(cache=True)
+def mark_seen(codes, offsets, within, cells, headings, out):
+    """Mark in ``out`` (rows, cols) every cell the camera sees from each of ``cells`` facing each
+    of ``headings``: ``FanSensor.visible_cells`` for many poses at once."""
+    rows, cols = codes.shape
+    for i in range(cells.shape[0]):
+        r, c = cells[i, 0], cells[i, 1]
+        out[r, c] = True
+        for h in headings:
+            for ray in range(offsets.shape[1]):
+                item = -100
+                entered = False
+                for k in range(offsets.shape[2]):
+                    rr, cc = r + offsets[h, ray, k, 0], c + offsets[h, ray, k, 1]
+                    inside = within[h, ray, k] and 0 <= rr < rows and 0 <= cc < cols
+                    code = codes[rr, cc] if inside else HARD
+                    if entered and code != item:
+                        break  # the ray left the furniture it ran across
+                    if not entered and code >= 0:
+                        entered, item = True, code
+                    if inside:
+                        out[rr, cc] = True
+                    if code == HARD:
+                        break
+
+
+@numba.njit(cache=True)
 def _facing_error(headings, r, c, h, tr, tc):
     off = math.atan2(tr - r, tc - c) - math.atan2(headings[h, 0], headings[h, 1])
     return abs(math.atan2(math.sin(off), math.cos(off)))
