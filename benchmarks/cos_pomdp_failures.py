@@ -23,9 +23,13 @@ cause, the first that applies:
 - ``rebuild: outside the belief``: no true cell is in the belief's cells (the target could never be
   found);
 - ``rebuild: sensed, not found``: a Sense's fan held it within the found distance;
-- ``observation: in view between Senses``: in its own search, the camera held it within the found
-  distance on a pose where the agent did not Sense (the original's detector, run on every frame,
-  would have found it); poses of the other targets' searches that held it are reported apart;
+- ``observation: in view between Senses`` (``observe=sense``): in its own search, the camera held
+  it within the found distance on a pose where the agent did not Sense (the original's detector,
+  run on every frame, would have found it); poses of the other targets' searches that held it are
+  reported apart;
+- ``approach: in a frame, no Done in reach`` (``observe=frame``, the default): a frame of its own
+  search held it (its belief collapsed onto it) and the planners never brought the robot to a pose
+  holding it within the Done's success distance with a Done there;
 - otherwise each primitive of its searches is put down to the belief at the decision before it and
   to where it was taken (``split_of``), and the largest share names the cause: ``prior: < 1x
   uniform`` (outside the true rooms, the belief below the uniform mass on its cells and holding more
@@ -52,8 +56,8 @@ from interpomdp.sim.simulator import Simulator, robot_for
 from interpomdp.world.episode import AGENT_STREAM, SIM_STREAM, episode_for, seed_stream
 
 CAUSES = ("budget: never searched", "rebuild: outside the belief", "rebuild: sensed, not found",
-          "observation: in view between Senses", "prior: < 1x uniform", "cost: kept near",
-          "local: in the rooms, view not reached")
+          "observation: in view between Senses", "approach: in a frame, no Done in reach",
+          "prior: < 1x uniform", "cost: kept near", "local: in the rooms, view not reached")
 
 
 @dataclass
@@ -151,8 +155,10 @@ def report(sim: Simulator, agent: Probe, target: str) -> dict:
     true_rooms = sorted({room_name(known, int(r), int(c)) for r, c in cells})
     cols = ep.grid.shape[1]
     flat = cells[:, 0] * cols + cells[:, 1]
-    found_cells = sim.config.sensor.found_m / ep.grid.geometry.cell
-    sense_at = {i for i, *_ in sim.senses}
+    frames = agent.options.observe == "frame"
+    reach = sim.config.sensor.declare_m if frames else sim.config.sensor.found_m
+    found_cells = reach / ep.grid.geometry.cell
+    sense_at = {i for i, *_ in sim.senses}  # its Senses, or with frames its Dones
 
     def holds(pose, within: bool) -> bool:
         seen = sim.fan.visible_cells(sim.codes, pose.row, pose.col, pose.heading)
@@ -169,7 +175,10 @@ def report(sim: Simulator, agent: Probe, target: str) -> dict:
     in_true = sum(n for room, n in rooms.items() if room in true_rooms) / max(steps, 1)
     in_fan = any(holds(p, False) for _, p, _ in sim.senses)
     sensed = any(holds(p, True) for _, p, _ in sim.senses)
-    passed = [i for i, p in enumerate(sim.trajectory) if i not in sense_at and holds(p, True)]
+    if frames:  # every pose brought a frame: those that held it (up to the camera's depth)
+        passed = [i for i, p in enumerate(sim.trajectory) if holds(p, False)]
+    else:
+        passed = [i for i, p in enumerate(sim.trajectory) if i not in sense_at and holds(p, True)]
     dec = log.decisions
     # per decision, the primitives of its searches until the next one: outside / inside the true rooms
     steps_at = np.array([d[0] for d in dec])
@@ -199,6 +208,7 @@ def report(sim: Simulator, agent: Probe, target: str) -> dict:
         "far_moves": sum(x >= 40 for x in moves),
         "senses": sum(1 for i, *_ in sim.senses if i in own), "in_fan": in_fan, "sensed": sensed,
         "passed_in_view": len(passed), "passed_own": sum(i in own for i in passed),
+        "frames": frames,
         "decisions": [(d[0], round(d[1], 3), round(d[2], 3), d[3], d[4], round(d[5], 3),
                        int(a[0]), int(a[1])) for d, a in zip(dec, after, strict=True)],
         "here_mass": float(np.mean([d[5] for d in dec])) if dec else float("nan"),
@@ -214,9 +224,9 @@ def cause_of(t: dict) -> str:
     if t["sensed"]:
         return CAUSES[2]
     if t["passed_own"]:
-        return CAUSES[3]
+        return CAUSES[4 if t.get("frames") else 3]
     split = split_of(t)
-    return CAUSES[4 + ("prior", "cost", "local").index(max(split, key=split.get))]
+    return CAUSES[5 + ("prior", "cost", "local").index(max(split, key=split.get))]
 
 
 def split_of(t: dict) -> dict:
@@ -236,7 +246,8 @@ def show(ref: str, trial: int, recorded: dict | None, metrics: dict, rows: list[
     repro = "" if recorded is None else \
         f" reproduced={'yes' if recorded == total else f'no (bench {recorded})'}"
     print(f"\n{Path(ref).stem} trial {trial}: success={metrics['success']} steps={total['nav_steps']} "
-          f"senses={total['detections']}{repro}")
+          f"detections={total['detections']} false declarations={total.get('false_declarations', 0)}"
+          f"{repro}")
     for t in rows:
         print(f"  {t['target']} at {t['cells'][:3]} in {t['rooms']} (in belief {t['inside']}/"
               f"{len(t['cells'])}); correlated {t['correlated']}")

@@ -85,6 +85,7 @@ class _Mission:
     nearest: np.ndarray | None = None  # per cell its nearest reachable cell
     seen_key: int = -1  # the map version ``seen`` and ``nearest`` hold for
     hidden_keys: np.ndarray | None = None  # ``hidden`` for the local planner (None: to rebuild)
+    watched: set = field(default_factory=set)  # (type, cell) of the watched classes last in view
     graph_seed: int = 0
     graphs: int = 0  # topological graphs sampled (all targets)
     replans: int = 0  # high-level decisions (all targets)
@@ -219,9 +220,9 @@ class COSPOMDPAgent(Agent):
             stuck = 0
             detected = False
             if frames and not robot.done:
-                saw, detected = self._frame(m, target, belief)
-                if not (saw or detected):
-                    planned_at = belief.version  # it saw none of the belief: the same problem
+                detected = self._frame(m, target, belief)
+                if not detected:  # the subgoal holds until it ends or a frame detects
+                    planned_at = belief.version
             if subgoal is None:
                 continue
             if result.collided:
@@ -269,15 +270,17 @@ class COSPOMDPAgent(Agent):
         class."""
         if m.robot.done or m.robot.steps_left < 2:
             return False
-        return self._observe(m, target, belief, m.driver.sense)[1]
+        return self._observe(m, target, belief, m.driver.sense)
 
-    def _frame(self, m: _Mission, target: str, belief: CorrelationalBelief) -> tuple[bool, bool]:
-        """The camera's frame after a primitive (``observe="frame"``): whether its view held some
-        of the belief, whether it detected the target or a correlated class."""
-        return self._observe(m, target, belief, m.robot.frame)
+    def _frame(self, m: _Mission, target: str, belief: CorrelationalBelief) -> bool:
+        """The camera's frame after a primitive (``observe="frame"``); True when it detected the
+        target or a correlated class that the frame before had not (an object in view for many
+        frames is one detection)."""
+        before = m.watched
+        self._observe(m, target, belief, m.robot.frame)
+        return bool(m.watched - before)
 
-    def _observe(self, m: _Mission, target: str, belief: CorrelationalBelief,
-                 look) -> tuple[bool, bool]:
+    def _observe(self, m: _Mission, target: str, belief: CorrelationalBelief, look) -> bool:
         pose = m.robot.pose
         predicted = self._seen_from(pose.row, pose.col, pose.heading)
         obs = look()
@@ -290,11 +293,10 @@ class COSPOMDPAgent(Agent):
             m.hidden[pose] = hidden
             m.hidden_keys = None
             m.views.pop((pose.row, pose.col, pose.heading), None)
-        in_view = belief.index[obs.seen]
-        saw = bool(belief.probs[in_view[in_view >= 0]].any())
         belief.update(obs, target)
         watched = {target, *(c for c, *_ in belief.classes)}
-        return saw, any(d.type in watched for d in (*obs.targets, *obs.landmarks))
+        m.watched = {(d.type, d.cell) for d in (*obs.targets, *obs.landmarks) if d.type in watched}
+        return bool(m.watched)
 
     def _done(self, m: _Mission, target: str, belief: CorrelationalBelief) -> bool:
         """The Done action: with frames, a declaration (False when it was false); with Senses, a

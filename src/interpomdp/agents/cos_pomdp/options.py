@@ -34,9 +34,10 @@ class COSPOMDPOptions:
     # what a place covers: "nearest", the original's (the cells whose nearest reachable cell it is,
     # so the graph follows the belief at almost every update), or "view" (the cells within its view)
     cover: str = "nearest"
-    # the planners' Done succeeds within this share of the robot's ``declare_m`` (the original
-    # plans with 0.8 of its success distance "to make sure we are close enough"); observe=frame only
-    done_share: float = 0.8
+    # the planners' Done succeeds within this share of the robot's ``declare_m``, the paper's success
+    # distance; the original plans with 0.8 of it, a margin against its continuous simulator's pose
+    # error that exact grid poses do not need (docs/baselines.md); observe=frame only
+    done_share: float = 1.0
     steps_per_target: int | None = None  # None: the steps left shared evenly by the targets left
     # observe=sense: False replans after a Sense and when a subgoal ends; True after every
     # primitive, as the original (whose every primitive brings an observation): measured worse
