@@ -27,6 +27,9 @@ cause, the first that applies:
   it within the found distance on a pose where the agent did not Sense (the original's detector,
   run on every frame, would have found it); poses of the other targets' searches that held it are
   reported apart;
+- ``geometry: no view within the Done distance`` (``observe=frame``): no free cell within the
+  paper's success distance (1 m) sees it, so no Done can succeed (the other methods find a target
+  anywhere in the 2 m fan);
 - ``approach: in a frame, no Done in reach`` (``observe=frame``, the default): a frame of its own
   search held it (its belief collapsed onto it) and the planners never brought the robot to a pose
   holding it within the Done's success distance with a Done there;
@@ -56,7 +59,8 @@ from interpomdp.sim.simulator import Simulator, robot_for
 from interpomdp.world.episode import AGENT_STREAM, SIM_STREAM, episode_for, seed_stream
 
 CAUSES = ("budget: never searched", "rebuild: outside the belief", "rebuild: sensed, not found",
-          "observation: in view between Senses", "approach: in a frame, no Done in reach",
+          "observation: in view between Senses", "geometry: no view within the Done distance",
+          "approach: in a frame, no Done in reach",
           "prior: < 1x uniform", "cost: kept near", "local: in the rooms, view not reached")
 
 
@@ -208,11 +212,27 @@ def report(sim: Simulator, agent: Probe, target: str) -> dict:
         "far_moves": sum(x >= 40 for x in moves),
         "senses": sum(1 for i, *_ in sim.senses if i in own), "in_fan": in_fan, "sensed": sensed,
         "passed_in_view": len(passed), "passed_own": sum(i in own for i in passed),
-        "frames": frames,
+        "frames": frames, "declare_m": sim.config.sensor.declare_m,
+        "view_m": nearest_view_m(sim, cells),
         "decisions": [(d[0], round(d[1], 3), round(d[2], 3), d[3], d[4], round(d[5], 3),
                        int(a[0]), int(a[1])) for d, a in zip(dec, after, strict=True)],
         "here_mass": float(np.mean([d[5] for d in dec])) if dec else float("nan"),
     }
+
+
+def nearest_view_m(sim: Simulator, cells: np.ndarray) -> float:
+    """The least distance (m) from a free cell whose camera, in some heading, sees a true cell."""
+    ep = sim.episode
+    cols, cell_m = ep.grid.shape[1], ep.grid.geometry.cell
+    best = float("inf")
+    for tr, tc in cells:
+        for r, c in np.argwhere(sim.passable):
+            d = float(np.hypot(r - tr, c - tc)) * cell_m
+            if d < best and d <= sim.config.sensor.depth_m and any(
+                    tr * cols + tc in sim.fan.visible_cells(sim.codes, int(r), int(c), h)
+                    for h in range(8)):
+                best = d
+    return best
 
 
 def cause_of(t: dict) -> str:
@@ -223,10 +243,12 @@ def cause_of(t: dict) -> str:
         return CAUSES[1]
     if t["sensed"]:
         return CAUSES[2]
+    if t.get("frames") and t["view_m"] > t["declare_m"]:
+        return CAUSES[4]
     if t["passed_own"]:
-        return CAUSES[4 if t.get("frames") else 3]
+        return CAUSES[5 if t.get("frames") else 3]
     split = split_of(t)
-    return CAUSES[5 + ("prior", "cost", "local").index(max(split, key=split.get))]
+    return CAUSES[6 + ("prior", "cost", "local").index(max(split, key=split.get))]
 
 
 def split_of(t: dict) -> dict:
@@ -266,6 +288,7 @@ def show(ref: str, trial: int, recorded: dict | None, metrics: dict, rows: list[
         print(f"    mean belief mass in the robot's room at its decisions: {t['here_mass']:.2f};"
               f" its primitives misled / kept away / in the true rooms:"
               f" {' / '.join(map(str, split_of(t).values()))}")
+        print(f"    nearest free cell that sees it: {t.get('view_m', float('nan')):.2f} m")
         print(f"    cause: {t['cause']}")
 
 
