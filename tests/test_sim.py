@@ -189,7 +189,7 @@ def test_metrics_count_per_target_in_the_order_found(grid):
     assert second.nav_steps == sum(a != "sense" for a in second_part)
     total = sim.metrics.as_dict()["total"]
     assert total == {"nav_steps": sum(a != "sense" for a in APPLE_THEN_MUG), "collisions": 1,
-                     "detections": 2}
+                     "detections": 2, "false_declarations": 0}
 
 
 def test_declare_succeeds_once_every_target_is_found(grid):
