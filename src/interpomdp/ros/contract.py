@@ -13,7 +13,10 @@ Messages (see ``docs/ros.md`` for the table):
   id: SUCCEEDED when reached, ABORTED when blocked (a collision), with the blocking point as a
   ``geometry_msgs/PointStamped`` on ``bumper_topic`` first.
 - a Sense is a ``std_msgs/Header`` on ``sense_topic``; the answer is the first ``sensor_msgs/LaserScan``
-  and the first valid detections message stamped at or after it.
+  and the first valid detections message stamped at or after it. The same request with ``frame_id``
+  :data:`FRAME_REQUEST` asks for the camera's streamed frame (COS-POMDP's per-frame detector: no
+  step, no detection), and with :data:`DECLARE_FOUND` followed by a target type declares that target
+  found here (COS-POMDP's Done), answered with the frame in view.
 - detections are a ``std_msgs/String`` holding JSON (:func:`detections_json`).
 - a Declare is a ``std_msgs/Header`` on ``declare_topic``, answered (where the robot cares) by a
   GoalStatus with its stamp.
@@ -28,6 +31,9 @@ import numpy as np
 
 from interpomdp.robot import Pose
 from interpomdp.world.grid import GridGeometry
+
+FRAME_REQUEST = "interpomdp/frame"  # a sense request's frame_id asking for the streamed frame
+DECLARE_FOUND = "interpomdp/declare_found:"  # ... declaring the type that follows found here
 
 # ROS parameters of both nodes, with their defaults
 PARAMETERS: dict[str, object] = {

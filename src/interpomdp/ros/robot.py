@@ -251,24 +251,54 @@ class RosRobot:
 
     def sense(self) -> Observation:
         self._act()
-        request = self._msgs["Header"]()
-        stamp = self._next_stamp()
-        contract.set_stamp(request.stamp, stamp)
-        request.frame_id = self.p["base_frame"]
-        self._sense.publish(request)
-        scan = self.spin_until(lambda: next((s for s in self._scans
-                                             if contract.stamp_ns(s.header.stamp) >= stamp), None),
-                               f"scan on {self._topic('scan_topic')} after sense")
-        entries = self.spin_until(lambda: next((e for t, e in self._detections if t >= stamp), None),
-                                  f"detections on {self._topic('detections_topic')} after sense")
-        self._scans.clear()
-        self._detections.clear()
+        scan, entries = self._look(self.p["base_frame"], "sense")
         self.metrics.count(detection=True)
         obs = self._observation(scan, entries)
         self._tick()
         return obs
 
-    def _observation(self, scan, entries) -> Observation:
+    def frame(self) -> Observation:
+        """The camera's frame (no step, no detection; it finds nothing)."""
+        self._act()
+        return self._observation(*self._look(contract.FRAME_REQUEST, "frame"), find=False)
+
+    def declare_found(self, target: str) -> bool:
+        """COS-POMDP's Done: ``target`` is found when the frame holds it within ``declare_m``; else
+        a false declaration. One detection, one step."""
+        self._act()
+        if target not in self._known.target_types:
+            raise InterPOMDPError(f"declare_found: {target!r} is not a target of this mission "
+                                  f"({', '.join(self._known.target_types)})")
+        obs = self._observation(*self._look(contract.DECLARE_FOUND + target, "declare_found"),
+                                find=False)
+        self.metrics.count(detection=True)
+        reach = self._known.sensor.declare_m
+        success = any(d.type == target and d.distance_m <= reach for d in obs.targets)
+        if not success:
+            self.metrics.false_declarations += 1
+        elif target not in self._found:
+            self._found.add(target)
+            self.metrics.target_found(target)
+        self._tick()
+        return success
+
+    def _look(self, frame_id: str, what: str):
+        """One request on the sense topic; its scan and detections."""
+        request = self._msgs["Header"]()
+        stamp = self._next_stamp()
+        contract.set_stamp(request.stamp, stamp)
+        request.frame_id = frame_id
+        self._sense.publish(request)
+        scan = self.spin_until(lambda: next((s for s in self._scans
+                                             if contract.stamp_ns(s.header.stamp) >= stamp), None),
+                               f"scan on {self._topic('scan_topic')} after {what}")
+        entries = self.spin_until(lambda: next((e for t, e in self._detections if t >= stamp), None),
+                                  f"detections on {self._topic('detections_topic')} after {what}")
+        self._scans.clear()
+        self._detections.clear()
+        return scan, entries
+
+    def _observation(self, scan, entries, find: bool = True) -> Observation:
         p, plan = self.pose, self._known.plan
         hits = contract.scan_cells(self.geo, p, scan.angle_min, scan.angle_increment, scan.ranges,
                                    scan.intensities, scan.range_min, scan.range_max)
@@ -291,7 +321,7 @@ class RosRobot:
             det = Detection(cls, (r, c), int(plan.furniture[r, c]), dist)
             if cls in self._known.target_types and dist <= found_m:
                 targets.append(det)
-                if cls not in self._found:
+                if find and cls not in self._found:
                     self._found.add(cls)
                     newly.append(cls)
                     self.metrics.target_found(cls)

@@ -141,7 +141,14 @@ class SimNode:
         self._heard(self.p["sense_topic"], request)
         if self.sim.done:
             return
-        obs = self.robot.sense()
+        kind = request.frame_id
+        if kind == contract.FRAME_REQUEST:
+            obs = self.robot.frame()
+        elif kind.startswith(contract.DECLARE_FOUND):
+            obs = self.robot.frame()  # the view the declaration is judged on, answered as a frame
+            self.robot.declare_found(kind[len(contract.DECLARE_FOUND):])
+        else:
+            obs = self.robot.sense()
         pose, grid = self.sim.pose, self.sim.episode.grid
         cells = np.asarray(obs.obstacle_cells, np.int64)
         ids = self.sim.episode.obstacle.reshape(-1)[cells]
