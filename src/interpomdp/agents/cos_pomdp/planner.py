@@ -220,35 +220,50 @@ def _ahead(blocked, headings, r, c, h):
 
 
 @numba.njit(cache=True)
+def _ray(codes, offsets, within, r, c, h, ray, out):
+    """The cells (flat) one ray of the camera at (r, c, h) sees, into ``out``; returns how many:
+    ``FanSensor.visible_cells``'s rule (a hard cell stops the ray and is seen, a ray runs across
+    the top of the furniture it enters and stops where it leaves it)."""
+    rows, cols = codes.shape
+    item, entered, n = -100, False, 0
+    for k in range(offsets.shape[2]):
+        rr, cc = r + offsets[h, ray, k, 0], c + offsets[h, ray, k, 1]
+        inside = within[h, ray, k] and 0 <= rr < rows and 0 <= cc < cols
+        code = codes[rr, cc] if inside else HARD
+        if entered and code != item:
+            break
+        if not entered and code >= 0:
+            entered, item = True, code
+        if inside:
+            out[n] = rr * cols + cc
+            n += 1
+        if code == HARD:
+            break
+    return n
+
+
+@numba.njit(cache=True)
 def _sees(codes, offsets, within, hidden, depth, r, c, h, tr, tc):
     """Whether the camera at (r, c, h) sees cell (tr, tc): ``FanSensor.visible_cells`` on the
     agent's map for one cell, less the cells a look from that pose missed (``hidden``: sorted keys
     ``pose * n_cells + cell``)."""
     rows, cols = codes.shape
+    target = tr * cols + tc
     seen = tr == r and tc == c
     if not seen:
         if (tr - r) ** 2 + (tc - c) ** 2 > (depth + 1.0) ** 2:
             return False
+        cells = np.empty(offsets.shape[2], np.int64)
         for ray in range(offsets.shape[1]):
-            item = -100
-            entered = False
-            for k in range(offsets.shape[2]):
-                rr, cc = r + offsets[h, ray, k, 0], c + offsets[h, ray, k, 1]
-                inside = within[h, ray, k] and 0 <= rr < rows and 0 <= cc < cols
-                code = codes[rr, cc] if inside else HARD
-                if entered and code != item:
-                    break  # the ray left the furniture it ran across
-                if not entered and code >= 0:
-                    entered, item = True, code
-                if inside and rr == tr and cc == tc:
+            n = _ray(codes, offsets, within, r, c, h, ray, cells)
+            for k in range(n):
+                if cells[k] == target:
                     seen = True
-                    break
-                if code == HARD:
                     break
             if seen:
                 break
     if seen and hidden.size:
-        key = ((r * cols + c) * 8 + h) * (rows * cols) + tr * cols + tc
+        key = ((r * cols + c) * 8 + h) * (rows * cols) + target
         i = np.searchsorted(hidden, key)
         if i < hidden.size and hidden[i] == key:
             return False
@@ -259,26 +274,15 @@ def _sees(codes, offsets, within, hidden, depth, r, c, h, tr, tc):
 def mark_seen(codes, offsets, within, cells, headings, out):
     """Mark in ``out`` (rows, cols) every cell the camera sees from each of ``cells`` facing each
     of ``headings``: ``FanSensor.visible_cells`` for many poses at once."""
-    rows, cols = codes.shape
+    flat = out.reshape(-1)
+    buffer = np.empty(offsets.shape[2], np.int64)
     for i in range(cells.shape[0]):
         r, c = cells[i, 0], cells[i, 1]
         out[r, c] = True
         for h in headings:
             for ray in range(offsets.shape[1]):
-                item = -100
-                entered = False
-                for k in range(offsets.shape[2]):
-                    rr, cc = r + offsets[h, ray, k, 0], c + offsets[h, ray, k, 1]
-                    inside = within[h, ray, k] and 0 <= rr < rows and 0 <= cc < cols
-                    code = codes[rr, cc] if inside else HARD
-                    if entered and code != item:
-                        break  # the ray left the furniture it ran across
-                    if not entered and code >= 0:
-                        entered, item = True, code
-                    if inside:
-                        out[rr, cc] = True
-                    if code == HARD:
-                        break
+                for k in range(_ray(codes, offsets, within, r, c, h, ray, buffer)):
+                    flat[buffer[k]] = True
 
 
 @numba.njit(cache=True)
