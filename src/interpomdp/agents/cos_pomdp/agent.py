@@ -5,8 +5,9 @@ Observation (``observe="frame"``, the original's): the camera's detector runs on
 every primitive, at no step cost, and updates the belief; the Done action declares the target found
 (``Robot.declare_found``: found when it is in view within the paper's success distance, else a false
 declaration, counted; one detection either way, so a search's detections are its Dones). The
-high level is replanned, with a fresh tree, whenever an observation changed the belief and whenever
-a subgoal ends; the subgoal it picks is kept when it is the same place. A subgoal (a place) is
+high level is replanned, with a fresh tree, whenever a subgoal ends and whenever a frame detects the
+target or a correlated class that the frame before had not; the subgoal it picks is kept when it is
+the same place. A subgoal (a place) is
 followed primitive by primitive on the agent's map, its path replanned after a collision; Stay hands
 each primitive to the local POUCT, until it picks Done or has run its horizon; a detection of the
 target or of a correlated class ends the subgoal. A false Done ends the target's search, as the
@@ -15,7 +16,7 @@ are done.
 
 ``observe="sense"``: the adaptation this agent had before (``docs/baselines.md``): a look is a Sense,
 on arriving at a place and for a Done (the Sense confirms or refutes it), optionally on the way
-(``sense_share``).
+(``sense_share``); the high level is replanned after every Sense and whenever a subgoal ends.
 """
 
 from __future__ import annotations
