@@ -39,8 +39,9 @@ class COSPOMDPOptions:
     # error that exact grid poses do not need (docs/baselines.md); observe=frame only
     done_share: float = 1.0
     steps_per_target: int | None = None  # None: the steps left shared evenly by the targets left
-    # observe=sense: False replans after a Sense and when a subgoal ends; True after every
-    # primitive, as the original (whose every primitive brings an observation): measured worse
+    # True: the high level replans after every primitive, as the original (whose every primitive
+    # brings an observation); False: when a subgoal ends and after a Sense or a frame's new
+    # detection (measured better with observe=sense: docs/baselines.md)
     replan_every_primitive: bool = False
     # observe=sense: Sense on the way when the view holds this share of the belief mass the best
     # place's view holds (None: only at places and for a Done; 0: whenever it holds any)

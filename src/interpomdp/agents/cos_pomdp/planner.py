@@ -15,7 +15,9 @@ target cells seen from the same places (and within the Done distance of the same
 same nearest place, are one target state (the model cannot tell them apart).
 
 Low level: under Stay, a POUCT over the primitives with the same belief (only moves that change the
-pose are legal; rollouts by the original's local action prior).
+pose are legal; rollouts by the original's local action prior), compiled with numba: the search of
+:class:`~interpomdp.planning.pouct.POUCT` on a model whose view test is the belief update's camera
+(``FanSensor.visible_cells``'s rays on the agent's map, less what a look from that pose missed).
 """
 
 from __future__ import annotations
