@@ -334,7 +334,9 @@ def _bench_on_scheduler(port: int, tmp_path, capsys) -> str:
     elapsed = time.monotonic() - t0
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "cannot reach the Dask scheduler" in err, err
-    assert elapsed < 1.0 + 4.0, f"{elapsed:.1f} s for a 1 s connect timeout"
+    # the bench's own start (houses, imports) comes on top of the timeout, slower on a loaded machine;
+    # the fault was a hang of minutes
+    assert elapsed < 1.0 + 14.0, f"{elapsed:.1f} s for a 1 s connect timeout"
     return err
 
 

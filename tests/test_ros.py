@@ -32,6 +32,7 @@ if not HAVE_ROS and os.environ.get("INTERPOMDP_REQUIRE_ROS") != "1":
     pytest.skip("the ros extra is not installed (pip install 'interpomdp[ros]')", allow_module_level=True)
 
 MISSION = ["--generate", "3", "--targets", "Apple", "--seed", "1"]
+SEARCH = ["--generate", "3", "--seed", "1"]  # three targets: long enough for a detector to be heard
 LONG = ["--generate", "3", "--seed", "0", "--method", "random"]  # a mission long enough to interrupt
 # 20..219, distinct per test in this run: each of the two pytest-xdist workers has its own hundred
 _worker = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw") or 0) % 2
@@ -240,9 +241,9 @@ def test_garbage_from_a_detector_is_ignored_with_one_warning(tmp_path):
         $PY garbage.py &
         BAD=$!
         sleep 4
-        {_cli("ros sim", *MISSION, "--method greedy")} > /dev/null 2> sim.err &
+        {_cli("ros sim", *SEARCH, "--method greedy")} > /dev/null 2> sim.err &
         SIM=$!
-        {_cli("ros agent", *MISSION, "--method greedy --json")} > agent.json 2> agent.err
+        {_cli("ros agent", *SEARCH, "--method greedy --json")} > agent.json 2> agent.err
         echo $? > rc
         wait $SIM; kill $BAD
     """)
@@ -250,7 +251,7 @@ def test_garbage_from_a_detector_is_ignored_with_one_warning(tmp_path):
     warnings = [line for line in (tmp_path / "agent.err").read_text().splitlines() if "WARNING" in line]
     assert len(warnings) == 1 and "detector output ignored" in warnings[0], warnings
     got = json.loads((tmp_path / "agent.json").read_text())
-    assert _metrics(got) == _metrics(_in_process("greedy", MISSION))
+    assert _metrics(got) == _metrics(_in_process("greedy", SEARCH))
 
 
 def test_a_second_agent_on_one_domain_refuses_to_start(tmp_path):
