@@ -10,6 +10,7 @@ from pathlib import Path
 
 from interpomdp.errors import ConfigError
 from interpomdp.knowledge import RELATION_MODELS, ROOM_TYPES, evaluate_receptacles, make_relation_model
+from interpomdp.knowledge.scene_graph import FEATURES
 from interpomdp.world.house import House
 from interpomdp.world.procthor import load_house
 
@@ -43,6 +44,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     tr.add_argument("--batch-size", type=int, default=16)
     tr.add_argument("--lr", type=float, default=1e-4)
     tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--features", choices=FEATURES, default="sentence",
+                    help="node / relation features: sentence-encoder embeddings of the names and "
+                         "relation phrases (the paper's; needs the embeddings extra), or hashed "
+                         "words (default: %(default)s)")
     tr.add_argument("--json", action="store_true", help="print the training summary as JSON")
     tr.set_defaults(func=run_train)
 
@@ -157,7 +162,7 @@ def run_train(args: argparse.Namespace) -> int:
     else:
         houses = generated_houses(args.generated, seed=args.seed)
     config = TrainConfig(relations=args.relations, epochs=args.epochs, batch_size=args.batch_size,
-                         lr=args.lr, seed=args.seed)
+                         lr=args.lr, seed=args.seed, features=args.features)
     model, summary = train_relation_model(houses, config)
     model.save(args.out)
     if args.json:

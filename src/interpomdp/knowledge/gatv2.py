@@ -1,10 +1,11 @@
 """The GATv2 link-prediction network behind the learned relation model (needs torch and pyg).
 
 A query (a target type) is scored against graph nodes (furniture items, rooms): the graph is encoded
-by GATv2Conv layers over each node's text features (the hashed words of its type's name and attribute
-text, :func:`~interpomdp.knowledge.scene_graph.text_features`) plus a node-kind embedding, with the
-relation of each edge (one-hot: a learned embedding of each relation phrase) as its attribute; the
-query is the target type's text features through an MLP; an MLP of both gives the link logit.
+by GATv2Conv layers over each node's text features
+(:func:`~interpomdp.knowledge.scene_graph.node_features`) plus a node-kind embedding, with the
+relation of each edge (its phrase's embedding, or one-hot) as its attribute; the query is the target
+type's text features through an MLP; an MLP of both gives the link logit. Both feature tables are
+buffers of the network, so a checkpoint needs no encoder at inference.
 Only :mod:`interpomdp.knowledge.learned` imports this module.
 """
 
@@ -39,21 +40,26 @@ class RelationNet(nn.Module):
 
     Args:
         features: (num_types, text_dim) text features of every type token (kept in the checkpoint).
+        relation_features: (NUM_RELATIONS, edge_dim) edge attribute of each relation (kept in the
+            checkpoint); default one-hot.
     """
 
     def __init__(self, features: np.ndarray | torch.Tensor, dim: int = 64, heads: int = 4,
-                 layers: int = 2):
+                 layers: int = 2, relation_features: np.ndarray | torch.Tensor | None = None):
         super().__init__()
         features = torch.as_tensor(np.asarray(features, np.float32))
+        if relation_features is None:
+            relation_features = np.eye(NUM_RELATIONS, dtype=np.float32)
+        relation_features = torch.as_tensor(np.asarray(relation_features, np.float32))
         self.num_types, text_dim = features.shape
         self.dim, self.heads, self.layers = dim, heads, layers
         self.register_buffer("features", features)
+        self.register_buffer("relation_features", relation_features)
         self.type_projection = nn.Linear(text_dim, dim)
         self.kind_embedding = nn.Embedding(3, dim)
-        self.register_buffer("relation_one_hot", torch.eye(NUM_RELATIONS), persistent=False)
         self.convs = nn.ModuleList(
-            GATv2Conv(dim, dim // heads, heads=heads, edge_dim=NUM_RELATIONS, add_self_loops=True,
-                      fill_value="mean")
+            GATv2Conv(dim, dim // heads, heads=heads, edge_dim=relation_features.shape[1],
+                      add_self_loops=True, fill_value="mean")
             for _ in range(layers))
         self.norms = nn.ModuleList(nn.LayerNorm(dim) for _ in range(layers))
         self.query = nn.Sequential(nn.Linear(dim, dim), nn.ReLU(), nn.Linear(dim, dim))
@@ -67,7 +73,7 @@ class RelationNet(nn.Module):
 
     def encode(self, graph: TorchGraph) -> torch.Tensor:
         h = self.type_vectors(graph.node_type) + self.kind_embedding(graph.node_kind)
-        edge_attr = self.relation_one_hot[graph.edge_type]
+        edge_attr = self.relation_features[graph.edge_type]
         for conv, norm in zip(self.convs, self.norms, strict=True):
             h = norm(h + torch.nn.functional.elu(conv(h, graph.edge_index, edge_attr)))
         return h
@@ -180,7 +186,10 @@ def save(path, net: RelationNet, extra: dict) -> None:
 def load(path) -> tuple[RelationNet, dict]:
     payload = torch.load(path, map_location="cpu", weights_only=True)
     state = payload.pop("state_dict")
-    net = RelationNet(state["features"], **payload.pop("hyperparameters"))
+    # checkpoints with one-hot relations did not store them
+    state.setdefault("relation_features", torch.eye(NUM_RELATIONS))
+    net = RelationNet(state["features"], relation_features=state["relation_features"],
+                      **payload.pop("hyperparameters"))
     net.load_state_dict(state)
     net.eval()
     return net, payload

@@ -32,10 +32,12 @@ from interpomdp.knowledge.commonsense import UNLIKELY, CommonsenseModel
 from interpomdp.knowledge.household import FLOOR, ROOM_TYPES, ObjectAttributes
 from interpomdp.knowledge.relations import RelationModel, Relations, dedupe, profile_overlap
 from interpomdp.knowledge.scene_graph import (
+    FEATURES,
     FURNITURE,
     default_vocabulary,
+    node_features,
+    relation_features,
     scene_graph,
-    text_features,
     token_ids,
 )
 from interpomdp.world.assets import DATA_DIR
@@ -43,7 +45,8 @@ from interpomdp.world.house import House
 
 log = logging.getLogger(__name__)
 
-CHECKPOINT_FORMAT = "interpomdp-relations-gatv2/2"  # /2: text node features
+CHECKPOINT_FORMAT = "interpomdp-relations-gatv2/3"  # /3: the feature kind is recorded
+READABLE_FORMATS = ("interpomdp-relations-gatv2/2", CHECKPOINT_FORMAT)  # /2: hashed-word features
 MODEL_ENV = "INTERPOMDP_RELATION_MODEL"  # default checkpoint of the learned model
 SHIPPED_MODEL = DATA_DIR.parent / "models" / "csg-gatv2.pt"  # trained at the paper's settings
 
@@ -76,7 +79,8 @@ def learned_available() -> bool:
 @dataclass(frozen=True)
 class TrainConfig:
     """Training settings; the defaults are the paper's (1500 relations, 300 epochs, batch 16,
-    lr 1e-4, Adam, BCE)."""
+    lr 1e-4, Adam, BCE, text-embedding features: ``features="sentence"``; ``"words"`` is the
+    hashed bag of words, which needs no encoder)."""
 
     relations: int = 1500
     epochs: int = 300
@@ -88,6 +92,7 @@ class TrainConfig:
     layers: int = 2
     threads: int = 1  # torch CPU threads while training (more only pays on big, idle machines)
     seed: int = 0
+    features: str = "sentence"  # node / relation features (scene_graph.FEATURES)
 
     def validate(self) -> None:
         for name in ("relations", "epochs", "batch_size", "dim", "heads", "layers", "threads"):
@@ -98,6 +103,9 @@ class TrainConfig:
         lo, hi = self.negatives
         if not 0 <= lo <= hi:
             raise ConfigError(f"training negatives must be a range 0 <= lo <= hi, got {lo}, {hi}")
+        if self.features not in FEATURES:
+            raise ConfigError(f"unknown training features {self.features!r}; choose from "
+                              f"{', '.join(FEATURES)}")
         if self.dim % self.heads:
             raise ConfigError(f"dim ({self.dim}) must be a multiple of heads ({self.heads})")
 
@@ -149,9 +157,9 @@ class LearnedRelationModel(RelationModel):
             net, extra = gatv2.load(path)
         except Exception as exc:  # torch raises many kinds for a corrupt or foreign file
             raise ConfigError(f"{path}: not a learned relation-model checkpoint ({exc})") from None
-        if extra.get("format") != CHECKPOINT_FORMAT:
+        if extra.get("format") not in READABLE_FORMATS:
             raise ConfigError(f"{path}: checkpoint format {extra.get('format')!r}, expected "
-                              f"{CHECKPOINT_FORMAT!r}")
+                              f"one of {', '.join(READABLE_FORMATS)}")
         return cls(net, extra["vocabulary"], extra["c_of_table"].numpy(),
                    extra["c_room_table"].numpy(), extra.get("summary"), strict)
 
@@ -313,7 +321,8 @@ def train_relation_model(
     with gatv2.torch_threads(config.threads):
         start, cpu_start = time.perf_counter(), time.process_time()
         samples = _samples(houses, vocabulary, config, rng)
-        net = gatv2.RelationNet(text_features(vocabulary), config.dim, config.heads, config.layers)
+        net = gatv2.RelationNet(node_features(vocabulary, config.features), config.dim,
+                                config.heads, config.layers, relation_features(config.features))
         history = gatv2.train(net, samples, config.epochs, config.batch_size, config.lr, rng)
         c_of, c_room = _type_tables(net, houses, vocabulary)
         seconds, cpu_seconds = time.perf_counter() - start, time.process_time() - cpu_start

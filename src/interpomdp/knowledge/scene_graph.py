@@ -5,12 +5,14 @@ Edges carry a relation id and come in both directions: room *contains* furniture
 reverse *in*), object *on* furniture (reverse *under*), objects *near* each other (closer than
 ``NEAR_M``), rooms *adjacent* through a door or opening.
 
-A node's features come from text, as CSG-TL's do: the words of its type's name and of the type's
-attribute text (category, location, usage from :mod:`interpomdp.knowledge.household`), hashed into a
-fixed-size vector (:func:`text_features`). CSG-TL embeds LLM-written descriptions with a pretrained
-text encoder; no such encoder ships its weights inside a PyPI package light enough for this project's
-CI, so the features are a deterministic bag of words instead. A type never seen in training still
-gets features that share words with the places it belongs (a Faucet is "mounted on a sink").
+A node's features come from text, as CSG-TL's do (:func:`node_features`): ``"sentence"`` (the
+default), the sentence embeddings of its type's name and of its description (the name with its
+category, location and usage from :mod:`interpomdp.knowledge.household`), and each relation the
+embedding of its phrase (:func:`relation_features`), from the encoder of
+:mod:`interpomdp.knowledge.text_encoder`; or ``"words"``, the words of the name and the description
+hashed into a fixed-size vector (:func:`text_features`), with one-hot relations. Either way a type
+never seen in training gets features close to those of the places it belongs (a Faucet is "mounted
+on a sink").
 """
 
 from __future__ import annotations
@@ -23,7 +25,9 @@ from functools import cache
 
 import numpy as np
 
+from interpomdp.errors import ConfigError
 from interpomdp.knowledge.household import HOUSEHOLD, ROOM_TYPES
+from interpomdp.knowledge.text_encoder import embed, phrase
 from interpomdp.world.assets import default_assets
 from interpomdp.world.house import House, SmallObject
 
@@ -90,6 +94,42 @@ def text_features(names: Sequence[str], dim: int = TEXT_DIM) -> np.ndarray:
         if norm > 0:
             out[i] /= norm
     return out
+
+
+FEATURES = ("sentence", "words")  # node feature kinds: sentence-encoder embeddings, hashed words
+RELATION_PHRASES = ("contains", "is in", "is on", "is under", "is near", "is adjacent to")
+
+
+def description(name: str) -> str:
+    """A type's name with its attribute text: ``"mug: kitchenware; ...; ..."`` (the name alone
+    where the knowledge layer does not describe it)."""
+    known = HOUSEHOLD.get(name)
+    if known is None:
+        return phrase(name)
+    a = known.attributes
+    return f"{phrase(name)}: {a.category}; {a.location}; {a.usage}"
+
+
+def node_features(names: Sequence[str], kind: str = "sentence") -> np.ndarray:
+    """Each type token's features: ``"sentence"``, the embeddings of its name and its
+    :func:`description`, side by side (2 x 384 wide); ``"words"``, :func:`text_features`. The
+    unknown token's row is zero."""
+    if kind == "words":
+        return text_features(names)
+    if kind != "sentence":
+        raise ConfigError(f"unknown node features {kind!r}; choose from {', '.join(FEATURES)}")
+    known = [n != UNKNOWN for n in names]
+    texts = [phrase(n) if k else "" for n, k in zip(names, known, strict=True)]
+    descriptions = [description(n) if k else "" for n, k in zip(names, known, strict=True)]
+    return np.hstack([embed(texts), embed(descriptions)])
+
+
+def relation_features(kind: str = "sentence") -> np.ndarray:
+    """(NUM_RELATIONS, width) edge attributes: the embeddings of :data:`RELATION_PHRASES`
+    (``"sentence"``) or one-hot rows (``"words"``)."""
+    if kind == "words":
+        return np.eye(NUM_RELATIONS, dtype=np.float32)
+    return embed(RELATION_PHRASES)
 
 
 @dataclass(frozen=True)
