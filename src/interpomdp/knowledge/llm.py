@@ -1,10 +1,21 @@
-"""Relations from a large language model behind any OpenAI-compatible ``/chat/completions``
-endpoint.
+"""Relations from a large language model behind any OpenAI-compatible endpoint.
 
-The paper's structured prompt (the known furniture, the landmarks found, the targets, each object
-with its location / category / usage attributes) goes to GPT-4o, or to a local vLLM, Ollama or
-llama.cpp server. The JSON answer is validated (known names only, probabilities in [0, 1]) and
-cached on disk in SQLite, keyed by model and prompt, so reruns are free and reproducible.
+Two query modes (``LLMConfig.mode``):
+
+- ``chat`` (the paper's): the structured prompt (the known furniture, the landmarks found, the
+  targets, each object with its location / category / usage attributes) goes to
+  ``/chat/completions`` of GPT-4o, or of a local vLLM, Ollama or llama.cpp server. The answer is
+  constrained to the JSON schema of the asked names where the server supports it (OpenAI's
+  ``json_schema`` response format, else llama.cpp's ``json_object`` with a ``schema``, else plain
+  JSON mode, else no response format: each refused form is remembered per endpoint), then
+  validated (known names only, probabilities in [0, 1]).
+- ``loglik``: each candidate place is scored by the model's log-likelihood of a short sentence
+  ("In a house, a mug is usually found on the dining table."), read from ``/completions`` with
+  ``echo`` and ``logprobs``; a target's affinities are the places' likelihoods over the best one's.
+  A small model that writes poor JSON can still rank this way.
+
+Answers are cached on disk in SQLite, keyed by model and request, so reruns are free and
+reproducible.
 
 Every request has a whole-request deadline (``timeout_s``: connecting, waiting and reading the reply
 together, however slowly the server trickles it) and a reply-size cap. Timeouts and server errors
@@ -49,6 +60,10 @@ _NAME_CHARS = re.compile(r"[^A-Za-z0-9 _-]+")
 _TEXT_CHARS = re.compile(r"[^A-Za-z0-9 ,.;:'()/_-]+")
 MAX_NAME = 64
 MAX_TEXT = 160
+MODES = ("chat", "loglik")
+PROBABILITY_GRID = tuple(k / 10 for k in range(11))  # the values a constrained answer may use
+# response formats, most constrained first; a server that refuses one is asked the next
+FORMATS = ("json_schema", "json_object_schema", "json_object", "none")
 
 
 class _KeyRedactor(logging.Filter):
@@ -103,6 +118,9 @@ class LLMConfig:
     breaker_failures: int = 5  # failed requests in a row after which the endpoint is not asked
     temperature: float = 0.0
     json_mode: bool = True  # ask for response_format json_object (OpenAI, vLLM, Ollama, llama.cpp)
+    constrained: bool = True  # ask for the answer's JSON schema where the server supports it
+    mode: str = "chat"  # "chat": the paper's prompt; "loglik": sentence log-likelihoods (MODES)
+    targets_per_prompt: int = 0  # chat: targets asked per request (0: all in one, as the paper)
     cache_path: Path | None = DEFAULT_CACHE
 
     def __post_init__(self) -> None:
@@ -111,6 +129,10 @@ class LLMConfig:
                               f"{_without_query(self.base_url)!r}")
         if not self.model:
             raise ConfigError("LLM model name is empty")
+        if self.mode not in MODES:
+            raise ConfigError(f"LLM mode must be one of {', '.join(MODES)}, got {self.mode!r}")
+        if self.targets_per_prompt < 0:
+            raise ConfigError(f"LLM targets_per_prompt must be >= 0, got {self.targets_per_prompt}")
         if not self.timeout_s > 0 or self.max_retries < 0 or self.backoff_s < 0:
             raise ConfigError(f"LLM timeout must be > 0 and retries / backoff >= 0 (timeout_s="
                               f"{self.timeout_s}, max_retries={self.max_retries}, "
@@ -124,20 +146,23 @@ class LLMConfig:
     def from_env(cls, env: Mapping[str, str] | None = None, **overrides) -> LLMConfig:
         """Read ``INTERPOMDP_LLM_BASE_URL``, ``INTERPOMDP_LLM_MODEL``, ``INTERPOMDP_LLM_API_KEY``
         (or ``OPENAI_API_KEY``), ``INTERPOMDP_LLM_TIMEOUT``, ``INTERPOMDP_LLM_RETRIES``,
-        ``INTERPOMDP_LLM_BREAKER`` and ``INTERPOMDP_LLM_CACHE`` (a path; empty disables the cache);
-        ``overrides`` win."""
+        ``INTERPOMDP_LLM_BREAKER``, ``INTERPOMDP_LLM_MODE``, ``INTERPOMDP_LLM_TARGETS_PER_PROMPT``
+        and ``INTERPOMDP_LLM_CACHE`` (a path; empty disables the cache); ``overrides`` win."""
         env = os.environ if env is None else env
         values: dict = {}
         if env.get("INTERPOMDP_LLM_BASE_URL"):
             values["base_url"] = env["INTERPOMDP_LLM_BASE_URL"].rstrip("/")
         if env.get("INTERPOMDP_LLM_MODEL"):
             values["model"] = env["INTERPOMDP_LLM_MODEL"]
+        if env.get("INTERPOMDP_LLM_MODE"):
+            values["mode"] = env["INTERPOMDP_LLM_MODE"]
         key = env.get("INTERPOMDP_LLM_API_KEY") or env.get("OPENAI_API_KEY")
         if key:
             values["api_key"] = key
         for name, attr, kind in (("INTERPOMDP_LLM_TIMEOUT", "timeout_s", float),
                                  ("INTERPOMDP_LLM_RETRIES", "max_retries", int),
-                                 ("INTERPOMDP_LLM_BREAKER", "breaker_failures", int)):
+                                 ("INTERPOMDP_LLM_BREAKER", "breaker_failures", int),
+                                 ("INTERPOMDP_LLM_TARGETS_PER_PROMPT", "targets_per_prompt", int)):
             if env.get(name):
                 try:
                     values[attr] = kind(env[name])
@@ -152,13 +177,23 @@ class LLMConfig:
 
 @dataclass
 class LLMStats:
-    """Counters of one model's traffic (requests sent, cache hits, retries, fallbacks)."""
+    """Counters of one model's traffic (requests sent, cache hits, retries, fallbacks) and of the
+    relation values (target, place pairs) it gave: ``from_model`` came from the endpoint's
+    answers (fresh or cached), ``from_fallback`` from the fallback model."""
 
     requests: int = 0
     cache_hits: int = 0
     retries: int = 0
-    fallbacks: int = 0
+    fallbacks: int = 0  # queries (chat prompts, loglik rows) answered by the fallback model
     filled: int = 0  # pairs the answer left out, taken from the fallback model
+    from_model: int = 0
+    from_fallback: int = 0
+
+    def answer_counts(self) -> dict:
+        """``from_model``, ``from_fallback`` and the share from the model (``None`` before any)."""
+        total = self.from_model + self.from_fallback
+        return {"from_model": self.from_model, "from_fallback": self.from_fallback,
+                "share_from_model": round(self.from_model / total, 4) if total else None}
 
 
 def sanitize_name(name: str) -> str:
@@ -270,6 +305,48 @@ def build_messages(
     system = ("You are a household commonsense reasoner helping a robot find objects. You know "
               "where things are usually kept in homes. You answer only with valid JSON.")
     return [{"role": "system", "content": system}, {"role": "user", "content": user}]
+
+
+def answer_schema(targets: Sequence[str], columns: Mapping[str, Sequence[str]]) -> dict:
+    """The JSON schema of a complete answer for these names: every section, every target, every
+    column, each value one of :data:`PROBABILITY_GRID` (an enum, which llama.cpp's grammars and
+    OpenAI's strict schemas both enforce, where a number range is not)."""
+
+    def closed(properties: dict) -> dict:
+        return {"type": "object", "properties": properties, "required": list(properties),
+                "additionalProperties": False}
+
+    value = {"enum": list(PROBABILITY_GRID)}
+    return closed({section: closed({t: closed({c: value for c in columns[kind]}) for t in targets})
+                   for section, kind in SECTIONS.items()})
+
+
+PREFIX = "In a house, "
+
+
+def _article(words: str) -> str:
+    return f"an {words}" if words[:1] in "aeiou" else f"a {words}"
+
+
+def place_sentence(target: str, place: str, kind: str) -> tuple[str, int]:
+    """The loglik mode's sentence saying ``target`` is usually at ``place`` (a furniture type,
+    ``"Floor"``, a room type or, ``kind="landmarks"``, an object type), and where the place's
+    words start in it: "In a house, a mug is usually found on the dining table."."""
+    from interpomdp.knowledge.text_encoder import phrase
+
+    subject = f"{PREFIX}{_article(phrase(target))} is usually found"
+    if kind == "landmarks":
+        where = f"near {_article(phrase(place))}"
+    else:
+        inside = kind == "rooms" or place in CONTAINERS
+        where = f"{'in' if inside else 'on'} the {phrase(place)}"
+    return f"{subject} {where}.", len(subject)
+
+
+# furniture a thing is *in* rather than *on*, for the loglik sentences
+CONTAINERS = frozenset({"Fridge", "Drawer", "Cabinet", "GarbageCan", "Microwave", "Safe", "Box",
+                        "Sink", "SinkBasin", "Bathtub", "BathtubBasin", "LaundryHamper", "Dresser",
+                        "Toaster", "CoffeeMachine", "Pot", "Pan", "Bowl", "Cup", "Mug"})
 
 
 class InvalidAnswer(ValueError):
@@ -384,71 +461,133 @@ class LLMRelationModel(RelationModel):
                    r: tuple[str, ...]) -> Relations:
         names = {kind: _sanitized(values, kind) for kind, values in
                  (("targets", t), ("furniture", f), ("landmarks", lm), ("rooms", r))}
-        messages = build_messages(
-            [(names["targets"][x], self.attributes(x)) for x in t],
-            [names["furniture"][x] for x in f],
-            [(names["landmarks"][x], self.attributes(x)) for x in lm],
-            [names["rooms"][x] for x in r],
-        )
         columns = {kind: [names[kind][x] for x in orig]
                    for kind, orig in (("furniture", f), ("landmarks", lm), ("rooms", r))}
-        target_names = [names["targets"][x] for x in t]
-        try:
-            answer = self._answer(messages, target_names, columns)
-        except LLMError as exc:
-            if self.fallback is None:
-                raise
-            self.stats.fallbacks += 1
-            if isinstance(exc, CircuitOpen):  # announced once, when it opened
-                log.debug("LLM endpoint skipped (%s); answered by %s", exc, self.fallback.name)
-            else:
-                log.warning("LLM relations unavailable (%s); falling back to %s", exc,
-                            self.fallback.name)
-            return self.fallback.relations(t, f, lm, r)
         base = self.fallback.relations(t, f, lm, r) if self.fallback is not None else None
-        arrays = {}
-        blocks = (("object_furniture", "furniture", f), ("object_object", "landmarks", lm),
-                  ("object_room", "rooms", r))
-        for section, kind, orig in blocks:
-            array = np.full((len(t), len(orig)), np.nan)
-            for i, target in enumerate(t):
-                row = answer[section].get(names["targets"][target], {})
-                for j, col in enumerate(orig):
-                    p = row.get(names[kind][col])
-                    if p is not None:
-                        array[i, j] = p
+        arrays = {section: np.full((len(t), len(columns[kind])), np.nan)
+                  for section, kind in SECTIONS.items()}
+        if self.config.mode == "loglik":
+            self._loglik_rows(t, names["targets"], columns, arrays)
+        else:
+            step = self.config.targets_per_prompt or len(t)
+            for k in range(0, len(t), step):
+                self._chat_rows(t, k, k + step, names, columns, arrays)
+        fallback_arrays = {"object_furniture": "c_of", "object_object": "c_oo",
+                           "object_room": "c_room"}
+        for section, array in arrays.items():
             missing = np.isnan(array)
+            self.stats.from_model += int(array.size - missing.sum())
             if missing.any():
-                self.stats.filled += int(missing.sum())
+                self.stats.from_fallback += int(missing.sum())
                 if base is None:
-                    raise LLMError(f"{section}: the answer leaves out {int(missing.sum())} pairs")
-                array[missing] = {"object_furniture": base.c_of, "object_object": base.c_oo,
-                                  "object_room": base.c_room}[section][missing]
-            arrays[section] = array
+                    raise LLMError(f"{section}: no answer for {int(missing.sum())} pairs")
+                array[missing] = getattr(base, fallback_arrays[section])[missing]
         return Relations(t, f, lm, r, arrays["object_furniture"], arrays["object_object"],
                          arrays["object_room"], tuple(self.attributes(x) for x in t))
 
+    def _chat_rows(self, t, lo, hi, names, columns, arrays) -> None:
+        """Ask the paper's prompt for targets ``t[lo:hi]``; write the values it gave into their
+        rows of ``arrays`` (a failed prompt leaves them NaN, for the fallback)."""
+        chosen = t[lo:hi]
+        messages = build_messages(
+            [(names["targets"][x], self.attributes(x)) for x in chosen],
+            columns["furniture"],
+            [(names["landmarks"][x], self.attributes(x)) for x in names["landmarks"]],
+            columns["rooms"],
+        )
+        target_names = [names["targets"][x] for x in chosen]
+        schema = answer_schema(target_names, columns) if self.config.constrained else None
+        try:
+            answer = self._ask(
+                self.cache_key(messages),
+                lambda: self._chat_content(messages, schema),
+                lambda text: parse_answer(text, target_names, columns, redact=self._redact),
+                lambda value: json.dumps(value, sort_keys=True))
+        except LLMError as exc:
+            self._fell_back(exc)
+            return
+        left_out = 0
+        for section, kind in SECTIONS.items():
+            array = arrays[section]
+            for i, target in enumerate(target_names, start=lo):
+                row = answer[section].get(target, {})
+                for j, col in enumerate(columns[kind]):
+                    p = row.get(col)
+                    if p is None:
+                        left_out += 1
+                    else:
+                        array[i, j] = p
+        self.stats.filled += left_out
+
+    def _loglik_rows(self, t, target_names, columns, arrays) -> None:
+        """Score every (target, place) sentence; a row with any unanswered sentence stays NaN."""
+        for section, kind in SECTIONS.items():
+            array = arrays[section]
+            for i, target in enumerate(t):
+                scores = []
+                for col in columns[kind]:
+                    sentence, start = place_sentence(target_names[target], col, kind)
+                    try:
+                        scores.append(self._sentence_logprob(sentence, start))
+                    except LLMError as exc:
+                        self._fell_back(exc)
+                        break
+                else:
+                    if scores:
+                        array[i] = np.exp(np.asarray(scores) - max(scores))
+
+    def _fell_back(self, exc: LLMError) -> None:
+        if self.fallback is None:
+            raise exc
+        self.stats.fallbacks += 1
+        if isinstance(exc, CircuitOpen):  # announced once, when it opened
+            log.debug("LLM endpoint skipped (%s); answered by %s", exc, self.fallback.name)
+        else:
+            log.warning("LLM relations unavailable (%s); falling back to %s", exc,
+                        self.fallback.name)
+
+    def _sentence_logprob(self, sentence: str, start: int) -> float:
+        """Sum of the log-probabilities of ``sentence``'s tokens from char ``start`` on."""
+        key = _digest({"model": self.config.model, "mode": "loglik", "prompt": sentence,
+                       "from": start})
+        return self._ask(key, lambda: json.dumps(self._completion_logprob(sentence, start)),
+                         _parse_logprob, json.dumps)
+
     # -- the endpoint ---------------------------------------------------------------------------
 
-    def _payload(self, messages: list[dict[str, str]]) -> dict:
+    def _payload(self, messages: list[dict[str, str]], schema: dict | None = None,
+                 form: str = "json_object") -> dict:
         payload = {"model": self.config.model, "messages": messages,
                    "temperature": self.config.temperature}
-        if self.config.json_mode:
+        if form == "json_schema":
+            payload["response_format"] = {"type": "json_schema", "json_schema": {
+                "name": "relations", "strict": True, "schema": schema}}
+        elif form == "json_object_schema":
+            payload["response_format"] = {"type": "json_object", "schema": schema}
+        elif form == "json_object":
             payload["response_format"] = {"type": "json_object"}
         return payload
 
+    def _formats(self, schema: dict | None) -> list[str]:
+        """The response formats to try for a chat request, most constrained first."""
+        forms = ["json_schema", "json_object_schema"] if schema is not None else []
+        return [*forms, *(["json_object"] if self.config.json_mode else []), "none"]
+
     def cache_key(self, messages: list[dict[str, str]]) -> str:
         """A hash of the model, the prompt and the sampling settings (never the API key)."""
-        text = json.dumps(self._payload(messages), sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(text.encode("utf-8")).hexdigest()
+        return _digest({"model": self.config.model, "messages": messages,
+                        "temperature": self.config.temperature, "json_mode": self.config.json_mode,
+                        "constrained": self.config.constrained})
 
-    def _answer(self, messages, targets, columns) -> dict:
-        key = self.cache_key(messages)
+    def _ask(self, key: str, fetch: Callable[[], str], parse: Callable[[str], object],
+             store: Callable[[object], str]):
+        """The cached answer under ``key``, else ``parse(fetch())`` with retries, backoff, the
+        circuit breaker, and the validated answer (``store(answer)``) written to the cache."""
         if self.cache is not None:
             cached = self.cache.get(key)
             if cached is not None:
                 try:
-                    answer = parse_answer(cached, targets, columns)
+                    answer = parse(cached)
                     self.stats.cache_hits += 1
                     return answer
                 except InvalidAnswer as exc:
@@ -470,8 +609,7 @@ class LLMRelationModel(RelationModel):
                 self.stats.retries += 1
                 time.sleep(wait)
             try:
-                content = self._post(messages)
-                answer = parse_answer(content, targets, columns, redact=self._redact)
+                answer = parse(fetch())
             except (_Retryable, InvalidAnswer, LLMError) as exc:
                 invalid = "invalid answer: " if isinstance(exc, InvalidAnswer) else ""
                 problem = self._redact(f"{invalid}{exc}")
@@ -482,10 +620,59 @@ class LLMRelationModel(RelationModel):
                 continue
             breaker.failures = 0
             if self.cache is not None:  # the answer as validated, never the raw reply
-                self.cache.put(key, self.config.model, json.dumps(answer, sort_keys=True))
+                self.cache.put(key, self.config.model, store(answer))
             return answer
         raise LLMError(f"{self.config.model} at {self._endpoint_for_logs()}: {problem} "
                        f"(after {attempt + 1} attempt{'s' if attempt else ''})")
+
+    def _chat_content(self, messages: list[dict[str, str]], schema: dict | None) -> str:
+        """The message content of one chat completion, in the most constrained response format
+        this endpoint accepts (a format it refuses with HTTP 400 / 422 is not asked again)."""
+        forms = self._formats(schema)
+        refused = _REFUSED_FORMATS.setdefault((self.config.base_url, self.config.model), set())
+        for form in [f for f in forms if f not in refused]:
+            try:
+                body = self._post("chat/completions", self._payload(messages, schema, form))
+            except _Refused as exc:
+                if form == "none":
+                    raise
+                refused.add(form)
+                log.info("%s refuses response format %s (%s); asking without it",
+                         self._endpoint_for_logs(), form, exc)
+                continue
+            try:
+                content = body["choices"][0]["message"]["content"]
+            except (KeyError, IndexError, TypeError):
+                raise InvalidAnswer("response is not a chat completion") from None
+            if not isinstance(content, str):
+                raise InvalidAnswer("message content is not text")
+            return content
+        raise LLMError("no response format left to ask in")  # unreachable: "none" is never refused
+
+    def _completion_logprob(self, sentence: str, start: int) -> float:
+        """Sum of the token log-probabilities of ``sentence`` from char ``start`` on, from one
+        ``/completions`` request with ``echo`` (the prompt's own logprobs) and one new token."""
+        body = self._post("completions", {"model": self.config.model, "prompt": sentence,
+                                          "max_tokens": 1, "echo": True, "logprobs": 1,
+                                          "temperature": 0.0})
+        try:
+            logprobs = body["choices"][0]["logprobs"]
+            offsets, values = logprobs["text_offset"], logprobs["token_logprobs"]
+        except (KeyError, IndexError, TypeError):
+            raise InvalidAnswer("response has no echoed prompt logprobs (does the server support "
+                                "echo with logprobs on /completions?)") from None
+        if not isinstance(offsets, list) or not isinstance(values, list):
+            raise InvalidAnswer("logprobs text_offset / token_logprobs are not lists")
+        total, counted = 0.0, 0
+        for offset, value in zip(offsets, values, strict=False):
+            if isinstance(offset, int) and start <= offset < len(sentence) and value is not None:
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise InvalidAnswer("a token logprob is not a number")
+                total += float(value)
+                counted += 1
+        if not counted or not np.isfinite(total):
+            raise InvalidAnswer("no finite logprobs for the sentence's place words")
+        return total
 
     def _breaker(self) -> _Breaker:
         return _BREAKERS.setdefault((self.config.base_url, self.config.model), _Breaker())
@@ -500,8 +687,9 @@ class LLMRelationModel(RelationModel):
                         self.fallback.name if self.fallback is not None else "nothing")
         return breaker.open
 
-    def _post(self, messages: list[dict[str, str]]) -> str:
-        """One request, given up at the whole-request deadline however the server behaves."""
+    def _post(self, path: str, payload: dict) -> dict:
+        """One request to ``base_url/path``, given up at the whole-request deadline however the
+        server behaves; the parsed JSON body."""
         deadline = self.config.timeout_s
         self.stats.requests += 1
         outcome: dict = {}
@@ -509,7 +697,7 @@ class LLMRelationModel(RelationModel):
 
         def exchange() -> None:
             try:
-                outcome["content"] = self._exchange(messages, time.monotonic() + deadline)
+                outcome["content"] = self._exchange(path, payload, time.monotonic() + deadline)
             except BaseException as exc:  # handed to the caller's thread
                 outcome["error"] = exc
             finally:
@@ -523,18 +711,20 @@ class LLMRelationModel(RelationModel):
             raise outcome["error"]
         return outcome["content"]
 
-    def _exchange(self, messages: list[dict[str, str]], deadline: float) -> str:
+    def _exchange(self, path: str, payload: dict, deadline: float) -> dict:
         headers = {"Content-Type": "application/json"}
         if self.config.api_key:
             headers["Authorization"] = f"Bearer {self.config.api_key}"
-        url = f"{self.config.base_url.rstrip('/')}/chat/completions"
+        url = f"{self.config.base_url.rstrip('/')}/{path}"
         cap = self.config.max_reply_bytes
         try:
-            with self._http().stream("POST", url, json=self._payload(messages), headers=headers,
+            with self._http().stream("POST", url, json=payload, headers=headers,
                                      timeout=self.config.timeout_s) as response:
                 code = response.status_code
                 if code in (408, 429) or code >= 500:
                     raise _Retryable(f"HTTP {code}", _retry_after(response.headers))
+                if code in (400, 422) and "response_format" in payload:
+                    raise _Refused(f"HTTP {code}")
                 if code >= 400:
                     raise LLMError(f"HTTP {code} (check the model name and API key)")
                 declared = response.headers.get("Content-Length", "")
@@ -552,13 +742,14 @@ class LLMRelationModel(RelationModel):
         except httpx.HTTPError as exc:
             raise _Retryable(self._redact(f"connection failed ({type(exc).__name__}: {exc})")) \
                 from None
+        kind = "chat completion" if path.startswith("chat") else "completion"
         try:
-            content = json.loads(bytes(body))["choices"][0]["message"]["content"]
-        except (ValueError, KeyError, IndexError, TypeError, RecursionError):
-            raise InvalidAnswer("response is not a chat completion") from None
-        if not isinstance(content, str):
-            raise InvalidAnswer("message content is not text")
-        return content
+            reply = json.loads(bytes(body))
+        except (ValueError, RecursionError):
+            reply = None
+        if not isinstance(reply, dict):
+            raise InvalidAnswer(f"response is not a {kind} (not a JSON object)")
+        return reply
 
     def _http(self) -> httpx.Client:
         if self._client is None:
@@ -592,6 +783,10 @@ class _Retryable(Exception):
         self.retry_after = retry_after
 
 
+class _Refused(LLMError):
+    """HTTP 400 / 422 to a request with a response format: the server may not support it."""
+
+
 class CircuitOpen(LLMError):
     """The endpoint failed too often in a row: this process no longer asks it."""
 
@@ -603,11 +798,30 @@ class _Breaker:
 
 
 _BREAKERS: dict[tuple[str, str], _Breaker] = {}  # (base URL, model) -> its breaker, per process
+_REFUSED_FORMATS: dict[tuple[str, str], set[str]] = {}  # (base URL, model) -> formats it refused
+
+
+def _digest(request: dict) -> str:
+    text = json.dumps(request, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _parse_logprob(text: str) -> float:
+    try:
+        value = json.loads(text)
+    except ValueError:
+        raise InvalidAnswer("cached logprob is not JSON") from None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) \
+            or value > 0:
+        raise InvalidAnswer(f"logprob {value!r} is not a finite number <= 0")
+    return float(value)
 
 
 def reset_circuit_breakers() -> None:
-    """Close every breaker: the endpoints are asked again (a long-lived process, tests)."""
+    """Close every breaker and forget refused response formats: the endpoints are asked again
+    (a long-lived process, tests)."""
     _BREAKERS.clear()
+    _REFUSED_FORMATS.clear()
 
 
 def _retry_after(headers: httpx.Headers) -> float | None:
