@@ -72,7 +72,8 @@ def test_query_prints_the_most_likely_places(capsys):
 def test_train_then_eval_the_learned_backend(house_file, tmp_path, capsys):
     out = tmp_path / "relations.pt"
     argv = ["relations", "train", "--out", str(out), "--houses", str(house_file),
-            "--relations", "20", "--epochs", "2", "--batch-size", "8", "--json"]
+            "--relations", "20", "--epochs", "2", "--batch-size", "8", "--features", "words",
+            "--json"]
     assert main(argv) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["relations"] == 20 and out.is_file()

@@ -120,9 +120,12 @@ def test_training_settings_are_validated():
         train_relation_model([house(0)], TrainConfig(epochs=0))
     with pytest.raises(ConfigError, match="multiple of heads"):
         train_relation_model([house(0)], TrainConfig(dim=30, heads=4))
+    with pytest.raises(ConfigError, match="unknown training features 'glove'"):
+        train_relation_model([house(0)], TrainConfig(features="glove"))
 
 
-TINY = TrainConfig(relations=40, epochs=60, batch_size=8, lr=3e-3, dim=16, heads=2, seed=3)
+TINY = TrainConfig(relations=40, epochs=60, batch_size=8, lr=3e-3, dim=16, heads=2, seed=3,
+                   features="words")  # the sentence-encoder features: tests/test_text_encoder.py
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,5 @@
-"""``interpomdp relations``: evaluate relation models on real houses, train the learned one."""
+"""``interpomdp relations``: evaluate relation models on real houses, train the learned one, serve
+a local language model for the llm backend."""
 
 from __future__ import annotations
 
@@ -58,6 +59,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="furniture types (default: every type the house set uses)")
     q.add_argument("--top", type=int, default=5, help="how many places to print per target")
     q.set_defaults(func=run_query)
+
+    sv = sub.add_parser("serve", help="serve a local language model for --backend llm "
+                                      "(needs the local-llm extra)")
+    sv.add_argument("--port", type=int, default=8000, help="loopback port (default: %(default)s)")
+    sv.add_argument("--model", type=Path, metavar="FILE.gguf",
+                    help="a GGUF model to serve (default: the packaged Gemma 3 270M)")
+    sv.add_argument("--context", type=int, default=2048, metavar="TOKENS",
+                    help="context window in tokens (default: %(default)s)")
+    sv.add_argument("--threads", type=int, metavar="N", help="CPU threads (default: llama.cpp's)")
+    sv.set_defaults(func=run_serve)
 
 
 def _backend_options(parser: argparse.ArgumentParser) -> None:
@@ -136,7 +147,8 @@ def run_eval(args: argparse.Namespace) -> int:
         out = {"backend": args.backend, **score.as_dict(), "source": source,
                "seconds": round(seconds, 4)}
         if stats is not None:
-            out["llm"] = vars(stats)
+            out["llm"] = {**vars(stats), "mode": model.config.mode}
+            out["answers"] = stats.answer_counts()
         print(json.dumps(out, indent=1))
         return 0
     print(f"backend  {args.backend}{' (furniture type only)' if args.furniture_only else ''}")
@@ -149,8 +161,12 @@ def run_eval(args: argparse.Namespace) -> int:
         print(f"{label:8} {value:7.3f} {base:8.3f}")
     print(f"time     {seconds:.3f} s")
     if stats is not None:
-        print(f"llm      {stats.requests} requests, {stats.cache_hits} cache hits, "
-              f"{stats.fallbacks} fallbacks to commonsense")
+        counts = stats.answer_counts()
+        share = counts["share_from_model"]
+        print(f"llm      {model.config.mode} mode: {stats.requests} requests, {stats.cache_hits} "
+              f"cache hits, {stats.fallbacks} fallbacks to commonsense")
+        print(f"answers  {counts['from_model']} from the model, {counts['from_fallback']} from the "
+              f"fallback ({'-' if share is None else f'{100 * share:.1f} %'} from the model)")
     return 0
 
 
@@ -171,6 +187,41 @@ def run_train(args: argparse.Namespace) -> int:
         print(f"trained on {summary['relations']} relations from {summary['houses']} houses, "
               f"{summary['epochs']} epochs in {summary['seconds']:.1f} s "
               f"(final loss {summary['final_loss']:.4f}); wrote {args.out}")
+    return 0
+
+
+def run_serve(args: argparse.Namespace) -> int:
+    from interpomdp.knowledge import local_server
+
+    if not 1 <= args.port <= 65535:
+        raise ConfigError(f"--port must be 1..65535, got {args.port}")
+    if args.context < 256 or (args.threads is not None and args.threads < 1):
+        raise ConfigError(f"--context must be >= 256 and --threads >= 1 (got {args.context}, "
+                          f"{args.threads})")
+    if not local_server.server_available():
+        raise ConfigError(f"`relations serve` needs llama-cpp-python's server and the packaged "
+                          f"model: {local_server.INSTALL}")
+    if args.model is None:
+        print(local_server.SMALL_MODEL_NOTE, flush=True)
+        model, alias, chat_format = local_server.packaged_model(), local_server.PACKAGED_ALIAS, "gemma"
+    else:
+        model, alias, chat_format = args.model, args.model.stem, None
+    print(f"loading {model} ...", flush=True)
+    app = local_server.make_app(model, alias, args.context, args.threads, chat_format)
+
+    def ready() -> None:
+        print(f"serving {alias} on http://{local_server.HOST}:{args.port}/v1 (Ctrl-C stops); point "
+              "the llm backend at it with:")
+        for mode in ("chat", "loglik"):
+            env = local_server.settings(args.port, alias, mode)
+            print(f"  {mode + ':':8} " + " ".join(f"{k}={v}" for k, v in env.items()))
+        print(flush=True)
+
+    try:
+        local_server.serve(app, args.port, ready)
+    except KeyboardInterrupt:
+        pass
+    print("server stopped", flush=True)
     return 0
 
 
