@@ -60,7 +60,8 @@ _NAME_CHARS = re.compile(r"[^A-Za-z0-9 _-]+")
 _TEXT_CHARS = re.compile(r"[^A-Za-z0-9 ,.;:'()/_-]+")
 MAX_NAME = 64
 MAX_TEXT = 160
-MODES = ("chat", "loglik")
+MODES = ("chat", "loglik", "next-word")
+NEXT_WORD_TOP = 20  # next-word mode: how many most likely next tokens to ask for (vLLM's cap is 20)
 PROBABILITY_GRID = tuple(k / 10 for k in range(11))  # the values a constrained answer may use
 # response formats, most constrained first; a server that refuses one is asked the next
 FORMATS = ("json_schema", "json_object_schema", "json_object", "none")
@@ -328,19 +329,19 @@ def _article(words: str) -> str:
     return f"an {words}" if words[:1] in "aeiou" else f"a {words}"
 
 
-def place_sentence(target: str, place: str, kind: str) -> tuple[str, int]:
-    """The loglik mode's sentence saying ``target`` is usually at ``place`` (a furniture type,
-    ``"Floor"``, a room type or, ``kind="landmarks"``, an object type), and where the place's
-    words start in it: "In a house, a mug is usually found on the dining table."."""
+def place_sentence(target: str, place: str, kind: str) -> tuple[str, str, str]:
+    """The sentence saying ``target`` is usually at ``place`` (a furniture type, ``"Floor"``, a
+    room type or, ``kind="landmarks"``, an object type), in three parts: ("In a house, a mug is
+    usually found", "on the", "dining table"); whole, with a full stop, it is the loglik mode's
+    sentence, and the first two parts are the next-word mode's prompt."""
     from interpomdp.knowledge.text_encoder import phrase
 
     subject = f"{PREFIX}{_article(phrase(target))} is usually found"
     if kind == "landmarks":
-        where = f"near {_article(phrase(place))}"
+        preposition = "near the"
     else:
-        inside = kind == "rooms" or place in CONTAINERS
-        where = f"{'in' if inside else 'on'} the {phrase(place)}"
-    return f"{subject} {where}.", len(subject)
+        preposition = "in the" if kind == "rooms" or place in CONTAINERS else "on the"
+    return subject, preposition, phrase(place)
 
 
 # furniture a thing is *in* rather than *on*, for the loglik sentences
@@ -466,7 +467,7 @@ class LLMRelationModel(RelationModel):
         base = self.fallback.relations(t, f, lm, r) if self.fallback is not None else None
         arrays = {section: np.full((len(t), len(columns[kind])), np.nan)
                   for section, kind in SECTIONS.items()}
-        if self.config.mode == "loglik":
+        if self.config.mode != "chat":
             self._loglik_rows(t, names["targets"], columns, arrays)
         else:
             step = self.config.targets_per_prompt or len(t)
@@ -520,21 +521,46 @@ class LLMRelationModel(RelationModel):
         self.stats.filled += left_out
 
     def _loglik_rows(self, t, target_names, columns, arrays) -> None:
-        """Score every (target, place) sentence; a row with any unanswered sentence stays NaN."""
+        """Score every (target, place) pair by its sentence (``loglik``) or by its first word after
+        the sentence's prompt (``next-word``); affinities are ``exp(score - best score)`` per row.
+        A row with any unanswered request stays NaN (for the fallback)."""
         for section, kind in SECTIONS.items():
             array = arrays[section]
             for i, target in enumerate(t):
                 scores = []
                 for col in columns[kind]:
-                    sentence, start = place_sentence(target_names[target], col, kind)
+                    subject, preposition, words = place_sentence(target_names[target], col, kind)
                     try:
-                        scores.append(self._sentence_logprob(sentence, start))
+                        if self.config.mode == "loglik":
+                            scores.append(self._sentence_logprob(
+                                f"{subject} {preposition} {words}.", len(subject)))
+                        else:
+                            scores.append(_word_logprob(
+                                self._next_tokens(f"{subject} {preposition}"), words))
                     except LLMError as exc:
                         self._fell_back(exc)
                         break
                 else:
                     if scores:
                         array[i] = np.exp(np.asarray(scores) - max(scores))
+
+    def _next_tokens(self, prompt: str) -> dict[str, float]:
+        """The most likely next tokens after ``prompt`` with their log-probabilities."""
+        key = _digest({"model": self.config.model, "mode": "next-word", "prompt": prompt,
+                       "top": NEXT_WORD_TOP})
+        return self._ask(key, lambda: json.dumps(self._completion_top(prompt)), _parse_top,
+                         lambda value: json.dumps(value, sort_keys=True))
+
+    def _completion_top(self, prompt: str) -> dict[str, float]:
+        body = self._post("completions", {"model": self.config.model, "prompt": prompt,
+                                          "max_tokens": 1, "logprobs": NEXT_WORD_TOP,
+                                          "temperature": 0.0})
+        try:
+            top = body["choices"][0]["logprobs"]["top_logprobs"][0]
+        except (KeyError, IndexError, TypeError):
+            raise InvalidAnswer("response has no top logprobs (does the server support logprobs "
+                                "on /completions?)") from None
+        return _parse_top(json.dumps(top))
 
     def _fell_back(self, exc: LLMError) -> None:
         if self.fallback is None:
@@ -804,6 +830,36 @@ _REFUSED_FORMATS: dict[tuple[str, str], set[str]] = {}  # (base URL, model) -> f
 def _digest(request: dict) -> str:
     text = json.dumps(request, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _parse_top(text: str) -> dict[str, float]:
+    """A validated ``{token: logprob}`` of next tokens (at least one, finite, <= 0)."""
+    try:
+        top = json.loads(text)
+    except ValueError:
+        raise InvalidAnswer("top logprobs are not JSON") from None
+    if not isinstance(top, dict) or not top:
+        raise InvalidAnswer("top logprobs are not a non-empty object")
+    out = {}
+    for token, value in top.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not value <= 0 \
+                or not np.isfinite(value):
+            raise InvalidAnswer(f"top logprob {str(value)[:20]!r} is not a finite number <= 0")
+        out[str(token)] = float(value)
+    return out
+
+
+def _word_logprob(top: Mapping[str, float], words: str) -> float:
+    """The log-probability of the first token of ``words`` among the most likely next tokens:
+    the longest listed token that starts the first word; a word none starts gets less than the
+    least likely listed token (log 1/2 below it)."""
+    first = words.split()[0].lower()
+    best, length = None, 0
+    for token, value in top.items():
+        piece = token.strip().lower()
+        if piece and first.startswith(piece) and len(piece) > length:
+            best, length = value, len(piece)
+    return best if best is not None else min(top.values()) - float(np.log(2))
 
 
 def _parse_logprob(text: str) -> float:
