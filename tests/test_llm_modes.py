@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 
 import numpy as np
-import pytest
 
 from interpomdp.knowledge.llm import (
     PROBABILITY_GRID,
@@ -14,25 +13,9 @@ from interpomdp.knowledge.llm import (
     LLMRelationModel,
     answer_schema,
     place_sentence,
-    reset_circuit_breakers,
 )
-from loopback_chat import ChatServer
-
-
-@pytest.fixture
-def server():
-    reset_circuit_breakers()
-    with ChatServer() as s:
-        yield s
-    reset_circuit_breakers()
-
-
-def model_for(server, tmp_path, **config) -> LLMRelationModel:
-    settings = dict(base_url=server.url, model="loopback-model", timeout_s=2.0, max_retries=1,
-                    backoff_s=0.01, cache_path=tmp_path / "cache.sqlite")
-    settings.update(config)
-    return LLMRelationModel(LLMConfig(**settings))
-
+from test_llm_faults import model_for
+from test_llm_faults import server as scripted_server  # noqa: F401 (the `server` fixture)
 
 ANSWER = json.dumps({"object_furniture": {"Mug": {"CounterTop": 0.9, "Bed": 0.1}},
                      "object_object": {"Mug": {}},

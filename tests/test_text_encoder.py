@@ -58,9 +58,8 @@ def test_node_and_relation_features_come_from_the_encoder():
 @needs_encoder
 @pytest.mark.skipif(not learned_available(), reason="torch / torch-geometric missing")
 def test_a_tiny_model_learns_with_sentence_features(tmp_path):
-    from test_knowledge_learned import house
-
     from interpomdp.knowledge import make_relation_model
+    from test_knowledge_learned import house
 
     config = TrainConfig(relations=40, epochs=60, batch_size=8, lr=3e-3, dim=16, heads=2, seed=3)
     model, summary = train_relation_model([house(k) for k in range(8)], config)

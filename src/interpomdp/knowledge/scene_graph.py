@@ -50,9 +50,8 @@ def default_vocabulary() -> tuple[str, ...]:
 
 def _words(text: str) -> list[str]:
     """Lower-case words of ``text`` (CamelCase split), stop words dropped, a plural ``s`` cut."""
-    spaced = re.sub(r"(?<=[a-z0-9])(?=[A-Z])|(?<=[A-Z])(?=[A-Z][a-z])", " ", text)
     out = []
-    for w in re.findall(r"[a-z0-9]+", spaced.lower()):
+    for w in re.findall(r"[a-z0-9]+", phrase(text)):
         if w in _STOP or len(w) < 2:
             continue
         out.append(w[:-1] if len(w) > 3 and w.endswith("s") and not w.endswith("ss") else w)
