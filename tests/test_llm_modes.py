@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 
+import test_llm_faults
 from interpomdp.knowledge.llm import (
     PROBABILITY_GRID,
     LLMConfig,
@@ -15,7 +16,8 @@ from interpomdp.knowledge.llm import (
     place_sentence,
 )
 from test_llm_faults import model_for
-from test_llm_faults import server as scripted_server  # noqa: F401 (the `server` fixture)
+
+server = test_llm_faults.server  # the fixture: a scripted loopback server, breakers reset
 
 ANSWER = json.dumps({"object_furniture": {"Mug": {"CounterTop": 0.9, "Bed": 0.1}},
                      "object_object": {"Mug": {}},
