@@ -192,6 +192,7 @@ def run_train(args: argparse.Namespace) -> int:
 
 def run_serve(args: argparse.Namespace) -> int:
     from interpomdp.knowledge import local_server
+    from interpomdp.knowledge.llm import MODES
 
     if not 1 <= args.port <= 65535:
         raise ConfigError(f"--port must be 1..65535, got {args.port}")
@@ -212,9 +213,9 @@ def run_serve(args: argparse.Namespace) -> int:
     def ready() -> None:
         print(f"serving {alias} on http://{local_server.HOST}:{args.port}/v1 (Ctrl-C stops); point "
               "the llm backend at it with:")
-        for mode in ("chat", "loglik"):
+        for mode in MODES:
             env = local_server.settings(args.port, alias, mode)
-            print(f"  {mode + ':':8} " + " ".join(f"{k}={v}" for k, v in env.items()))
+            print(f"  {mode + ':':10} " + " ".join(f"{k}={v}" for k, v in env.items()))
         print(flush=True)
 
     try:
