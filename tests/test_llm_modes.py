@@ -109,3 +109,15 @@ def test_a_dead_endpoint_counts_every_pair_as_a_fallback(tmp_path):
     assert rel.c_of[0, 0] > rel.c_of[0, 1]  # commonsense answered
     assert model.stats.answer_counts() == {"from_model": 0, "from_fallback": 3,
                                            "share_from_model": 0.0}
+
+
+def test_serve_without_the_extra_says_in_one_line_what_to_install(monkeypatch, capsys):
+    from interpomdp.cli import main
+    from interpomdp.knowledge import local_server
+
+    monkeypatch.setattr(local_server, "server_available", lambda: False)
+    assert main(["relations", "serve"]) == 1
+    err = capsys.readouterr().err
+    assert "pip install 'interpomdp[local-llm]'" in err and err.count("\n") == 1
+    assert main(["relations", "serve", "--port", "70000"]) == 1
+    assert "--port must be 1..65535" in capsys.readouterr().err
