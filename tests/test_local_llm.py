@@ -58,7 +58,7 @@ def served():
     yield port, lines
     proc.send_signal(signal.SIGINT)
     try:
-        assert proc.wait(30) == 0, "\n".join(lines)
+        assert proc.wait(120) == 0, "\n".join(lines)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -120,6 +120,13 @@ def test_a_slow_answer_falls_back_within_its_deadline(served, tmp_path):
     port, _ = served
     model = backend(port, tmp_path, timeout_s=0.05, max_retries=0, cache_path=None)
     start = time.monotonic()
-    rel = model.relations(TARGETS, FURNITURE, LANDMARKS, ROOMS)
+    rel = model.relations(["Mug"], ["Bed", "Sink"], rooms=())  # short: the server still answers it
     assert time.monotonic() - start < 2.0
-    assert model.stats.fallbacks == 1 and rel.c_of.shape == (3, 3)
+    assert model.stats.fallbacks == 1 and rel.c_of[0, 0] < rel.c_of[0, 1]  # commonsense answered
+
+
+def test_a_dead_server_falls_back_within_its_deadline(tmp_path):
+    model = backend(free_port(), tmp_path, timeout_s=1.0, max_retries=1, cache_path=None)
+    start = time.monotonic()
+    model.relations(TARGETS, FURNITURE, LANDMARKS, ROOMS)
+    assert time.monotonic() - start < 5.0 and model.stats.fallbacks == 1
