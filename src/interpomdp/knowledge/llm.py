@@ -1,6 +1,6 @@
 """Relations from a large language model behind any OpenAI-compatible endpoint.
 
-Two query modes (``LLMConfig.mode``):
+Three query modes (``LLMConfig.mode``):
 
 - ``chat`` (the paper's): the structured prompt (the known furniture, the landmarks found, the
   targets, each object with its location / category / usage attributes) goes to
@@ -13,6 +13,9 @@ Two query modes (``LLMConfig.mode``):
   ("In a house, a mug is usually found on the dining table."), read from ``/completions`` with
   ``echo`` and ``logprobs``; a target's affinities are the places' likelihoods over the best one's.
   A small model that writes poor JSON can still rank this way.
+- ``next-word``: the same from one request per target and preposition: the log-probability of the
+  token that starts each place's first word, among the most likely next tokens after "In a house, a
+  mug is usually found on the" (for servers that score echoed prompts slowly).
 
 Answers are cached on disk in SQLite, keyed by model and request, so reruns are free and
 reproducible.
@@ -50,6 +53,7 @@ from interpomdp.errors import ConfigError, InterPOMDPError
 from interpomdp.knowledge.commonsense import CommonsenseModel
 from interpomdp.knowledge.household import ObjectAttributes
 from interpomdp.knowledge.relations import RelationModel, Relations
+from interpomdp.knowledge.text_encoder import phrase
 
 log = logging.getLogger(__name__)
 
@@ -334,8 +338,6 @@ def place_sentence(target: str, place: str, kind: str) -> tuple[str, str, str]:
     room type or, ``kind="landmarks"``, an object type), in three parts: ("In a house, a mug is
     usually found", "on the", "dining table"); whole, with a full stop, it is the loglik mode's
     sentence, and the first two parts are the next-word mode's prompt."""
-    from interpomdp.knowledge.text_encoder import phrase
-
     subject = f"{PREFIX}{_article(phrase(target))} is usually found"
     if kind == "landmarks":
         preposition = "near the"
@@ -470,7 +472,7 @@ class LLMRelationModel(RelationModel):
         if self.config.mode != "chat":
             self._loglik_rows(t, names["targets"], columns, arrays)
         else:
-            step = self.config.targets_per_prompt or len(t)
+            step = self.config.targets_per_prompt or max(len(t), 1)
             for k in range(0, len(t), step):
                 self._chat_rows(t, k, k + step, names, columns, arrays)
         fallback_arrays = {"object_furniture": "c_of", "object_object": "c_oo",
@@ -596,8 +598,8 @@ class LLMRelationModel(RelationModel):
 
     def _formats(self, schema: dict | None) -> list[str]:
         """The response formats to try for a chat request, most constrained first."""
-        forms = ["json_schema", "json_object_schema"] if schema is not None else []
-        return [*forms, *(["json_object"] if self.config.json_mode else []), "none"]
+        return [f for f in FORMATS if (schema is not None or "schema" not in f)
+                and (self.config.json_mode or f != "json_object")]
 
     def cache_key(self, messages: list[dict[str, str]]) -> str:
         """A hash of the model, the prompt and the sampling settings (never the API key)."""
