@@ -7,7 +7,8 @@ Each request takes the next behaviour from the script (the last one repeats):
 - ``("slow", seconds, content)`` waits first;
 - ``("trickle", interval, content)`` sends the headers at once, then the body one byte per
   ``interval`` seconds;
-- ``("status", code)`` or ``("status", code, {header: value})`` answers an HTTP error;
+- ``("status", code)``, ``("status", code, {header: value})`` or ``("status", code, headers,
+  message)`` answers an HTTP error (with ``message`` in its JSON body);
 - ``("raw", body)`` answers ``body`` as-is (not a completion);
 - ``("huge", nbytes, declared)`` answers a completion of ``nbytes`` bytes, with a
   ``Content-Length`` when ``declared``, else ended by closing the connection;
@@ -55,7 +56,8 @@ class ChatServer:
                     kind = "ok"
                 key = self.headers.get("Authorization", "").removeprefix("Bearer ")
                 if kind == "status":
-                    self._send(step[1], b'{"error": {"message": "scripted failure"}}',
+                    message = step[3] if len(step) > 3 else "scripted failure"
+                    self._send(step[1], json.dumps({"error": {"message": message}}).encode(),
                                step[2] if len(step) > 2 else {})
                 elif kind == "raw":
                     self._send(200, step[1].encode())

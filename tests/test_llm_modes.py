@@ -34,7 +34,9 @@ def test_the_schema_names_every_pair_and_only_grid_values():
 
 
 def test_a_refused_schema_format_is_remembered_and_the_next_one_asked(server, tmp_path):
-    server.script = [("status", 422), ("ok", ANSWER)]
+    # llama-cpp-python's server answers 500 to a response format it does not know
+    server.script = [("status", 500, {}, "body.response_format.type: input should be 'text' or "
+                      "'json_object'"), ("ok", ANSWER)]
     model = model_for(server, tmp_path)
     rel = model.relations(["Mug"], ["CounterTop", "Bed"], rooms=["Kitchen"])
     np.testing.assert_allclose(rel.c_of, [[0.9, 0.1]])
@@ -44,6 +46,14 @@ def test_a_refused_schema_format_is_remembered_and_the_next_one_asked(server, tm
     assert model.stats.fallbacks == 0 and model.stats.answer_counts()["from_model"] == 3
     model.relations(["Mug"], ["CounterTop", "Bed", "Sofa"], rooms=["Kitchen"])
     assert server.requests[2]["body"]["response_format"]["type"] == "json_object"
+
+
+def test_a_plain_server_error_is_not_taken_for_a_refused_format(server, tmp_path):
+    server.script = [("status", 500)]
+    model = model_for(server, tmp_path)
+    model.relations(["Mug"], ["CounterTop", "Bed"], rooms=["Kitchen"])
+    assert model.stats.fallbacks == 1
+    assert {r["body"]["response_format"]["type"] for r in server.requests} == {"json_schema"}
 
 
 def test_one_prompt_per_target_when_asked(server, tmp_path):

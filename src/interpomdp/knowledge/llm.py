@@ -749,10 +749,11 @@ class LLMRelationModel(RelationModel):
             with self._http().stream("POST", url, json=payload, headers=headers,
                                      timeout=self.config.timeout_s) as response:
                 code = response.status_code
+                if code in (400, 422, 500) and "response_format" in payload \
+                        and _names_response_format(response):
+                    raise _Refused(f"HTTP {code}")
                 if code in (408, 429) or code >= 500:
                     raise _Retryable(f"HTTP {code}", _retry_after(response.headers))
-                if code in (400, 422) and "response_format" in payload:
-                    raise _Refused(f"HTTP {code}")
                 if code >= 400:
                     raise LLMError(f"HTTP {code} (check the model name and API key)")
                 declared = response.headers.get("Content-Length", "")
@@ -812,7 +813,7 @@ class _Retryable(Exception):
 
 
 class _Refused(LLMError):
-    """HTTP 400 / 422 to a request with a response format: the server may not support it."""
+    """HTTP 400 / 422 / 500 naming the response format asked: the server does not support it."""
 
 
 class CircuitOpen(LLMError):
@@ -832,6 +833,17 @@ _REFUSED_FORMATS: dict[tuple[str, str], set[str]] = {}  # (base URL, model) -> f
 def _digest(request: dict) -> str:
     text = json.dumps(request, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _names_response_format(response: httpx.Response, limit: int = 65536) -> bool:
+    """Whether an error reply's first ``limit`` bytes name the response format (a server that does
+    not support the one asked: 400 / 422, or 500 from llama-cpp-python's server)."""
+    head = bytearray()
+    for chunk in response.iter_bytes():
+        head += chunk
+        if len(head) >= limit:
+            break
+    return b"response_format" in head
 
 
 def _parse_top(text: str) -> dict[str, float]:
