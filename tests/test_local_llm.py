@@ -48,8 +48,8 @@ def served():
     def read() -> None:
         for line in proc.stdout:
             lines.append(line.rstrip("\n"))
-            if line.startswith("serving "):
-                ready.set()
+            if not line.strip() and any(x.startswith("serving ") for x in lines):
+                ready.set()  # the blank line after the settings
 
     threading.Thread(target=read, daemon=True).start()
     if not ready.wait(300):
