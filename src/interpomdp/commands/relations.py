@@ -45,7 +45,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     tr.add_argument("--batch-size", type=int, default=16)
     tr.add_argument("--lr", type=float, default=1e-4)
     tr.add_argument("--seed", type=int, default=0)
-    tr.add_argument("--features", choices=FEATURES, default="sentence",
+    tr.add_argument("--features", default="sentence", metavar="|".join(FEATURES),
                     help="node / relation features: sentence-encoder embeddings of the names and "
                          "relation phrases (the paper's; needs the embeddings extra), or hashed "
                          "words (default: %(default)s)")
