@@ -1,4 +1,5 @@
-"""``interpomdp relations``: evaluate relation models on real houses, train the learned one."""
+"""``interpomdp relations``: evaluate relation models on real houses, train the learned one, serve
+a local language model for the llm backend."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from pathlib import Path
 from interpomdp.errors import ConfigError, did_you_mean, shown
 from interpomdp.files import check_writable
 from interpomdp.knowledge import RELATION_MODELS, ROOM_TYPES, evaluate_receptacles, make_relation_model
+from interpomdp.knowledge.scene_graph import FEATURES
 from interpomdp.world.house import House
 from interpomdp.world.procthor import load_house
 
@@ -47,6 +49,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     tr.add_argument("--batch-size", type=int, default=16)
     tr.add_argument("--lr", type=float, default=1e-4)
     tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--features", default="sentence", metavar="|".join(FEATURES),
+                    help="node / relation features: sentence-encoder embeddings of the names and "
+                         "relation phrases (the paper's; needs the embeddings extra), or hashed "
+                         "words (default: %(default)s)")
     tr.add_argument("--json", action="store_true", help="print the training summary as JSON")
     tr.set_defaults(func=run_train)
 
@@ -59,6 +65,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     q.add_argument("--top", type=int, default=5,
                    help="how many furniture types and rooms to print per target (default 5)")
     q.set_defaults(func=run_query)
+
+    sv = sub.add_parser("serve", help="serve a local language model for --backend llm "
+                                      "(needs the local-llm extra)")
+    sv.add_argument("--port", type=int, default=8000, help="loopback port (default: %(default)s)")
+    sv.add_argument("--model", type=Path, metavar="FILE.gguf",
+                    help="a GGUF model to serve (default: the packaged Gemma 3 270M)")
+    sv.add_argument("--context", type=int, default=2048, metavar="TOKENS",
+                    help="context window in tokens (default: %(default)s)")
+    sv.add_argument("--threads", type=int, metavar="N", help="CPU threads (default: llama.cpp's)")
+    sv.set_defaults(func=run_serve)
 
 
 def _backend_options(parser: argparse.ArgumentParser) -> None:
@@ -141,7 +157,8 @@ def run_eval(args: argparse.Namespace) -> int:
         out = {"backend": args.backend, **score.as_dict(), "source": source,
                "seconds": round(seconds, 4)}
         if stats is not None:
-            out["llm"] = vars(stats)
+            out["llm"] = {**vars(stats), "mode": model.config.mode}
+            out["answers"] = stats.answer_counts()
         print(json.dumps(out, indent=1))
         return 0
     print(f"backend  {args.backend}{' (furniture type only)' if args.furniture_only else ''}")
@@ -154,8 +171,12 @@ def run_eval(args: argparse.Namespace) -> int:
         print(f"{label:8} {value:7.3f} {base:8.3f}")
     print(f"time     {seconds:.3f} s")
     if stats is not None:
-        print(f"llm      {stats.requests} requests, {stats.cache_hits} cache hits, "
-              f"{stats.fallbacks} fallbacks to commonsense")
+        counts = stats.answer_counts()
+        share = counts["share_from_model"]
+        print(f"llm      {model.config.mode} mode: {stats.requests} requests, {stats.cache_hits} "
+              f"cache hits, {stats.fallbacks} fallbacks to commonsense")
+        print(f"answers  {counts['from_model']} from the model, {counts['from_fallback']} from the "
+              f"fallback ({'-' if share is None else f'{100 * share:.1f} %'} from the model)")
     return 0
 
 
@@ -168,7 +189,7 @@ def run_train(args: argparse.Namespace) -> int:
     else:
         houses = generated_houses(args.generated, seed=args.seed)
     config = TrainConfig(relations=args.relations, epochs=args.epochs, batch_size=args.batch_size,
-                         lr=args.lr, seed=args.seed)
+                         lr=args.lr, seed=args.seed, features=args.features)
     model, summary = train_relation_model(houses, config)
     model.save(args.out)
     if args.json:
@@ -177,6 +198,42 @@ def run_train(args: argparse.Namespace) -> int:
         print(f"trained on {summary['relations']} relations from {summary['houses']} houses, "
               f"{summary['epochs']} epochs in {summary['seconds']:.1f} s "
               f"(final loss {summary['final_loss']:.4f}); wrote {args.out}")
+    return 0
+
+
+def run_serve(args: argparse.Namespace) -> int:
+    from interpomdp.knowledge import local_server
+    from interpomdp.knowledge.llm import MODES
+
+    if not 1 <= args.port <= 65535:
+        raise ConfigError(f"--port must be 1..65535, got {args.port}")
+    if args.context < 256 or (args.threads is not None and args.threads < 1):
+        raise ConfigError(f"--context must be >= 256 and --threads >= 1 (got {args.context}, "
+                          f"{args.threads})")
+    if not local_server.server_available():
+        raise ConfigError(f"`relations serve` needs llama-cpp-python's server and the packaged "
+                          f"model: {local_server.INSTALL}")
+    if args.model is None:
+        print(local_server.SMALL_MODEL_NOTE, flush=True)
+        model, alias, chat_format = local_server.packaged_model(), local_server.PACKAGED_ALIAS, "gemma"
+    else:
+        model, alias, chat_format = args.model, args.model.stem, None
+    print(f"loading {model} ...", flush=True)
+    app = local_server.make_app(model, alias, args.context, args.threads, chat_format)
+
+    def ready() -> None:
+        print(f"serving {alias} on http://{local_server.HOST}:{args.port}/v1 (Ctrl-C stops); point "
+              "the llm backend at it with:")
+        for mode in MODES:
+            env = local_server.settings(args.port, alias, mode)
+            print(f"  {mode + ':':10} " + " ".join(f"{k}={v}" for k, v in env.items()))
+        print(flush=True)
+
+    try:
+        local_server.serve(app, args.port, ready)
+    except KeyboardInterrupt:
+        pass
+    print("server stopped", flush=True)
     return 0
 
 
