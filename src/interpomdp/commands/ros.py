@@ -101,6 +101,7 @@ def run_agent(args: argparse.Namespace) -> int:
             log.warning("%s returned without declaring; declaring for it", args.method)
             robot.declare()
         wall = time.perf_counter() - t0
+        view.flush()
     except (KeyboardInterrupt, ExternalShutdownException):
         if robot is not None:
             robot.stop()

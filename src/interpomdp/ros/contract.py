@@ -53,6 +53,7 @@ PARAMETERS: dict[str, object] = {
     "path_topic": "trajectory",
     "belief_topic": "belief",
     "goal_marker_topic": "goal",
+    "rviz_period_s": 0.5,  # the shortest time between two RViz updates (each resends the whole path)
     "deadline_s": 5.0,  # the longest wait for any answer (a primitive, odometry, a scan, detections)
     "startup_s": 20.0,  # the longest wait for the map and the first odometry
 }

@@ -1,6 +1,8 @@
 """What RViz shows of a mission: the trajectory (``nav_msgs/Path``), the agent's belief over where the
 missing targets are (``nav_msgs/OccupancyGrid``, 0-100 scaled to its maximum) and its peak as a goal
-marker (``visualization_msgs/MarkerArray``), all in the map frame."""
+marker (``visualization_msgs/MarkerArray``), all in the map frame. Each update resends the whole path
+and grid, so updates come at most every ``rviz_period_s`` (RViz draws at a few hertz anyway) and once
+more at the end (:meth:`flush`): publishing every step made a mission's cost grow with its square."""
 
 from __future__ import annotations
 
@@ -27,6 +29,9 @@ class RvizView:
         self._goal_pub = node.create_publisher(MarkerArray, params["goal_marker_topic"], latched)
         self.path = Path()
         self.path.header.frame_id = params["map_frame"]
+        self._period_ns = int(float(params["rviz_period_s"]) * 1e9)
+        self._last_path_ns = self._last_belief_ns = -self._period_ns
+        self._heat = None  # the newest belief not yet published
         robot.on_pose = self.pose
         self.pose(robot.pose)
 
@@ -40,14 +45,30 @@ class RvizView:
         contract.set_pose(ps.pose, *contract.pose_xy_yaw(self.geo, pose))
         self.path.poses.append(ps)
         self.path.header.stamp = ps.header.stamp
-        self._path_pub.publish(self.path)
+        if self._due("_last_path_ns"):
+            self._path_pub.publish(self.path)
+
+    def _due(self, last: str) -> bool:
+        now = time.monotonic_ns()
+        if now - getattr(self, last) < self._period_ns:
+            return False
+        setattr(self, last, now)
+        return True
 
     def watch(self, agent) -> None:
-        """Publish ``agent``'s belief before each of its high-level decisions."""
+        """Publish ``agent``'s belief at its high-level decisions (at most every ``rviz_period_s``)."""
         def on_decision(level: str) -> None:
-            if level == "high":
+            if level == "high" and self._due("_last_belief_ns"):
                 self.belief(agent.belief_heatmap())
         agent.stats.on_decision = on_decision
+        self._agent = agent
+
+    def flush(self) -> None:
+        """Publish the whole path and the last belief: the mission's end."""
+        self._path_pub.publish(self.path)
+        agent = getattr(self, "_agent", None)
+        if agent is not None:
+            self.belief(agent.belief_heatmap())
 
     def belief(self, heat) -> None:
         if heat is None:
