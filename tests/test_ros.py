@@ -31,6 +31,10 @@ except ImportError:
 if not HAVE_ROS and os.environ.get("INTERPOMDP_REQUIRE_ROS") != "1":
     pytest.skip("the ros extra is not installed (pip install 'interpomdp[ros]')", allow_module_level=True)
 
+# one worker runs these one after another: each starts two or three DDS processes with deadlines, and
+# two such tests at once beside the rest of the suite starve them on a 2-core machine
+pytestmark = pytest.mark.xdist_group("ros")
+
 MISSION = ["--generate", "3", "--targets", "Apple", "--seed", "1"]
 SEARCH = ["--generate", "3", "--seed", "1"]  # three targets: long enough for a detector to be heard
 LONG = ["--generate", "3", "--seed", "0", "--method", "random"]  # a mission long enough to interrupt
