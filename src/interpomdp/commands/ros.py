@@ -92,7 +92,6 @@ def run_agent(args: argparse.Namespace) -> int:
         params = contract.declare_parameters(node)
         robot = RosRobot(node, known_map(grid, targets, config.sim), params)
         robot.wait_ready()
-        _refuse_second_agent(node, params)
         view = RvizView(node, robot, params)
         view.watch(agent)
         t0 = time.perf_counter()
@@ -117,18 +116,6 @@ def run_agent(args: argparse.Namespace) -> int:
                                 agent.stats), args.json)
     return 0
 
-
-def _refuse_second_agent(node, params: dict) -> None:
-    """Another planner already drives this robot (same goal topic): refuse rather than fight it."""
-    from interpomdp.ros.robot import RobotRefused
-
-    topic = node.resolve_topic_name(params["goal_topic"])
-    infos = node.get_publishers_info_by_topic(topic)  # this agent's own publisher among them
-    if len(infos) > 1:
-        other = next(i for i in infos if i.node_name)
-        others = [f"{other.node_namespace.rstrip('/')}/{other.node_name}"]
-        raise RobotRefused(f"another agent ({others[0]}) already drives {topic}; run this one in its own "
-                           "namespace (--ros-args -r __ns:=/NAME) or ROS_DOMAIN_ID")
 
 
 def run_sim(args: argparse.Namespace) -> int:

@@ -140,9 +140,12 @@ class RosRobot:
             rclpy.spin_once(self.node, timeout_sec=0.02)
 
     def stop(self) -> None:
-        """Zero velocity to the base."""
+        """Zero velocity to the base, waiting briefly for it to be acknowledged (a dead base never does)."""
+        from rclpy.duration import Duration
+
         try:
             self._cmd_vel.publish(self._msgs["Twist"]())
+            self._cmd_vel.wait_for_all_acked(Duration(seconds=0.5))
         except Exception:  # the context may be gone at shutdown
             log.debug("could not publish the stop command", exc_info=True)
 
@@ -155,12 +158,35 @@ class RosRobot:
         return fresh[-1] if fresh else None
 
     def wait_ready(self) -> None:
-        """Wait for the map and the first odometry; check the map fits the house."""
+        """Wait for the map and the first odometry; check the map fits the house and no other agent
+        drives the base."""
         self.spin_until(lambda: self.map_msg, f"map on {self._topic('map_topic')}", self.p["startup_s"])
         self.check_map(self.map_msg)
         odom = self.spin_until(lambda: self._odom[-1] if self._odom else None,
                                f"odometry on {self._topic('odom_topic')}", self.p["startup_s"])
         self._set_pose(contract.grid_pose(self.geo, *odom[1:]))
+        # discovery is asynchronous: the base may be heard before another agent's goal publisher is
+        self.refuse_other_drivers(self.p["discovery_s"])
+
+    def refuse_other_drivers(self, listen_s: float) -> None:
+        """Raise :class:`RobotRefused` if another node publishes goals to this robot's base within
+        ``listen_s`` seconds."""
+        import rclpy
+
+        limit = time.monotonic() + listen_s
+        while True:
+            self._refuse_if_driven()
+            if time.monotonic() >= limit:
+                return
+            rclpy.spin_once(self.node, timeout_sec=0.05)
+
+    def _refuse_if_driven(self) -> None:
+        topic = self._topic("goal_topic")
+        infos = self.node.get_publishers_info_by_topic(topic)  # this agent's own publisher among them
+        if len(infos) > 1:
+            other = f"{infos[0].node_namespace.rstrip('/')}/{infos[0].node_name}"
+            raise RobotRefused(f"another agent ({other}) already drives {topic}; run this one in its own "
+                               "namespace (--ros-args -r __ns:=/NAME) or ROS_DOMAIN_ID")
 
     def check_map(self, m) -> None:
         rows, cols = self.geo.shape
@@ -226,6 +252,7 @@ class RosRobot:
                                  f"answer to {name} on {self._topic('status_topic')}")
         if status not in (GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_ABORTED):
             self.stop()
+            self.refuse_other_drivers(self.p["deadline_s"])  # was it refused because another agent moved it?
             raise InterPOMDPError(f"the base refused {name} (goal status {status}); robot stopped")
         odom = self.spin_until(lambda: self._odom_since(stamp),
                                f"odometry on {self._topic('odom_topic')} after {name}")
