@@ -37,6 +37,7 @@ from interpomdp.agents.cos_pomdp.planner import (
     hidden_keys_of,
     link_places,
     mark_seen,
+    nearest_views,
     sample_places,
 )
 from interpomdp.agents.visiting import Driver
@@ -83,7 +84,7 @@ class _Mission:
     views: dict = field(default_factory=dict)  # pose -> the belief cells in view (local search)
     views_key: int = -1  # the map version the views were computed for
     seen: dict = field(default_factory=dict)  # pose -> the cells the camera sees (agent's map)
-    nearest: np.ndarray | None = None  # per cell its nearest reachable cell
+    nearest: np.ndarray | None = None  # per cell its place cell (``_nearest_stand``)
     seen_key: int = -1  # the map version ``seen`` and ``nearest`` hold for
     hidden_keys: np.ndarray | None = None  # ``hidden`` for the local planner (None: to rebuild)
     watched: set = field(default_factory=set)  # (type, cell) of the watched classes last in view
@@ -375,13 +376,19 @@ class COSPOMDPAgent(Agent):
         return out
 
     def _nearest_stand(self) -> np.ndarray:
-        """(rows, cols): per cell the flat index of its nearest reachable cell (cached per map)."""
+        """(rows, cols): per cell the flat index of its nearest reachable cell that sees it, its
+        nearest reachable cell where none does (cached per map). The original maps a cell to its
+        nearest reachable cell, which its unoccluded sensor sees; through walls, that cell is often
+        in the next room."""
         m = self._mission
         self._seen_from(*self.robot_pose.cell, 0)  # brings the caches up to the map's version
         if m.nearest is None:
             stand = m.driver.stand
             _, (nr, nc) = ndimage.distance_transform_edt(~stand, return_indices=True)
-            m.nearest = nr * stand.shape[1] + nc
+            views = np.full(stand.shape, -1, np.int64)
+            nearest_views(self._codes(), self.fan.offsets, self.fan.within, np.argwhere(stand),
+                          np.arange(0, 8, 2), views)  # four fans see all round
+            m.nearest = np.where(views >= 0, views, nr * stand.shape[1] + nc)
         return m.nearest
 
     def _arrival(self, graph: TopoGraph, place: int, belief: CorrelationalBelief) -> np.ndarray:

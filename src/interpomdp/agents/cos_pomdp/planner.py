@@ -288,6 +288,28 @@ def mark_seen(codes, offsets, within, cells, headings, out):
 
 
 @numba.njit(cache=True)
+def nearest_views(codes, offsets, within, cells, headings, out):
+    """Per cell (``out``, (rows, cols), filled with -1) the flat index of the nearest of ``cells``
+    (Euclidean) whose camera sees it facing one of ``headings``: ``FanSensor.visible_cells``'s
+    rule, as :func:`mark_seen`; -1 where none does."""
+    cols = codes.shape[1]
+    flat = out.reshape(-1)
+    best = np.full(flat.size, np.inf)
+    buffer = np.empty(offsets.shape[2], np.int64)
+    for i in range(cells.shape[0]):
+        r, c = cells[i, 0], cells[i, 1]
+        me = r * cols + c
+        best[me], flat[me] = 0.0, me
+        for h in headings:
+            for ray in range(offsets.shape[1]):
+                for k in range(_ray(codes, offsets, within, r, c, h, ray, buffer)):
+                    cell = buffer[k]
+                    d = (cell // cols - r) ** 2 + (cell % cols - c) ** 2
+                    if d < best[cell]:
+                        best[cell], flat[cell] = d, me
+
+
+@numba.njit(cache=True)
 def _facing_error(headings, r, c, h, tr, tc):
     off = math.atan2(tr - r, tc - c) - math.atan2(headings[h, 0], headings[h, 1])
     return abs(math.atan2(math.sin(off), math.cos(off)))
