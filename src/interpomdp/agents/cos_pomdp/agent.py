@@ -69,6 +69,7 @@ class _Subgoal:
     action: int  # its action on the graph it was chosen on
     goal: np.ndarray | None = None  # (rows, cols, 8) arrival poses of a MoveTopo
     path: list[int] | None = None  # primitives still to run
+    planned_on: int = -1  # the map version the path was planned on
     steps: int = 0  # primitives a Stay's local search has run
 
 
@@ -202,8 +203,10 @@ class COSPOMDPAgent(Agent):
                 if not opts.replan_every_primitive and subgoal.steps >= opts.max_depth:
                     subgoal = None  # without replanning, a local search lasts its horizon
             else:
-                if not subgoal.path:
+                # replanned whenever the map changed, as every method drives: a frame's obstacles too
+                if not subgoal.path or subgoal.planned_on != driver.occupancy.version:
                     subgoal.path = driver.nav.plan(robot.pose, subgoal.goal)
+                    subgoal.planned_on = driver.occupancy.version
                     if subgoal.path is not None and not driver.affordable(len(subgoal.path)):
                         return  # the steps left cannot take it there
                     if subgoal.path is None:
@@ -278,16 +281,19 @@ class COSPOMDPAgent(Agent):
         """The camera's frame after a primitive (``observe="frame"``); True when it detected the
         target or a correlated class that the frame before had not (an object in view for many
         frames is one detection)."""
+        def frame() -> Observation:
+            obs = m.robot.frame()
+            m.driver.occupancy.update_sense(obs)  # the obstacles in view go on its map, as a Sense's
+            return obs
+
         before = m.watched
-        self._observe(m, target, belief, m.robot.frame)
+        self._observe(m, target, belief, frame)
         return bool(m.watched - before)
 
     def _observe(self, m: _Mission, target: str, belief: CorrelationalBelief, look) -> bool:
         pose = m.robot.pose
         predicted = self._seen_from(pose.row, pose.col, pose.heading)
         obs = look()
-        if look is m.robot.frame:
-            m.driver.occupancy.update_sense(obs)  # the obstacles in view, as a Sense's
         m.history.append(obs)
         # what its map said it would see but did not (unknown clutter in the way) stays hidden
         hidden = np.setdiff1d(predicted, obs.seen)
