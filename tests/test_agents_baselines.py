@@ -530,13 +530,49 @@ def test_cos_pomdp_place_covers_the_cells_mapped_to_it_as_the_original(grid, cov
     if cover == "view":  # within view of some place
         assert np.array_equal(graph.covered, graph.around.any(axis=0))
         return
-    # the original's TopoNode covers the search cells whose nearest reachable cell it is
-    stand = m.driver.stand
-    _, (nr, nc) = ndimage.distance_transform_edt(~stand, return_indices=True)
-    places = {tuple(p) for p in graph.cells}
-    mapped = [(int(nr.flat[f]), int(nc.flat[f])) in places for f in belief.flat]
-    assert np.array_equal(graph.covered, mapped)
+    # the original's TopoNode covers the search cells mapped to it: here a cell's nearest reachable
+    # cell that sees it (the original's unoccluded sensor sees every cell from its nearest one)
+    stand, cols = m.driver.stand, grid.shape[1]
+    places = set((graph.cells[:, 0] * cols + graph.cells[:, 1]).tolist())
+    mapped = m.nearest.reshape(-1)[belief.flat]
+    assert np.array_equal(graph.covered, np.isin(mapped, list(places)))
     assert 0 < belief.probs[graph.covered].sum() < belief.probs[graph.around.any(axis=0)].sum()
+    codes = m.driver.occupancy.visibility_codes()
+    cells = np.argwhere(stand)
+    views = [set(np.concatenate([agent.fan.visible_cells(codes, int(r), int(c), h)
+                                 for h in (0, 2, 4, 6)]).tolist()) | {int(r * cols + c)}
+             for r, c in cells]
+    _, (nr, nc) = ndimage.distance_transform_edt(~stand, return_indices=True)
+    behind_walls = 0
+    for f, to in zip(belief.flat[::7], mapped[::7], strict=True):
+        seers = [i for i, v in enumerate(views) if int(f) in v]
+        if not seers:  # seen from nowhere: its nearest reachable cell, as the original's
+            assert to == nr.flat[f] * cols + nc.flat[f]
+            continue
+        d = [np.hypot(*(cells[i] - divmod(int(f), cols))) for i in seers]
+        assert stand.flat[to] and int(f) in views[int(np.flatnonzero(
+            (cells[:, 0] * cols + cells[:, 1]) == to)[0])]
+        assert np.hypot(*(np.array(divmod(int(to), cols)) - divmod(int(f), cols))) == min(d)
+        behind_walls += int(to != nr.flat[f] * cols + nc.flat[f])
+    assert behind_walls > 0  # some cells' nearest reachable cell does not see them
+
+
+def test_cos_pomdp_frames_put_the_obstacles_in_view_on_its_map_and_it_drives_around_them(grid):
+    sim = Simulator(episode_for(grid, 1), SimConfig(step_limit=300))
+    agent = COSPOMDPAgent(correlations=NO_CORRELATIONS, num_sims=40)
+    agent.run(robot_for(sim), np.random.default_rng(1))
+    occupancy = agent._mission.driver.occupancy
+    obstacle = sim.episode.obstacle.reshape(-1) >= 0
+    framed = np.zeros(obstacle.size, bool)
+    for p in sim.trajectory[:-1]:  # a frame after every primitive, and one where it started
+        seen = sim.fan.visible_cells(sim.codes, p.row, p.col, p.heading)
+        framed[seen[obstacle[seen]]] = True
+    assert framed.any() and occupancy.obstacle.reshape(-1)[framed].all()
+    cols = grid.shape[1]
+    for i, cell in sim.collisions:  # never into an obstacle a frame had shown
+        seen_before = any(cell[0] * cols + cell[1] in sim.fan.visible_cells(
+            sim.codes, p.row, p.col, p.heading) for p in sim.trajectory[:i])
+        assert not seen_before
 
 
 def test_cos_pomdp_compiled_camera_sees_what_the_fan_sensor_sees(grid):
