@@ -167,6 +167,37 @@ def test_the_replay_page_plays_in_a_headless_chromium(page, traced):
         assert shot.std() > 20 and len(np.unique(shot.reshape(-1, 3), axis=0)) > 50
 
 
+@pytest.mark.skipif(CHROMIUM is None, reason="no chromium on PATH (CI installs Debian's chromium); "
+                                             "the browser test of the replay page is skipped")
+@pytest.mark.slow
+def test_the_replay_page_counts_cos_pomdps_dones_as_its_detections(tmp_path):
+    from interpomdp.eval.runner import RunConfig
+    from interpomdp.knowledge.correlations import CorrelationModel
+    from interpomdp.sim.simulator import SimConfig
+
+    trace_file, out = tmp_path / "cos.jsonl", tmp_path / "cos.html"
+    config = RunConfig(sim=SimConfig(step_limit=400),
+                       agent_options={"correlations": CorrelationModel({}, {}), "num_sims": 40})
+    outcome = run_episode(load_grid(), "cos-pomdp", 0, config=config, trace=trace_file)
+    total = outcome.result["total"]
+    steps = [e for e in read_trace(trace_file)["events"] if e["kind"] == "step"]
+    dones = [s for s in steps if s["action"] == "declare_found"]
+    assert dones and len(dones) == total["detections"]  # a Done is its detection, as the bench counts
+    assert main(["replay", str(trace_file), "--html", str(out)]) == 0
+    with Chromium(CHROMIUM) as browser:
+        browser.open(out)
+        browser.evaluate("document.getElementById('last').click()")
+        totals = browser.evaluate(
+            "[...document.querySelectorAll('#metrics tfoot td')].map(td => td.textContent)")
+        assert totals[2:] == [str(total["nav_steps"]), str(total["collisions"]), str(total["detections"])]
+        found = [t["type"] for t in outcome.result["targets"] if t["found"]]
+        assert browser.evaluate("document.body.dataset.found").split(",") == found
+        done = steps.index(dones[0]) + 1
+        browser.evaluate(f"""(() => {{ const s = document.getElementById('slider');
+                             s.value = {done}; s.dispatchEvent(new Event('input')); }})()""")
+        assert ": Done, " in browser.evaluate("document.getElementById('event').textContent")
+
+
 def test_bench_writes_the_trace_of_every_episode_it_runs(tmp_path):
     from interpomdp.eval.bench import BenchConfig, run_bench
 

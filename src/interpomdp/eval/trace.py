@@ -377,11 +377,16 @@ class _TraceCheck:
         self.integers(record, "pose", where, 3, (*self.shape, 8))
         if record.get("collided"):
             self.integers(record, "blocked", where, 2, self.shape)
+        if action == "declare_found":
+            target = self.field(record, "target", str, where)
+            if target not in self.targets:
+                raise self.fail(f"{where}.target", f"{shown(target)} names no target of the header")
         if action == "sense":
             seen = self.field(record, "seen", list, where)
             if not all(isinstance(k, int) and 0 <= k < self.shape[0] * self.shape[1] for k in seen):
                 raise self.fail(f"{where}.seen", "a cell index outside the grid")
             self.field(record, "detections", list, where)
+        if action in ("sense", "declare_found"):  # the page counts what they found
             found = self.field(record, "newly_found", list, where)
             if not all(isinstance(t, str) and t in self.targets for t in found):
                 raise self.fail(f"{where}.newly_found", f"{shown(found)} names no target of the header")
