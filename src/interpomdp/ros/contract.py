@@ -71,6 +71,16 @@ def reliable(depth: int = 10, latched: bool = False):
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
+def executor_for(node):
+    """One executor kept for the node's life: ``rclpy.spin_once(node)`` adds and removes the node from
+    the global executor on every call, which cost more than the DDS round trip itself."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    return executor
+
+
 def declare_parameters(node) -> dict:
     """Declare :data:`PARAMETERS` on ``node`` and return their values (overridden by ``--ros-args -p``)."""
     return {name: node.declare_parameter(name, default).value for name, default in PARAMETERS.items()}

@@ -45,6 +45,7 @@ class RosRobot:
         from std_msgs.msg import Header, String
 
         self.node, self._known, self.p = node, known, params
+        self._executor = contract.executor_for(node)
         self._msgs = {"PoseStamped": PoseStamped, "Twist": Twist, "Header": Header}
         self.geo = known.plan.geometry
         self.fan = FanSensor.make(known.sensor.fov_deg, known.depth_cells)
@@ -137,7 +138,7 @@ class RosRobot:
                 self.stop()
                 raise RobotTimeout(f"no {what} within {deadline_s or self.p['deadline_s']:.1f} s; "
                                    "robot stopped")
-            rclpy.spin_once(self.node, timeout_sec=0.02)
+            self._executor.spin_once(timeout_sec=0.02)
 
     def stop(self) -> None:
         """Zero velocity to the base, waiting briefly for it to be acknowledged (a dead base never does)."""
@@ -171,14 +172,12 @@ class RosRobot:
     def refuse_other_drivers(self, listen_s: float) -> None:
         """Raise :class:`RobotRefused` if another node publishes goals to this robot's base within
         ``listen_s`` seconds."""
-        import rclpy
-
         limit = time.monotonic() + listen_s
         while True:
             self._refuse_if_driven()
             if time.monotonic() >= limit:
                 return
-            rclpy.spin_once(self.node, timeout_sec=0.05)
+            self._executor.spin_once(timeout_sec=0.05)
 
     def _refuse_if_driven(self) -> None:
         topic = self._topic("goal_topic")

@@ -44,6 +44,7 @@ class SimNode:
         from std_msgs.msg import Header, String
 
         self.node, self.sim, self.p = node, sim, params
+        self._executor = contract.executor_for(node)
         # what executes the actions: the simulator's robot, or a tracing one
         self.robot = robot if robot is not None else robot_for(sim)
         self.geo = sim.episode.grid.geometry
@@ -177,11 +178,10 @@ class SimNode:
     def serve(self, idle_s: float, start_s: float) -> None:
         """Answer requests until the mission ends; an agent that goes quiet for ``idle_s`` (or never
         starts within ``start_s``) ends it with :class:`SimIdle`."""
-        import rclpy
 
         t0 = time.monotonic()
         while not self.sim.done:
-            rclpy.spin_once(self.node, timeout_sec=0.05)
+            self._executor.spin_once(timeout_sec=0.05)
             now = time.monotonic()
             if not self.started and now - t0 > start_s:
                 raise SimIdle(f"no agent sent a request within {start_s:.0f} s")
@@ -189,4 +189,4 @@ class SimNode:
                 raise SimIdle(f"the agent sent nothing for {idle_s:.0f} s; mission abandoned")
         end = time.monotonic() + 0.5  # let the last answers reach the agent
         while time.monotonic() < end:
-            rclpy.spin_once(self.node, timeout_sec=0.05)
+            self._executor.spin_once(timeout_sec=0.05)
