@@ -118,6 +118,8 @@ class VantagePoints:
         # location -> (key, what is left of it, viewpoint -> [(heading, fan share)] near facing it)
         self._looks: dict[int, tuple[tuple[float, int], np.ndarray,
                                      dict[int, list[tuple[int, float]]]]] = {}
+        # location -> (viewpoint mask, map version, flat cells free to stand on, their shares)
+        self._standing: dict[int, tuple[np.ndarray, int, np.ndarray, np.ndarray]] = {}
         self._house = HouseViews.of(sem, occ, self.fan)
 
     def near_obstacles(self, loc: int) -> int:
@@ -191,20 +193,29 @@ class VantagePoints:
         """The viewpoints of ``loc`` free to stand on (no obstacle found there)."""
         return self.views(loc)[0] & ~self.occ.blocked
 
+    def _standing_cells(self, loc: int) -> tuple[np.ndarray, np.ndarray]:
+        """The flat cells of :meth:`standing` and their all-round shares; cached while the
+        viewpoints and the map stay the same."""
+        mask, share = self.views(loc)
+        entry = self._standing.get(loc)
+        if entry is None or entry[0] is not mask or entry[1] != self.occ.version:
+            vp = np.flatnonzero((mask & ~self.occ.blocked).reshape(-1))
+            entry = self._standing[loc] = (mask, self.occ.version, vp, share.reshape(-1)[vp])
+        return entry[2], entry[3]
+
     def _ranked(self, loc: int, from_robot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The reachable viewpoints of ``loc`` (flat), best all-round share per step first, and
         their shares."""
-        vp = np.flatnonzero(self.standing(loc).reshape(-1))
-        vp = vp[np.isfinite(from_robot[vp])]
-        share = self.views(loc)[1]
-        flat_share = share.reshape(-1)[vp]
+        vp, flat_share = self._standing_cells(loc)
+        reach = np.isfinite(from_robot[vp])
+        vp, flat_share = vp[reach], flat_share[reach]
         order = np.argsort(-flat_share / (1.0 + from_robot[vp] / TRAVEL_SCALE), kind="stable")
         return vp[order], flat_share[order]
 
     def nearest(self, loc: int, from_robot: np.ndarray) -> float:
         """Path length to the nearest reachable viewpoint of ``loc`` (inf when none): no look at it
         costs fewer steps."""
-        vp = np.flatnonzero(self.standing(loc).reshape(-1))
+        vp = self._standing_cells(loc)[0]
         return float(from_robot[vp].min()) if vp.size else float("inf")
 
     def poses(self, loc: int, from_robot: np.ndarray) -> list[Vantage]:
@@ -264,4 +275,5 @@ class VantagePoints:
 
     def forget(self, loc: int) -> None:
         self._cache.pop(loc, None)
+        self._standing.pop(loc, None)
         self._looks.pop(loc, None)

@@ -3,6 +3,7 @@ particle belief over unknown obstacles, its rollouts guided by the shortest-path
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import numpy as np
@@ -34,20 +35,14 @@ class GoalField:
         self.dist = dijkstra(graph.reverse_pose_graph, indices=states, min_only=True)
         self.goal = goal.reshape(-1)
         rows, cols = self.shape
-        n = rows * cols * 8
-        idx = np.arange(n)
-        cell, head = idx // 8, idx % 8
-        r, c = cell // cols, cell % cols
-        dr, dc = HEADINGS[head, 0], HEADINGS[head, 1]
-        r2, c2 = np.clip(r + dr, 0, rows - 1), np.clip(c + dc, 0, cols - 1)
-        self.ahead = (r2 * cols + c2) * 8 + head
+        self.ahead, left, right = _pose_neighbours(rows, cols)
         move_cost = graph.move_costs()
         self.move_cost = move_cost
         self.can_move = np.isfinite(move_cost)  # the known map allows this move_ahead
         options = np.stack([
             move_cost + self.dist[self.ahead],
-            1.0 + self.dist[cell * 8 + (head + 1) % 8],
-            1.0 + self.dist[cell * 8 + (head - 1) % 8],
+            1.0 + self.dist[left],
+            1.0 + self.dist[right],
         ])
         self.policy = np.argmin(options, axis=0).astype(np.int8)  # MOVE_AHEAD, TURN_LEFT, TURN_RIGHT
         self.cols = cols
@@ -142,6 +137,21 @@ class LowLevelModel:
     def leaf_value(self, state, depth, context) -> float:
         d = self.f.dist[state[0]]
         return -float(d) if np.isfinite(d) else -100.0
+
+
+@functools.lru_cache(maxsize=8)
+def _pose_neighbours(rows: int, cols: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per pose state of a ``rows`` x ``cols`` grid: the state one cell ahead (clipped to the grid),
+    and the states after turn_left and turn_right. Read-only, shared by every field of that shape."""
+    idx = np.arange(rows * cols * 8)
+    cell, head = idx // 8, idx % 8
+    r, c = cell // cols, cell % cols
+    r2 = np.clip(r + HEADINGS[head, 0], 0, rows - 1)
+    c2 = np.clip(c + HEADINGS[head, 1], 0, cols - 1)
+    out = ((r2 * cols + c2) * 8 + head, cell * 8 + (head + 1) % 8, cell * 8 + (head - 1) % 8)
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 def turned(s: int, action: int) -> int:

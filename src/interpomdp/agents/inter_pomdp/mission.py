@@ -71,17 +71,28 @@ class Mission:
         the share of its unseen cells the camera's fan would take in times its refined belief b'
         (``refined``: b' of the missing targets, if already at hand), summed over the missing
         targets."""
-        if not missing:
-            return 0.0
-        seen = self.seen_from(pose)
-        seen = seen[~self.sem.seen.reshape(-1)[seen]]
-        loc = self.sem.cell_location.reshape(-1)[seen]
-        newly = np.bincount(loc[loc >= 0], minlength=len(self.sem))
-        share = np.divide(newly, self.sem.unseen, out=np.zeros(len(self.sem)),
-                          where=self.sem.unseen > 0)
+        return self.view_masses([pose], missing, p_detect, refined)[0]
+
+    def view_masses(self, poses: list[Pose], missing: list[int], p_detect: float = 0.95,
+                    refined: np.ndarray | None = None) -> list[float]:
+        """:meth:`view_mass` of each of ``poses``, their fans counted in one pass."""
+        if not missing or not poses:
+            return [0.0] * len(poses)
+        n = len(self.sem)
+        seen = [self.seen_from(p) for p in poses]
+        cells = np.concatenate(seen)
+        pose_of = np.repeat(np.arange(len(poses)), [len(c) for c in seen])
+        unseen = ~self.sem.seen.reshape(-1)[cells]
+        loc = self.sem.cell_location.reshape(-1)[cells[unseen]]
+        pose_of = pose_of[unseen]
+        inside = loc >= 0
+        newly = np.bincount(pose_of[inside] * n + loc[inside], minlength=len(poses) * n)
+        share = np.divide(newly.reshape(len(poses), n), self.sem.unseen,
+                          out=np.zeros((len(poses), n)), where=self.sem.unseen > 0)
+        share = np.minimum(share, 1.0)
         if refined is None:
             refined = self.beliefs.refined()[missing]
-        return p_detect * float((refined @ np.minimum(share, 1.0)).sum())
+        return [p_detect * float((refined @ row).sum()) for row in share]
 
     def nav_graph(self) -> NavGraph:
         """The pose graph of the known map, each unknown cell weighted by its expected collisions."""
@@ -147,9 +158,11 @@ class Mission:
         (:meth:`view_mass`); None when no fan sees any of it."""
         cols = self.robot.known.shape[1]
         best, best_worth = None, 0.0
-        for v in self.vantage.poses(loc, from_robot):
-            worth = self.view_mass(Pose(*divmod(v.cell, cols), v.heading), missing,
-                                   refined=refined) / (1.0 + v.steps / TRAVEL_SCALE)
+        poses = self.vantage.poses(loc, from_robot)
+        masses = self.view_masses([Pose(*divmod(v.cell, cols), v.heading) for v in poses], missing,
+                                  refined=refined)
+        for v, mass in zip(poses, masses, strict=True):
+            worth = mass / (1.0 + v.steps / TRAVEL_SCALE)
             if best is None or worth > best_worth:
                 best, best_worth = v, worth
         return best
