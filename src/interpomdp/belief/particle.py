@@ -96,6 +96,15 @@ class ParticleBelief:
             self._cum = cumulative(self._weights)
         return bisect_right(self._cum_list(), rng.random())
 
+    def cumulative_weights(self) -> np.ndarray | None:
+        """The table :meth:`sample_index` draws from (``searchsorted(table, u, side="right")`` for
+        one uniform draw ``u``); None when the weights are uniform (the draw is ``int(u * n)``)."""
+        if self._uniform:
+            return None
+        if self._cum is None:
+            self._cum = cumulative(self._weights)
+        return self._cum
+
     def _cum_list(self) -> list[float]:
         # A list: bisect on it is several times faster than np.searchsorted for one value.
         if self._cum_py is None:

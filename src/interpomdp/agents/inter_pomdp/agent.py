@@ -22,6 +22,7 @@ from interpomdp.agents.inter_pomdp.high_level import (
     high_level_costs,
 )
 from interpomdp.agents.inter_pomdp.low_level import SENSE, GoalField, LowLevelModel, LowState
+from interpomdp.agents.inter_pomdp.low_level_compiled import plan_low
 from interpomdp.agents.inter_pomdp.mission import Mission
 from interpomdp.errors import ConfigError, did_you_mean
 from interpomdp.knowledge.registry import make_relation_model
@@ -449,12 +450,15 @@ class InterPOMDPAgent(Agent):
         model = LowLevelModel(field, m.obstacles.belief.states, depth, m.risk_ahead(),
                               sense_cost=self.options.low_sense_cost,
                               min_risk=self.options.low_sense_risk)
-        hooks = SearchHooks(q_init=model.q_init if self.options.low_q_init else None,
-                            rollout_policy=model.rollout, leaf_value=model.leaf_value)
-        planner = POMCP(model, self.options.low, hooks)
         # where the robot has just sensed, the cells ahead are as seen as they will get from here
         credit = depth if m.sensed_at == m.robot.pose else 0
-        return planner.plan(_LowRoot(s, m.obstacles, credit), m.rng, context=self.options.low)
+        low = self.options.low
+        if low.num_sims is not None and low.time_limit_s is None:  # the same search, compiled
+            return plan_low(model, m.obstacles.belief, s, credit, low, self.options.low_q_init, m.rng)
+        hooks = SearchHooks(q_init=model.q_init if self.options.low_q_init else None,
+                            rollout_policy=model.rollout, leaf_value=model.leaf_value)
+        planner = POMCP(model, low, hooks)
+        return planner.plan(_LowRoot(s, m.obstacles, credit), m.rng, context=low)
 
 
 class _LowRoot:

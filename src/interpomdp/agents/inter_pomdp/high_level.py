@@ -315,6 +315,10 @@ class BeliefModel:
         # ``look_cost`` steps more (a detection is a metric of its own); a Search senses three times
         self.travel = costs.cost[:, : self.k] - REWARD_ACTION * 2.0 + look_cost
         self.search_price = costs.search_cost + 3.0 * look_cost
+        # per node, the price of each action: Navigate(k), Sense, Search, Declare
+        self._price = np.concatenate([self.travel, np.tile([0.0, self.search_price, 0.0],
+                                                           (len(self.travel), 1))], axis=1)
+        self._worth = self.leaf if self.time else np.full(len(self.remaining), self.find_reward)
 
     def root(self) -> BeliefState:
         mass = np.asarray(self.c.mass, float)[self.remaining]
@@ -346,11 +350,17 @@ class BeliefModel:
         if action == self.search:
             nxt, reward = self._look(state, self.search_p[state.node], self.search_price,
                                      state.node, state.visited, state.searched | 1 << state.node)
-        else:
-            p = np.zeros(self.k)
-            p[action] = self.p_sense[action]
-            nxt, reward = self._look(state, p, float(self.travel[state.node, action]), action,
-                                     state.visited | 1 << action, state.searched)
+        else:  # a look at one candidate: only its column of b' changes
+            seen = state.left[:, action] * self.p_sense[action]
+            left = state.left.copy()
+            left[:, action] -= seen
+            price = float(self.travel[state.node, action])
+            if self.time:
+                reward = -price * float(state.missing.sum())
+            else:
+                reward = self.find_reward * float(seen.sum()) - price
+            nxt = BeliefState(action, state.visited | 1 << action, state.searched, left,
+                              state.missing - seen)
         return nxt, 0, reward, False
 
     def leaf_value(self, state: BeliefState, depth, context) -> float:
@@ -360,11 +370,11 @@ class BeliefModel:
 
     def _gains(self, state: BeliefState, actions: list[int]) -> tuple[np.ndarray, np.ndarray]:
         """Per action: the expected finds (weighted by what each is worth) and the price."""
-        worth = self.leaf if self.time else np.full(len(self.remaining), self.find_reward)
-        held = worth @ state.left  # (K,) what finding the remaining targets at each place is worth
-        gain = np.append(self.p_sense * held, [0.0, self.search_p[state.node] @ held, 0.0])
-        price = np.append(self.travel[state.node], [0.0, self.search_price, 0.0])
-        return gain[actions], price[actions]
+        held = self._worth @ state.left  # (K,) what finding the remaining targets at each place is worth
+        gain = np.empty(self.k + 3)
+        gain[: self.k] = self.p_sense * held
+        gain[self.k:] = (0.0, self.search_p[state.node] @ held, 0.0)
+        return gain[actions], self._price[state.node][actions]
 
     def q_init(self, state: BeliefState, depth, actions, context):
         """The one-step value: an action's expected finds, what they are worth, minus its price (per

@@ -1,0 +1,69 @@
+"""The compiled low-level search is the Python POMCP over LowLevelModel, decision for decision."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from interpomdp.agents.inter_pomdp.agent import InterPOMDPOptions, _LowRoot
+from interpomdp.agents.inter_pomdp.low_level import GoalField, LowLevelModel
+from interpomdp.agents.inter_pomdp.low_level_compiled import plan_low
+from interpomdp.belief.particle import ParticleBelief
+from interpomdp.maps.navigation import NavGraph
+from interpomdp.planning.model import SearchHooks
+from interpomdp.planning.options import PlannerOptions
+from interpomdp.planning.pouct import POMCP
+
+
+class _Obstacles:
+    def __init__(self, belief: ParticleBelief):
+        self.belief = belief
+
+    def sample(self, rng):
+        return self.belief.sample_index(rng)
+
+
+def _case(seed: int):
+    rng = np.random.default_rng(seed)
+    rows, cols = 7, 9
+    blocked = rng.random((rows, cols)) < 0.15
+    free = np.argwhere(~blocked)
+    goal = np.zeros((rows, cols, 8), bool)
+    gr, gc = free[rng.integers(len(free))]
+    goal[gr, gc, rng.integers(8)] = True
+    p = np.where(blocked, 0.0, rng.random((rows, cols)) * 0.3)
+    field = GoalField(NavGraph(blocked, 10.0 * p), goal)
+    layouts = (rng.random((16, rows, cols)) < p) & ~blocked
+    weights = None if seed % 2 else rng.random(16) + 0.01
+    risk = rng.random((rows, cols, 8)) * 0.6
+    model = LowLevelModel(field, layouts, 3, risk, min_risk=0.2)
+    r, c = free[rng.integers(len(free))]
+    s = field.state(int(r), int(c), int(rng.integers(8)))
+    return model, ParticleBelief(layouts, weights), s, int(rng.integers(0, 4)) * (seed % 3 == 0)
+
+
+@pytest.mark.parametrize("q_init", [True, False])
+def test_compiled_low_level_takes_the_python_searchs_action_with_the_same_draws(q_init):
+    low = InterPOMDPOptions().low
+    actions = set()
+    for seed in range(40):
+        model, belief, s, credit = _case(seed)
+        options = low if seed % 4 else PlannerOptions(num_sims=60, max_depth=9, discount=0.9,
+                                                      exploration=3.0, rollout_depth=4)
+        hooks = SearchHooks(q_init=model.q_init if q_init else None, rollout_policy=model.rollout,
+                            leaf_value=model.leaf_value)
+        py_rng, nb_rng = np.random.default_rng(seed), np.random.default_rng(seed)
+        expected = POMCP(model, options, hooks).plan(_LowRoot(s, _Obstacles(belief), credit), py_rng,
+                                                     context=options)
+        got = plan_low(model, belief, s, credit, options, q_init, nb_rng)
+        assert got == expected, seed
+        assert py_rng.random() == nb_rng.random(), seed  # the same number of draws
+        actions.add(got)
+    assert len(actions) >= 3  # the cases are not all alike
+
+
+def test_compiled_low_level_refuses_a_time_limit():
+    model, belief, s, _ = _case(1)
+    with pytest.raises(ValueError, match="time limit"):
+        plan_low(model, belief, s, 0, PlannerOptions(num_sims=None, time_limit_s=0.01), True,
+                 np.random.default_rng(0))
