@@ -182,12 +182,20 @@ class VantagePoints:
 
     def fan_share(self, loc: int, row: int, col: int, heading: int) -> float:
         """The share of what is left of ``loc`` a Sense from the pose would see."""
-        seen = self.seen_from(row, col, heading)
-        hit = self.sem.cell_location.reshape(-1)[seen] == loc
+        return self.fan_shares(loc, row, col, [heading])[0]
+
+    def fan_shares(self, loc: int, row: int, col: int, headings: list[int]) -> list[float]:
+        """:meth:`fan_share` of each of ``headings`` from the cell, their fans counted in one pass."""
+        seen = [self.seen_from(row, col, h) for h in headings]
+        cells = np.concatenate(seen)
+        hit = self.sem.cell_location.reshape(-1)[cells] == loc
         left = float(self.sem.unseen[loc])
         if left > 0:
-            hit &= ~self.sem.seen.reshape(-1)[seen]
-        return float(np.count_nonzero(hit)) / (left if left > 0 else self.sem.size[loc])
+            hit &= ~self.sem.seen.reshape(-1)[cells]
+        pose_of = np.repeat(np.arange(len(seen)), [len(c) for c in seen])
+        counts = np.bincount(pose_of[hit], minlength=len(seen))
+        whole = left if left > 0 else self.sem.size[loc]
+        return [float(n) / whole for n in counts.tolist()]
 
     def standing(self, loc: int) -> np.ndarray:
         """The viewpoints of ``loc`` free to stand on (no obstacle found there)."""
@@ -245,8 +253,10 @@ class VantagePoints:
         if looks is None:
             r, c = divmod(cell, self.occ.known.shape[1])
             h0 = facing((r, c), entry[1])
-            shares = [(h, self.fan_share(loc, r, c, h)) for h in (h0, (h0 + 1) % 8, (h0 - 1) % 8)]
-            looks = entry[2][cell] = [(h, share) for h, share in shares if share > 0]
+            headings = [h0, (h0 + 1) % 8, (h0 - 1) % 8]
+            shares = self.fan_shares(loc, r, c, headings)
+            looks = entry[2][cell] = [(h, share) for h, share in zip(headings, shares, strict=True)
+                                      if share > 0]
         return looks
 
     def best(self, loc: int, from_robot: np.ndarray) -> Vantage | None:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import functools
 from typing import NamedTuple
 
+import numba
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
@@ -39,12 +40,7 @@ class GoalField:
         move_cost = graph.move_costs()
         self.move_cost = move_cost
         self.can_move = np.isfinite(move_cost)  # the known map allows this move_ahead
-        options = np.stack([
-            move_cost + self.dist[self.ahead],
-            1.0 + self.dist[left],
-            1.0 + self.dist[right],
-        ])
-        self.policy = np.argmin(options, axis=0).astype(np.int8)  # MOVE_AHEAD, TURN_LEFT, TURN_RIGHT
+        self.policy = _greedy_policy(move_cost, self.dist, self.ahead, left, right)
         self.cols = cols
 
     def state(self, row: int, col: int, heading: int) -> int:
@@ -152,6 +148,21 @@ def _pose_neighbours(rows: int, cols: int) -> tuple[np.ndarray, np.ndarray, np.n
     for a in out:
         a.flags.writeable = False
     return out
+
+
+@numba.njit(cache=True)
+def _greedy_policy(move_cost, dist, ahead, left, right):
+    """Per pose state, the primitive of least cost-to-goal after it (MOVE_AHEAD, TURN_LEFT,
+    TURN_RIGHT; the first of equals)."""
+    policy = np.zeros(len(dist), np.int8)
+    for s in range(len(dist)):
+        best = move_cost[s] + dist[ahead[s]]
+        turn = 1.0 + dist[left[s]]
+        if turn < best:
+            best, policy[s] = turn, TURN_LEFT
+        if 1.0 + dist[right[s]] < best:
+            policy[s] = TURN_RIGHT
+    return policy
 
 
 def turned(s: int, action: int) -> int:
