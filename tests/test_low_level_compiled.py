@@ -1,4 +1,5 @@
-"""The compiled low-level search is the Python POMCP over LowLevelModel, decision for decision."""
+"""The compiled low level is the Python one: the POMCP over LowLevelModel decision for decision, the
+Dijkstra searches cost for cost."""
 
 from __future__ import annotations
 
@@ -67,3 +68,28 @@ def test_compiled_low_level_refuses_a_time_limit():
     with pytest.raises(ValueError, match="time limit"):
         plan_low(model, belief, s, 0, PlannerOptions(num_sims=None, time_limit_s=0.01), True,
                  np.random.default_rng(0))
+
+
+def test_compiled_dijkstra_gives_scipys_costs_bit_for_bit_on_random_grids():
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    from interpomdp.world.grid import HEADINGS
+
+    for seed in range(12):
+        rng = np.random.default_rng(seed)
+        rows, cols = rng.integers(3, 14, size=2)
+        blocked = rng.random((rows, cols)) < 0.25
+        graph = NavGraph(blocked, rng.random((rows, cols)) * 7.3)
+        goals = rng.choice(rows * cols * 8, size=int(rng.integers(1, 4)), replace=False)
+        expected = dijkstra(graph.pose_graph.T.tocsr(), indices=goals, min_only=True)
+        assert np.array_equal(graph.goal_distances(goals), expected), seed
+        cost = graph.move_costs()
+        legal = np.flatnonzero(np.isfinite(cost))
+        src, head = legal // 8, legal % 8
+        dst = (src // cols + HEADINGS[head, 0]) * cols + src % cols + HEADINGS[head, 1]
+        cells = csr_matrix((cost[legal], (src, dst)), shape=(rows * cols, rows * cols))
+        sources = rng.choice(rows * cols, size=3, replace=False)
+        assert np.array_equal(graph.cell_distances(sources), dijkstra(cells, indices=sources)), seed
+    with pytest.raises(ValueError, match="outside"):
+        NavGraph(np.zeros((3, 3), bool)).cell_distances(np.array([9]))

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import itertools
 
+import numba
 import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
@@ -31,9 +32,8 @@ class NavGraph:
         self.blocked = blocked.astype(bool)
         self.extra = np.zeros(self.shape) if extra is None else np.asarray(extra, float)
         self._pose_graph: csr_matrix | None = None
-        self._reverse: csr_matrix | None = None
-        self._cell_graph: csr_matrix | None = None
         self._move_list: list[tuple[np.ndarray, np.ndarray]] | None = None
+        self._move_cost: np.ndarray | None = None
 
     # -- moves ----------------------------------------------------------------------------------
 
@@ -81,31 +81,17 @@ class NavGraph:
                 (np.concatenate(w), (np.concatenate(src), np.concatenate(dst))), shape=(n * 8, n * 8))
         return self._pose_graph
 
-    @property
-    def reverse_pose_graph(self) -> csr_matrix:
-        """The pose graph with every edge reversed: costs-to-go by Dijkstra from the goals."""
-        if self._reverse is None:
-            self._reverse = self.pose_graph.T.tocsr()
-        return self._reverse
-
     def move_costs(self) -> np.ndarray:
-        """(rows*cols*8,) the cost of ``move_ahead`` from each pose state (inf where illegal)."""
-        extra = self.extra.reshape(-1)
-        cost = np.full(self.blocked.size * 8, np.inf)
-        for h, (src, dst) in enumerate(self._moves()):
-            cost[src * 8 + h] = 1.0 + extra[dst]
-        return cost
-
-    @property
-    def cell_graph(self) -> csr_matrix:
-        if self._cell_graph is None:
-            n = self.blocked.size
+        """(rows*cols*8,) the cost of ``move_ahead`` from each pose state (inf where illegal);
+        read-only, computed once."""
+        if self._move_cost is None:
             extra = self.extra.reshape(-1)
-            moves = self._moves()
-            src = np.concatenate([s for s, _ in moves])
-            dst = np.concatenate([d for _, d in moves])
-            self._cell_graph = csr_matrix((1.0 + extra[dst], (src, dst)), shape=(n, n))
-        return self._cell_graph
+            cost = np.full(self.blocked.size * 8, np.inf)
+            for h, (src, dst) in enumerate(self._moves()):
+                cost[src * 8 + h] = 1.0 + extra[dst]
+            cost.flags.writeable = False
+            self._move_cost = cost
+        return self._move_cost
 
     # -- queries --------------------------------------------------------------------------------
 
@@ -117,8 +103,22 @@ class NavGraph:
 
     def cell_distances(self, sources: np.ndarray) -> np.ndarray:
         """(n_sources, rows*cols) costs from each source cell (inf where unreachable)."""
-        flat = np.atleast_1d(np.asarray(sources)).reshape(-1)
-        return np.atleast_2d(dijkstra(self.cell_graph, indices=flat))
+        flat = np.atleast_1d(np.asarray(sources)).reshape(-1).astype(np.int64)
+        if flat.size and (flat.min() < 0 or flat.max() >= self.blocked.size):
+            raise ValueError(f"source cells {flat.tolist()} outside the {self.shape} grid")
+        costs = self.move_costs()
+        out = np.empty((len(flat), self.blocked.size))
+        for i, c in enumerate(flat.tolist()):
+            out[i] = _cell_dijkstra(costs, self.shape[1], c)
+        return out
+
+    def goal_distances(self, goal_states: np.ndarray) -> np.ndarray:
+        """(rows*cols*8,) the cost from every pose state to the nearest of ``goal_states`` (flat pose
+        states, ``cell * 8 + heading``; inf where none can be reached): Dijkstra on the reversed
+        pose graph, in compiled code."""
+        goals = np.asarray(goal_states, np.int64).reshape(-1)
+        return _reverse_pose_dijkstra(self.move_costs(), self.blocked.reshape(-1), self.shape[0],
+                                      self.shape[1], goals)
 
     def plan(self, pose: Pose, goal: np.ndarray) -> list[int] | None:
         """Cheapest primitive sequence from ``pose`` to any cell of ``goal``.
@@ -147,3 +147,111 @@ def primitive_between(a: int, b: int) -> int:
     if a // 8 != b // 8:
         return MOVE_AHEAD
     return TURN_LEFT if (b % 8) == (a % 8 + 1) % 8 else TURN_RIGHT
+
+
+# Dijkstra on the implicit graphs, with a binary heap of (cost, node) entries (stale ones skipped).
+# Every edge costs at least 1, so the costs are the same floating-point sums, path by path, as
+# scipy's Dijkstra on the sparse graphs above gives.
+
+@numba.njit(cache=True)
+def _push(heap_d, heap_n, size, d, node):
+    i = size
+    heap_d[i], heap_n[i] = d, node
+    while i > 0:
+        parent = (i - 1) // 2
+        if heap_d[parent] <= heap_d[i]:
+            break
+        heap_d[i], heap_d[parent] = heap_d[parent], heap_d[i]
+        heap_n[i], heap_n[parent] = heap_n[parent], heap_n[i]
+        i = parent
+    return size + 1
+
+
+@numba.njit(cache=True)
+def _pop(heap_d, heap_n, size):
+    d, node = heap_d[0], heap_n[0]
+    size -= 1
+    heap_d[0], heap_n[0] = heap_d[size], heap_n[size]
+    i = 0
+    while True:
+        child = 2 * i + 1
+        if child >= size:
+            break
+        if child + 1 < size and heap_d[child + 1] < heap_d[child]:
+            child += 1
+        if heap_d[i] <= heap_d[child]:
+            break
+        heap_d[i], heap_d[child] = heap_d[child], heap_d[i]
+        heap_n[i], heap_n[child] = heap_n[child], heap_n[i]
+        i = child
+    return d, node, size
+
+
+_DR = HEADINGS[:, 0].copy()
+_DC = HEADINGS[:, 1].copy()
+
+
+@numba.njit(cache=True)
+def _cell_dijkstra(move_cost, cols, source):
+    """Costs from ``source`` over the cell graph: the legal move_ahead steps, each at its cost."""
+    n = len(move_cost) // 8
+    dist = np.full(n, np.inf)
+    done = np.zeros(n, np.bool_)
+    heap_d = np.empty(len(move_cost) + 1)
+    heap_n = np.empty(len(move_cost) + 1, np.int64)
+    dist[source] = 0.0
+    size = _push(heap_d, heap_n, 0, 0.0, source)
+    while size:
+        d, u, size = _pop(heap_d, heap_n, size)
+        if done[u]:
+            continue
+        done[u] = True
+        r, c = u // cols, u % cols
+        for h in range(8):
+            w = move_cost[u * 8 + h]
+            if not np.isfinite(w):
+                continue
+            v = (r + _DR[h]) * cols + c + _DC[h]
+            nd = d + w
+            if nd < dist[v]:
+                dist[v] = nd
+                size = _push(heap_d, heap_n, size, nd, v)
+    return dist
+
+
+@numba.njit(cache=True)
+def _reverse_pose_dijkstra(move_cost, blocked, rows, cols, goals):
+    """Costs to the nearest goal pose state over the pose graph: turns (1, on a free cell) and the
+    legal move_ahead steps, each at its cost."""
+    n = len(move_cost)
+    dist = np.full(n, np.inf)
+    done = np.zeros(n, np.bool_)
+    heap_d = np.empty(3 * n + len(goals) + 1)
+    heap_n = np.empty(3 * n + len(goals) + 1, np.int64)
+    size = 0
+    for g in goals:
+        if dist[g] > 0.0:
+            dist[g] = 0.0
+            size = _push(heap_d, heap_n, size, 0.0, g)
+    while size:
+        d, t, size = _pop(heap_d, heap_n, size)
+        if done[t]:
+            continue
+        done[t] = True
+        cell, h = t // 8, t % 8
+        if not blocked[cell]:  # the turns that end in t
+            for p in (cell * 8 + (h + 1) % 8, cell * 8 + (h + 7) % 8):
+                nd = d + 1.0
+                if nd < dist[p]:
+                    dist[p] = nd
+                    size = _push(heap_d, heap_n, size, nd, p)
+        r, c = cell // cols - _DR[h], cell % cols - _DC[h]  # the move_ahead that ends in t
+        if 0 <= r < rows and 0 <= c < cols:
+            p = (r * cols + c) * 8 + h
+            w = move_cost[p]
+            if np.isfinite(w):
+                nd = d + w
+                if nd < dist[p]:
+                    dist[p] = nd
+                    size = _push(heap_d, heap_n, size, nd, p)
+    return dist

@@ -8,7 +8,6 @@ from typing import NamedTuple
 
 import numba
 import numpy as np
-from scipy.sparse.csgraph import dijkstra
 
 from interpomdp.maps.navigation import NavGraph
 from interpomdp.robot import MOVE_AHEAD, REWARD_ACTION, REWARD_COLLISION, TURN_LEFT, TURN_RIGHT
@@ -32,8 +31,7 @@ class GoalField:
 
     def __init__(self, graph: NavGraph, goal: np.ndarray):
         self.shape = graph.shape
-        states = np.flatnonzero(goal.reshape(-1))
-        self.dist = dijkstra(graph.reverse_pose_graph, indices=states, min_only=True)
+        self.dist = graph.goal_distances(np.flatnonzero(goal.reshape(-1)))
         self.goal = goal.reshape(-1)
         rows, cols = self.shape
         self.ahead, left, right = _pose_neighbours(rows, cols)
