@@ -63,20 +63,24 @@ def _fan_cells(codes, offsets, within, row, col):
 
 
 @numba.njit(cache=True, nogil=True)
-def _sees_last_each(codes, on_ray, viewers, ok):
-    """(targets, viewers): whether the last sample of each ray ``on_ray[t, v]`` ((2, samples):
-    rows, cols, ordered outwards) is seen under :func:`visible_along`'s rule, the viewer's own
-    cell never occluding; False where not ``ok``."""
-    n_t, n_v, _, n = on_ray.shape
+def _sees_last_each(codes, viewers, targets, ok, s):
+    """(targets, viewers): whether the last sample of the ray from each viewer to each target (its
+    samples ``floor(0.5 + v + (t - v) * s)``, ordered outwards) is seen under
+    :func:`visible_along`'s rule, the viewer's own cell never occluding; False where not ``ok``."""
+    n_t, n_v = ok.shape
+    n = len(s)
     out = np.zeros((n_t, n_v), np.bool_)
     for i in range(n_t):
+        tr, tc = targets[i, 0], targets[i, 1]
         for k in range(n_v):
             if not ok[i, k]:
                 continue
+            vr, vc = float(viewers[k, 0]), float(viewers[k, 1])
             item = -1
             seen = True
             for j in range(n):
-                r, c = on_ray[i, k, 0, j], on_ray[i, k, 1, j]
+                r = int(np.floor(0.5 + vr + (tr - vr) * s[j]))
+                c = int(np.floor(0.5 + vc + (tc - vc) * s[j]))
                 code = FREE if (r == viewers[k, 0] and c == viewers[k, 1]) else codes[r, c]
                 if item >= 0:
                     if code != item:
@@ -143,8 +147,4 @@ def sees_each(codes: np.ndarray, viewers: np.ndarray, targets: np.ndarray,
     ok = np.hypot(viewers[None, :, 0] - targets[:, None, 0],
                   viewers[None, :, 1] - targets[:, None, 1]) <= depth
     n = int(np.ceil(depth / STEP)) + 1
-    s = np.linspace(0, 1, n + 1)[1:]
-    v = viewers.astype(float)[None, :, :, None]  # (1, viewers, 2, 1)
-    t = targets[:, None, :, None]  # (targets, 1, 2, 1)
-    on_ray = np.floor(0.5 + v + (t - v) * s).astype(np.int64)  # (targets, viewers, 2, samples)
-    return _sees_last_each(codes, on_ray, viewers, ok)
+    return _sees_last_each(codes, viewers, targets, ok, np.linspace(0, 1, n + 1)[1:])
