@@ -93,3 +93,15 @@ def test_compiled_dijkstra_gives_scipys_costs_bit_for_bit_on_random_grids():
         assert np.array_equal(graph.cell_distances(sources), dijkstra(cells, indices=sources)), seed
     with pytest.raises(ValueError, match="outside"):
         NavGraph(np.zeros((3, 3), bool)).cell_distances(np.array([9]))
+
+
+def test_blob_growth_by_shifts_is_scipys_2x2_dilation():
+    from scipy import ndimage
+
+    from interpomdp.agents.inter_pomdp.beliefs import grown_2x2
+
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        seeds = rng.random((int(rng.integers(1, 4)), *rng.integers(1, 10, size=2))) < rng.random()
+        want = ndimage.binary_dilation(seeds, np.ones((1, 2, 2), bool))
+        assert np.array_equal(grown_2x2(seeds), want)

@@ -56,6 +56,15 @@ class TargetBeliefs:
 PRIOR_PARTICLES = 16.0
 
 
+def grown_2x2(seeds: np.ndarray) -> np.ndarray:
+    """Each seed of ``seeds`` (..., rows, cols) grown to the 2 x 2 cells up and left of it (within
+    the grid): ``ndimage.binary_dilation(seeds, np.ones((1, 2, 2)))``, by shifts."""
+    out = seeds.copy()
+    out[..., :-1, :] |= seeds[..., 1:, :]
+    out[..., :, :-1] |= out[..., :, 1:].copy()
+    return out
+
+
 class ObstacleBelief:
     """Particles over the floor obstacles in cells not yet seen, from a clutter prior.
 
@@ -84,7 +93,7 @@ class ObstacleBelief:
         # blob seeds; half of them grow to 2 x 2 cells, so a seed covers 2.5 cells on average
         seeds = (self.rng.random((m, *unknown.shape)) < self.density / 2.5) & unknown
         grow = seeds & (self.rng.random(seeds.shape) < 0.5)
-        blobs = seeds | ndimage.binary_dilation(grow, np.ones((1, 2, 2), bool))
+        blobs = seeds | grown_2x2(grow)
         return (blobs & unknown) | occ.obstacle
 
     def update(self) -> None:

@@ -38,6 +38,7 @@ class Mission:
     view_pose: dict[int, Vantage] = field(default_factory=dict)
     graph: NavGraph | None = None
     graph_key: tuple = ()
+    p_unknown: np.ndarray | None = None  # P(obstacle) of each unknown cell the graph was made with
     risk: np.ndarray | None = None  # expected obstacles ahead of each pose
     risk_key: tuple | None = None
     moves: int = 0  # motion primitives a Navigate has executed so far
@@ -98,16 +99,16 @@ class Mission:
         """The pose graph of the known map, each unknown cell weighted by its expected collisions."""
         key = (self.occ.version, self.obstacles.version)
         if self.graph is None or key != self.graph_key:
-            extra = COLLISION * np.where(self.occ.unknown, self.obstacles.probability(), 0.0)
-            self.graph = NavGraph(self.occ.blocked, extra)
+            self.p_unknown = np.where(self.occ.unknown, self.obstacles.probability(), 0.0)
+            self.graph = NavGraph(self.occ.blocked, COLLISION * self.p_unknown)
             self.graph_key = key
         return self.graph
 
     def risk_ahead(self) -> np.ndarray:
         """(rows, cols, 8): expected obstacles on the camera's depth straight ahead of each pose."""
         if self.risk_key != self.graph_key:
-            p = np.where(self.occ.unknown, self.obstacles.probability(), 0.0)
-            self.risk = risk_ahead(p, self.occ.blocked, int(self.robot.known.depth_cells))
+            self.nav_graph()
+            self.risk = risk_ahead(self.p_unknown, self.occ.blocked, int(self.robot.known.depth_cells))
             self.risk_key = self.graph_key
         return self.risk
 
