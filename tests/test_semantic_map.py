@@ -127,3 +127,26 @@ def test_missions_in_one_house_share_only_what_the_known_map_decides(grid):
     # another tiling is another set of locations: nothing shared
     third = VantagePoints(SemanticMap(known, floor_tile=None), OccupancyMap(known))
     assert third._house is not first._house
+
+
+def test_a_partly_seen_locations_viewpoints_from_the_shared_cells_seen_from_are_viewpoints(grid):
+    from interpomdp.maps.occupancy import OccupancyMap
+    from interpomdp.maps.vantage import MAX_VIEW_TARGETS, VantagePoints
+    from interpomdp.maps.viewpoints import viewpoints
+
+    known = robot_for(Simulator(episode_for(grid, 0), SimConfig(), np.random.default_rng(0))).known
+    sem, occ = SemanticMap(known, floor_tile=6), OccupancyMap(known)
+    rng = np.random.default_rng(0)
+    occ.obstacle[tuple(np.argwhere(~occ.static_blocked)[0])] = True  # one obstacle, far from most
+    occ.version += 1
+    sem.observe(np.flatnonzero(rng.random(known.shape) < 0.3))
+    vantage = VantagePoints(sem, occ)
+    partly = [loc.index for loc in sem.locations if 0 < sem.unseen[loc.index] < sem.size[loc.index]]
+    assert len(partly) > 5
+    for loc in partly:
+        cells = sem.unseen_cells(loc)
+        mask, coverage = viewpoints(occ.visibility_codes(), cells, ~occ.static_blocked,
+                                    known.depth_cells, max_targets=MAX_VIEW_TARGETS)
+        got_mask, got_share = vantage.views(loc)
+        assert np.array_equal(got_mask, mask)
+        assert np.array_equal(got_share, coverage / min(len(cells), MAX_VIEW_TARGETS))

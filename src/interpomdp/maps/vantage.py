@@ -34,7 +34,7 @@ import numpy as np
 
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.maps.semantic import SemanticMap
-from interpomdp.maps.viewpoints import facing, viewpoints
+from interpomdp.maps.viewpoints import facing, seers, view_targets, viewpoints
 from interpomdp.world.visibility import FanSensor
 
 MAX_VIEW_TARGETS = 24  # cells of a location sampled to find its viewpoints
@@ -54,8 +54,9 @@ class Vantage(NamedTuple):
 class HouseViews:
     """The views a house's known map alone decides, shared by the missions in it: per location,
     its viewpoints (mask, share) while none of it has been seen and no obstacle is known near it;
-    per pose, the flat cells its fan sees while no obstacle is known within the camera's depth.
-    Arrays are read-only."""
+    per pose, the flat cells its fan sees while no obstacle is known within the camera's depth;
+    per cell, the cells it is seen from (within the camera's depth) while no obstacle is known
+    within the camera's depth of it. Arrays are read-only."""
 
     MAX_HOUSES = 4  # known maps kept per process
 
@@ -64,6 +65,7 @@ class HouseViews:
     def __init__(self) -> None:
         self.views: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.fans: dict[tuple[int, int, int], np.ndarray] = {}
+        self.seers: dict[int, np.ndarray] = {}  # flat cell -> flat cells that see it
 
     @classmethod
     def of(cls, sem: SemanticMap, occ: OccupancyMap, fan: FanSensor) -> HouseViews:
@@ -147,15 +149,36 @@ class VantagePoints:
             shared = self._house.views.get(loc) if static else None
             if shared is None:
                 cells = self.sem.unseen_cells(loc)
-                mask, coverage = viewpoints(self.occ.visibility_codes(), cells,
-                                            ~self.occ.static_blocked, self.occ.known.depth_cells,
-                                            max_targets=MAX_VIEW_TARGETS)
+                if key[1] == 0:  # no obstacle near: each cell is seen from where the known map says
+                    coverage = self._static_coverage(view_targets(cells, MAX_VIEW_TARGETS))
+                    mask = coverage > 0
+                else:
+                    mask, coverage = viewpoints(self.occ.visibility_codes(), cells,
+                                                ~self.occ.static_blocked, self.occ.known.depth_cells,
+                                                max_targets=MAX_VIEW_TARGETS)
                 shared = (mask, coverage / min(len(cells), MAX_VIEW_TARGETS))
                 if static:
                     _read_only(*shared)
                     self._house.views[loc] = shared
             cached = self._cache[loc] = (key, *shared)
         return cached[1], cached[2]
+
+    def _static_coverage(self, targets: np.ndarray) -> np.ndarray:
+        """:func:`viewpoints`' coverage of ``targets`` where no obstacle is known within the camera's
+        depth of them, from each target cell's viewers on the known map (shared per house)."""
+        shape = self.occ.known.shape
+        flat = (targets[:, 0] * shape[1] + targets[:, 1]).tolist()
+        missing = [i for i, t in enumerate(flat) if t not in self._house.seers]
+        if missing:
+            found = seers(self.occ.visibility_codes(), targets[missing], ~self.occ.static_blocked,
+                          self.occ.known.depth_cells)
+            for i, cells in zip(missing, found, strict=True):
+                _read_only(cells)
+                self._house.seers[flat[i]] = cells
+        every = [self._house.seers[t] for t in flat]
+        size = shape[0] * shape[1]
+        counts = np.bincount(np.concatenate(every), minlength=size) if every else np.zeros(size, int)
+        return counts.reshape(shape)
 
     def seen_from(self, row: int, col: int, heading: int) -> np.ndarray:
         """Flat cells (sorted) a Sense from the pose would see on the agent's map, the obstacles

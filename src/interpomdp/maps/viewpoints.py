@@ -17,9 +17,7 @@ def viewpoints(codes: np.ndarray, targets: np.ndarray, stand: np.ndarray, depth:
     Returns ``(mask, coverage)``: the viewpoint mask and, per cell, how many of the (at most
     ``max_targets``, evenly subsampled) target cells it sees.
     """
-    targets = np.asarray(targets).reshape(-1, 2)
-    if len(targets) > max_targets:
-        targets = targets[np.linspace(0, len(targets) - 1, max_targets).astype(int)]
+    targets = view_targets(targets, max_targets)
     coverage = np.zeros(stand.shape, np.int32)
     if len(targets) == 0:
         return coverage > 0, coverage
@@ -32,6 +30,30 @@ def viewpoints(codes: np.ndarray, targets: np.ndarray, stand: np.ndarray, depth:
         return coverage > 0, coverage
     coverage[viewers[:, 0], viewers[:, 1]] = sees_each(codes, viewers, targets, depth).sum(0)
     return coverage > 0, coverage
+
+
+def view_targets(targets: np.ndarray, max_targets: int) -> np.ndarray:
+    """The (at most ``max_targets``, evenly subsampled) target cells :func:`viewpoints` counts."""
+    targets = np.asarray(targets).reshape(-1, 2)
+    if len(targets) > max_targets:
+        targets = targets[np.linspace(0, len(targets) - 1, max_targets).astype(int)]
+    return targets
+
+
+def seers(codes: np.ndarray, targets: np.ndarray, stand: np.ndarray, depth: float) -> list[np.ndarray]:
+    """Per target cell (an (n, 2) array), the flat cells of ``stand`` that see it within ``depth``
+    cells: what :func:`viewpoints` counts, target by target."""
+    targets = np.asarray(targets).reshape(-1, 2)
+    if len(targets) == 0:
+        return []
+    margin = int(np.ceil(depth))
+    lo = np.maximum(targets.min(0) - margin, 0)
+    hi = np.minimum(targets.max(0) + margin + 1, stand.shape)
+    viewers = np.argwhere(stand[lo[0]:hi[0], lo[1]:hi[1]]) + lo
+    flat = viewers[:, 0] * stand.shape[1] + viewers[:, 1]
+    if len(viewers) == 0:
+        return [flat] * len(targets)
+    return [flat[row] for row in sees_each(codes, viewers, targets, depth)]
 
 
 def facing(cell: tuple[int, int], targets: np.ndarray) -> int:
