@@ -90,7 +90,10 @@ def test_compiled_dijkstra_gives_scipys_costs_bit_for_bit_on_random_grids():
         dst = (src // cols + HEADINGS[head, 0]) * cols + src % cols + HEADINGS[head, 1]
         cells = csr_matrix((cost[legal], (src, dst)), shape=(rows * cols, rows * cols))
         sources = rng.choice(rows * cols, size=3, replace=False)
-        assert np.array_equal(graph.cell_distances(sources), dijkstra(cells, indices=sources)), seed
+        full = dijkstra(cells, indices=sources)
+        assert np.array_equal(graph.cell_distances(sources), full), seed
+        some = rng.choice(rows * cols, size=4)
+        assert np.array_equal(graph.cell_distances(sources, some), full[:, some]), seed
     with pytest.raises(ValueError, match="outside"):
         NavGraph(np.zeros((3, 3), bool)).cell_distances(np.array([9]))
 
@@ -105,3 +108,17 @@ def test_blob_growth_by_shifts_is_scipys_2x2_dilation():
         seeds = rng.random((int(rng.integers(1, 4)), *rng.integers(1, 10, size=2))) < rng.random()
         want = ndimage.binary_dilation(seeds, np.ones((1, 2, 2), bool))
         assert np.array_equal(grown_2x2(seeds), want)
+
+
+def test_risk_ahead_sums_the_obstacle_chances_up_to_the_first_known_wall():
+    from interpomdp.agents.inter_pomdp.low_level import risk_ahead
+
+    p = np.array([[0.0, 0.1, 0.2, 0.0, 0.4, 0.5]])
+    blocked = np.array([[False, False, False, True, False, False]])
+    east, west = 0, 4
+    risk = risk_ahead(p, blocked, 4)
+    assert risk[0, 0, east] == 0.1 + 0.2  # the wall at column 3 hides what lies behind it
+    assert risk[0, 5, west] == 0.4  # the wall stops the look west too
+    p[0, 3] = 0.7  # an obstacle found there (blocked, yet only probably): the look goes on
+    assert np.isclose(risk_ahead(p, blocked, 4)[0, 0, east], 0.1 + 0.2 + 0.7 + 0.4)
+    assert risk[0, 0, 2] == 0.0  # south: the grid's edge

@@ -101,16 +101,25 @@ class NavGraph:
         d = dijkstra(self.pose_graph, indices=start)
         return d.reshape(*self.shape, 8)
 
-    def cell_distances(self, sources: np.ndarray) -> np.ndarray:
-        """(n_sources, rows*cols) costs from each source cell (inf where unreachable)."""
-        flat = np.atleast_1d(np.asarray(sources)).reshape(-1).astype(np.int64)
-        if flat.size and (flat.min() < 0 or flat.max() >= self.blocked.size):
-            raise ValueError(f"source cells {flat.tolist()} outside the {self.shape} grid")
+    def cell_distances(self, sources: np.ndarray, targets: np.ndarray | None = None) -> np.ndarray:
+        """(n_sources, rows*cols) costs from each source cell (inf where unreachable); with
+        ``targets`` (flat cells), (n_sources, n_targets): the costs to those cells only, each
+        search stopping once it has reached them all."""
+        flat = self._cells(sources)
+        want = np.zeros(self.blocked.size, np.bool_)
+        if targets is not None:
+            want[self._cells(targets)] = True
         costs = self.move_costs()
         out = np.empty((len(flat), self.blocked.size))
         for i, c in enumerate(flat.tolist()):
-            out[i] = _cell_dijkstra(costs, self.shape[1], c)
-        return out
+            out[i] = _cell_dijkstra(costs, self.shape[1], c, want)
+        return out if targets is None else out[:, self._cells(targets)]
+
+    def _cells(self, cells) -> np.ndarray:
+        flat = np.atleast_1d(np.asarray(cells)).reshape(-1).astype(np.int64)
+        if flat.size and (flat.min() < 0 or flat.max() >= self.blocked.size):
+            raise ValueError(f"cells {flat.tolist()} outside the {self.shape} grid")
+        return flat
 
     def goal_distances(self, goal_states: np.ndarray) -> np.ndarray:
         """(rows*cols*8,) the cost from every pose state to the nearest of ``goal_states`` (flat pose
@@ -192,13 +201,15 @@ _DC = HEADINGS[:, 1].copy()
 
 
 @numba.njit(cache=True)
-def _cell_dijkstra(move_cost, cols, source):
-    """Costs from ``source`` over the cell graph: the legal move_ahead steps, each at its cost."""
+def _cell_dijkstra(move_cost, cols, source, want):
+    """Costs from ``source`` over the cell graph: the legal move_ahead steps, each at its cost;
+    once every cell of ``want`` (if any) is reached, the rest is left unsearched."""
     n = len(move_cost) // 8
     dist = np.full(n, np.inf)
     done = np.zeros(n, np.bool_)
     heap_d = np.empty(len(move_cost) + 1)
     heap_n = np.empty(len(move_cost) + 1, np.int64)
+    wanted = np.count_nonzero(want)
     dist[source] = 0.0
     size = _push(heap_d, heap_n, 0, 0.0, source)
     while size:
@@ -206,6 +217,10 @@ def _cell_dijkstra(move_cost, cols, source):
         if done[u]:
             continue
         done[u] = True
+        if want[u]:
+            wanted -= 1
+            if wanted == 0:
+                break
         r, c = u // cols, u % cols
         for h in range(8):
             w = move_cost[u * 8 + h]

@@ -84,11 +84,11 @@ def high_level_costs(graph: NavGraph, here: int, from_robot: np.ndarray, candida
     """
     k = len(candidates)
     nodes = np.array([*vantage, here])
-    dist = graph.cell_distances(nodes[:k])
+    dist = graph.cell_distances(nodes[:k], nodes)  # (k, k + 1)
     cost = np.zeros((k + 1, k + 1))
-    cost[:k, :k] = dist[:, nodes[:k]]
+    cost[:k, :k] = dist[:, :k]
     cost[k, :k] = from_robot[nodes[:k]]
-    cost[:k, k] = dist[:, here]
+    cost[:k, k] = dist[:, k]
     cost = np.where(np.isfinite(cost), cost + 2.0, 1e3)  # + a turn or two to face it
     near = view_masks[:, nodes].T  # (node, candidate): a Search from the node looks over it
     if searched_here:

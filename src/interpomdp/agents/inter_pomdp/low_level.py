@@ -170,17 +170,27 @@ def turned(s: int, action: int) -> int:
 
 
 def risk_ahead(p_obstacle: np.ndarray, blocked: np.ndarray, depth: int) -> np.ndarray:
-    """(rows, cols, 8): expected obstacles on the ``depth`` cells straight ahead of each pose."""
-    rows, cols = p_obstacle.shape
-    pad = depth + 1
-    p = np.pad(p_obstacle, pad)
-    wall = np.pad(blocked, pad, constant_values=True)
+    """(rows, cols, 8): expected obstacles on the ``depth`` cells straight ahead of each pose, up to
+    the first cell known to be blocked (walls, furniture, the grid's edge)."""
+    return _risk_ahead(np.asarray(p_obstacle, float), np.asarray(blocked, bool), int(depth),
+                       HEADINGS[:, 0].copy(), HEADINGS[:, 1].copy())
+
+
+@numba.njit(cache=True)
+def _risk_ahead(p, blocked, depth, dr, dc):
+    rows, cols = p.shape
     out = np.zeros((rows, cols, 8))
-    for h, (dr, dc) in enumerate(HEADINGS):
-        open_ = np.ones((rows, cols), bool)
-        for t in range(1, depth + 1):
-            r0, c0 = pad + t * dr, pad + t * dc
-            window = (slice(r0, r0 + rows), slice(c0, c0 + cols))
-            open_ &= ~wall[window] | (p[window] > 0)
-            out[:, :, h] += np.where(open_, p[window], 0.0)
+    for r in range(rows):
+        for c in range(cols):
+            for h in range(8):
+                total = 0.0
+                for t in range(1, depth + 1):
+                    rr, cc = r + t * dr[h], c + t * dc[h]
+                    if not (0 <= rr < rows and 0 <= cc < cols):
+                        break  # the edge is a wall
+                    p_cell = p[rr, cc]
+                    if blocked[rr, cc] and not p_cell > 0:
+                        break
+                    total += p_cell
+                out[r, c, h] = total
     return out
