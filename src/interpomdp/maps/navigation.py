@@ -35,6 +35,12 @@ class NavGraph:
         self._move_list: list[tuple[np.ndarray, np.ndarray]] | None = None
         self._move_cost: np.ndarray | None = None
 
+    def with_extra(self, extra: np.ndarray) -> NavGraph:
+        """The graph of the same blocked cells under other entry costs (sharing the legal moves)."""
+        graph = NavGraph(self.blocked, extra)
+        graph._move_list = self._move_list
+        return graph
+
     # -- moves ----------------------------------------------------------------------------------
 
     def _moves(self):

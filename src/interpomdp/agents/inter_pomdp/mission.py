@@ -100,7 +100,10 @@ class Mission:
         key = (self.occ.version, self.obstacles.version)
         if self.graph is None or key != self.graph_key:
             self.p_unknown = np.where(self.occ.unknown, self.obstacles.probability(), 0.0)
-            self.graph = NavGraph(self.occ.blocked, COLLISION * self.p_unknown)
+            if self.graph is not None and key[0] == self.graph_key[0]:  # the same blocked cells
+                self.graph = self.graph.with_extra(COLLISION * self.p_unknown)
+            else:
+                self.graph = NavGraph(self.occ.blocked, COLLISION * self.p_unknown)
             self.graph_key = key
         return self.graph
 
