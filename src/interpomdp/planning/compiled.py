@@ -135,19 +135,7 @@ def _search(tree, sizes, model, hooks, root_states, root_cum, n_sims, max_depth,
         depth = 0
         tail = 0.0
         while True:
-            first = v_first[v]
-            log_n = math.log(v_visits[v] + 1.0)
-            q = first
-            best = -np.inf
-            for qi in range(first, first + v_nact[v]):
-                n = q_visits[qi]
-                if n == 0.0:
-                    q = qi
-                    break
-                score = q_value[qi] + c * math.sqrt(log_n / n)
-                if score > best:
-                    best = score
-                    q = qi
+            q = ucb_choice(v_first[v], v_nact[v], v_visits[v], q_visits, q_value, c)
             a = q_action[q]
             k = _sample_row(next_cum[state, a], rng.random())
             path_q[depth] = q
@@ -168,16 +156,40 @@ def _search(tree, sizes, model, hooks, root_states, root_cum, n_sims, max_depth,
                 break
             v = child
         deepest = max(deepest, depth)
-        ret = tail
-        for i in range(depth - 1, -1, -1):
-            ret = path_r[i] + gamma * ret
-            q = path_q[i]
-            n = q_visits[q] + 1.0
-            q_visits[q] = n
-            q_value[q] += (ret - q_value[q]) / n
-            v_visits[path_v[i]] += 1.0
+        back_up(path_q, path_v, path_r, depth, tail, gamma, q_visits, q_value, v_visits)
         sims += 1
     return sims, deepest
+
+
+@numba.njit(cache=True, nogil=True)
+def ucb_choice(first, n_actions, visits, q_visits, q_value, c):
+    """The action node of history node (``first``, ``n_actions``, N(h) = ``visits``) that UCB
+    picks: the first one never tried, else the first of the highest Q + c sqrt(log(N + 1) / N(a))."""
+    log_n = math.log(visits + 1.0)
+    q = first
+    best = -np.inf
+    for qi in range(first, first + n_actions):
+        n = q_visits[qi]
+        if n == 0.0:
+            return qi
+        score = q_value[qi] + c * math.sqrt(log_n / n)
+        if score > best:
+            best = score
+            q = qi
+    return q
+
+
+@numba.njit(cache=True, nogil=True)
+def back_up(path_q, path_v, rewards, depth, tail, gamma, q_visits, q_value, v_visits):
+    """The running-mean backup of one simulation's discounted return along its path."""
+    ret = tail
+    for i in range(depth - 1, -1, -1):
+        ret = rewards[i] + gamma * ret
+        q = path_q[i]
+        n = q_visits[q] + 1.0
+        q_visits[q] = n
+        q_value[q] += (ret - q_value[q]) / n
+        v_visits[path_v[i]] += 1.0
 
 
 @numba.njit(cache=True, nogil=True)

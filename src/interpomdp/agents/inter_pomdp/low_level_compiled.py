@@ -10,13 +10,12 @@ fresh tree for every primitive and keeps nothing of it.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
 from interpomdp.agents.inter_pomdp.low_level import COLLISION, SENSE, GoalField, LowLevelModel
 from interpomdp.belief.particle import ParticleBelief
+from interpomdp.planning.compiled import back_up, ucb_choice
 from interpomdp.planning.options import PlannerOptions
 from interpomdp.robot import MOVE_AHEAD, REWARD_ACTION, REWARD_COLLISION, TURN_LEFT, TURN_RIGHT
 
@@ -130,19 +129,7 @@ def _search(ahead, goal, policy, can_move, move_cost, dist, layouts, risk, worth
                                     n_bumped, depth, min(max_depth, depth + rollout_steps), gamma,
                                     depth_cells, goal_reward, sense_cost)
                     break
-            # UCB descent
-            first, n_a = v_first[v], v_nact[v]
-            log_n = math.log(v_visits[v] + 1.0)
-            q = first
-            best = -np.inf
-            for qi in range(first, first + n_a):
-                n = q_visits[qi]
-                if n == 0.0:
-                    q = qi
-                    break
-                score = q_value[qi] + c * math.sqrt(log_n / n)
-                if score > best:
-                    best, q = score, qi
+            q = ucb_choice(v_first[v], v_nact[v], v_visits[v], q_visits, q_value, c)
             a = q_action[q]
             s, credit, n_bumped, obs, reward, done = _step(ahead, goal, layouts, s, k, credit, bumped,
                                                           n_bumped, a, depth_cells, goal_reward,
@@ -163,14 +150,7 @@ def _search(ahead, goal, policy, can_move, move_cost, dist, layouts, risk, worth
                 continue
             v = child
 
-        ret = tail
-        for i in range(depth - 1, -1, -1):
-            ret = rewards[i] + gamma * ret
-            q = path_q[i]
-            n = q_visits[q] + 1.0
-            q_visits[q] = n
-            q_value[q] += (ret - q_value[q]) / n
-            v_visits[path_v[i]] += 1.0
+        back_up(path_q, path_v, rewards, depth, tail, gamma, q_visits, q_value, v_visits)
 
     # the root action of highest Q among those visited (pseudo-counts count), first on ties
     first, n_a = v_first[root], v_nact[root]
