@@ -34,7 +34,7 @@ import numpy as np
 
 from interpomdp.maps.occupancy import OccupancyMap
 from interpomdp.maps.semantic import SemanticMap
-from interpomdp.maps.viewpoints import facing, viewpoints
+from interpomdp.maps.viewpoints import facing, seers, view_targets, viewpoints
 from interpomdp.world.visibility import FanSensor
 
 MAX_VIEW_TARGETS = 24  # cells of a location sampled to find its viewpoints
@@ -54,8 +54,9 @@ class Vantage(NamedTuple):
 class HouseViews:
     """The views a house's known map alone decides, shared by the missions in it: per location,
     its viewpoints (mask, share) while none of it has been seen and no obstacle is known near it;
-    per pose, the flat cells its fan sees while no obstacle is known within the camera's depth.
-    Arrays are read-only."""
+    per pose, the flat cells its fan sees while no obstacle is known within the camera's depth;
+    per cell, the cells it is seen from (within the camera's depth) while no obstacle is known
+    within the camera's depth of it. Arrays are read-only."""
 
     MAX_HOUSES = 4  # known maps kept per process
 
@@ -64,6 +65,7 @@ class HouseViews:
     def __init__(self) -> None:
         self.views: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.fans: dict[tuple[int, int, int], np.ndarray] = {}
+        self.seers: dict[int, np.ndarray] = {}  # flat cell -> flat cells that see it
 
     @classmethod
     def of(cls, sem: SemanticMap, occ: OccupancyMap, fan: FanSensor) -> HouseViews:
@@ -118,6 +120,8 @@ class VantagePoints:
         # location -> (key, what is left of it, viewpoint -> [(heading, fan share)] near facing it)
         self._looks: dict[int, tuple[tuple[float, int], np.ndarray,
                                      dict[int, list[tuple[int, float]]]]] = {}
+        # location -> (viewpoint mask, map version, flat cells free to stand on, their shares)
+        self._standing: dict[int, tuple[np.ndarray, int, np.ndarray, np.ndarray]] = {}
         self._house = HouseViews.of(sem, occ, self.fan)
 
     def near_obstacles(self, loc: int) -> int:
@@ -145,15 +149,36 @@ class VantagePoints:
             shared = self._house.views.get(loc) if static else None
             if shared is None:
                 cells = self.sem.unseen_cells(loc)
-                mask, coverage = viewpoints(self.occ.visibility_codes(), cells,
-                                            ~self.occ.static_blocked, self.occ.known.depth_cells,
-                                            max_targets=MAX_VIEW_TARGETS)
+                if key[1] == 0:  # no obstacle near: each cell is seen from where the known map says
+                    coverage = self._static_coverage(view_targets(cells, MAX_VIEW_TARGETS))
+                    mask = coverage > 0
+                else:
+                    mask, coverage = viewpoints(self.occ.visibility_codes(), cells,
+                                                ~self.occ.static_blocked, self.occ.known.depth_cells,
+                                                max_targets=MAX_VIEW_TARGETS)
                 shared = (mask, coverage / min(len(cells), MAX_VIEW_TARGETS))
                 if static:
                     _read_only(*shared)
                     self._house.views[loc] = shared
             cached = self._cache[loc] = (key, *shared)
         return cached[1], cached[2]
+
+    def _static_coverage(self, targets: np.ndarray) -> np.ndarray:
+        """:func:`viewpoints`' coverage of ``targets`` where no obstacle is known within the camera's
+        depth of them, from each target cell's viewers on the known map (shared per house)."""
+        shape = self.occ.known.shape
+        flat = (targets[:, 0] * shape[1] + targets[:, 1]).tolist()
+        missing = [i for i, t in enumerate(flat) if t not in self._house.seers]
+        if missing:
+            found = seers(self.occ.visibility_codes(), targets[missing], ~self.occ.static_blocked,
+                          self.occ.known.depth_cells)
+            for i, cells in zip(missing, found, strict=True):
+                _read_only(cells)
+                self._house.seers[flat[i]] = cells
+        every = [self._house.seers[t] for t in flat]
+        size = shape[0] * shape[1]
+        counts = np.bincount(np.concatenate(every), minlength=size) if every else np.zeros(size, int)
+        return counts.reshape(shape)
 
     def seen_from(self, row: int, col: int, heading: int) -> np.ndarray:
         """Flat cells (sorted) a Sense from the pose would see on the agent's map, the obstacles
@@ -180,31 +205,48 @@ class VantagePoints:
 
     def fan_share(self, loc: int, row: int, col: int, heading: int) -> float:
         """The share of what is left of ``loc`` a Sense from the pose would see."""
-        seen = self.seen_from(row, col, heading)
-        hit = self.sem.cell_location.reshape(-1)[seen] == loc
+        return self.fan_shares(loc, row, col, [heading])[0]
+
+    def fan_shares(self, loc: int, row: int, col: int, headings: list[int]) -> list[float]:
+        """:meth:`fan_share` of each of ``headings`` from the cell, their fans counted in one pass."""
+        seen = [self.seen_from(row, col, h) for h in headings]
+        cells = np.concatenate(seen)
+        hit = self.sem.cell_location.reshape(-1)[cells] == loc
         left = float(self.sem.unseen[loc])
         if left > 0:
-            hit &= ~self.sem.seen.reshape(-1)[seen]
-        return float(np.count_nonzero(hit)) / (left if left > 0 else self.sem.size[loc])
+            hit &= ~self.sem.seen.reshape(-1)[cells]
+        pose_of = np.repeat(np.arange(len(seen)), [len(c) for c in seen])
+        counts = np.bincount(pose_of[hit], minlength=len(seen))
+        whole = left if left > 0 else self.sem.size[loc]
+        return [float(n) / whole for n in counts.tolist()]
 
     def standing(self, loc: int) -> np.ndarray:
         """The viewpoints of ``loc`` free to stand on (no obstacle found there)."""
         return self.views(loc)[0] & ~self.occ.blocked
 
+    def _standing_cells(self, loc: int) -> tuple[np.ndarray, np.ndarray]:
+        """The flat cells of :meth:`standing` and their all-round shares; cached while the
+        viewpoints and the map stay the same."""
+        mask, share = self.views(loc)
+        entry = self._standing.get(loc)
+        if entry is None or entry[0] is not mask or entry[1] != self.occ.version:
+            vp = np.flatnonzero((mask & ~self.occ.blocked).reshape(-1))
+            entry = self._standing[loc] = (mask, self.occ.version, vp, share.reshape(-1)[vp])
+        return entry[2], entry[3]
+
     def _ranked(self, loc: int, from_robot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The reachable viewpoints of ``loc`` (flat), best all-round share per step first, and
         their shares."""
-        vp = np.flatnonzero(self.standing(loc).reshape(-1))
-        vp = vp[np.isfinite(from_robot[vp])]
-        share = self.views(loc)[1]
-        flat_share = share.reshape(-1)[vp]
+        vp, flat_share = self._standing_cells(loc)
+        reach = np.isfinite(from_robot[vp])
+        vp, flat_share = vp[reach], flat_share[reach]
         order = np.argsort(-flat_share / (1.0 + from_robot[vp] / TRAVEL_SCALE), kind="stable")
         return vp[order], flat_share[order]
 
     def nearest(self, loc: int, from_robot: np.ndarray) -> float:
         """Path length to the nearest reachable viewpoint of ``loc`` (inf when none): no look at it
         costs fewer steps."""
-        vp = np.flatnonzero(self.standing(loc).reshape(-1))
+        vp = self._standing_cells(loc)[0]
         return float(from_robot[vp].min()) if vp.size else float("inf")
 
     def poses(self, loc: int, from_robot: np.ndarray) -> list[Vantage]:
@@ -234,8 +276,10 @@ class VantagePoints:
         if looks is None:
             r, c = divmod(cell, self.occ.known.shape[1])
             h0 = facing((r, c), entry[1])
-            shares = [(h, self.fan_share(loc, r, c, h)) for h in (h0, (h0 + 1) % 8, (h0 - 1) % 8)]
-            looks = entry[2][cell] = [(h, share) for h, share in shares if share > 0]
+            headings = [h0, (h0 + 1) % 8, (h0 - 1) % 8]
+            shares = self.fan_shares(loc, r, c, headings)
+            looks = entry[2][cell] = [(h, share) for h, share in zip(headings, shares, strict=True)
+                                      if share > 0]
         return looks
 
     def best(self, loc: int, from_robot: np.ndarray) -> Vantage | None:
@@ -264,4 +308,5 @@ class VantagePoints:
 
     def forget(self, loc: int) -> None:
         self._cache.pop(loc, None)
+        self._standing.pop(loc, None)
         self._looks.pop(loc, None)

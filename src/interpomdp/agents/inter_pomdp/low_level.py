@@ -3,10 +3,11 @@ particle belief over unknown obstacles, its rollouts guided by the shortest-path
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
+import numba
 import numpy as np
-from scipy.sparse.csgraph import dijkstra
 
 from interpomdp.maps.navigation import NavGraph
 from interpomdp.robot import MOVE_AHEAD, REWARD_ACTION, REWARD_COLLISION, TURN_LEFT, TURN_RIGHT
@@ -30,26 +31,14 @@ class GoalField:
 
     def __init__(self, graph: NavGraph, goal: np.ndarray):
         self.shape = graph.shape
-        states = np.flatnonzero(goal.reshape(-1))
-        self.dist = dijkstra(graph.reverse_pose_graph, indices=states, min_only=True)
+        self.dist = graph.goal_distances(np.flatnonzero(goal.reshape(-1)))
         self.goal = goal.reshape(-1)
         rows, cols = self.shape
-        n = rows * cols * 8
-        idx = np.arange(n)
-        cell, head = idx // 8, idx % 8
-        r, c = cell // cols, cell % cols
-        dr, dc = HEADINGS[head, 0], HEADINGS[head, 1]
-        r2, c2 = np.clip(r + dr, 0, rows - 1), np.clip(c + dc, 0, cols - 1)
-        self.ahead = (r2 * cols + c2) * 8 + head
+        self.ahead, left, right = _pose_neighbours(rows, cols)
         move_cost = graph.move_costs()
         self.move_cost = move_cost
         self.can_move = np.isfinite(move_cost)  # the known map allows this move_ahead
-        options = np.stack([
-            move_cost + self.dist[self.ahead],
-            1.0 + self.dist[cell * 8 + (head + 1) % 8],
-            1.0 + self.dist[cell * 8 + (head - 1) % 8],
-        ])
-        self.policy = np.argmin(options, axis=0).astype(np.int8)  # MOVE_AHEAD, TURN_LEFT, TURN_RIGHT
+        self.policy = _greedy_policy(move_cost, self.dist, self.ahead, left, right)
         self.cols = cols
 
     def state(self, row: int, col: int, heading: int) -> int:
@@ -144,6 +133,36 @@ class LowLevelModel:
         return -float(d) if np.isfinite(d) else -100.0
 
 
+@functools.lru_cache(maxsize=8)
+def _pose_neighbours(rows: int, cols: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per pose state of a ``rows`` x ``cols`` grid: the state one cell ahead (clipped to the grid),
+    and the states after turn_left and turn_right. Read-only, shared by every field of that shape."""
+    idx = np.arange(rows * cols * 8)
+    cell, head = idx // 8, idx % 8
+    r, c = cell // cols, cell % cols
+    r2 = np.clip(r + HEADINGS[head, 0], 0, rows - 1)
+    c2 = np.clip(c + HEADINGS[head, 1], 0, cols - 1)
+    out = ((r2 * cols + c2) * 8 + head, cell * 8 + (head + 1) % 8, cell * 8 + (head - 1) % 8)
+    for a in out:
+        a.flags.writeable = False
+    return out
+
+
+@numba.njit(cache=True)
+def _greedy_policy(move_cost, dist, ahead, left, right):
+    """Per pose state, the primitive of least cost-to-goal after it (MOVE_AHEAD, TURN_LEFT,
+    TURN_RIGHT; the first of equals)."""
+    policy = np.zeros(len(dist), np.int8)
+    for s in range(len(dist)):
+        best = move_cost[s] + dist[ahead[s]]
+        turn = 1.0 + dist[left[s]]
+        if turn < best:
+            best, policy[s] = turn, TURN_LEFT
+        if 1.0 + dist[right[s]] < best:
+            policy[s] = TURN_RIGHT
+    return policy
+
+
 def turned(s: int, action: int) -> int:
     """The pose state after ``turn_left`` or ``turn_right`` in pose state ``s`` (``cell * 8 + heading``)."""
     head = s % 8
@@ -151,17 +170,27 @@ def turned(s: int, action: int) -> int:
 
 
 def risk_ahead(p_obstacle: np.ndarray, blocked: np.ndarray, depth: int) -> np.ndarray:
-    """(rows, cols, 8): expected obstacles on the ``depth`` cells straight ahead of each pose."""
-    rows, cols = p_obstacle.shape
-    pad = depth + 1
-    p = np.pad(p_obstacle, pad)
-    wall = np.pad(blocked, pad, constant_values=True)
+    """(rows, cols, 8): expected obstacles on the ``depth`` cells straight ahead of each pose, up to
+    the first cell known to be blocked (walls, furniture, the grid's edge)."""
+    return _risk_ahead(np.asarray(p_obstacle, float), np.asarray(blocked, bool), int(depth),
+                       HEADINGS[:, 0].copy(), HEADINGS[:, 1].copy())
+
+
+@numba.njit(cache=True)
+def _risk_ahead(p, blocked, depth, dr, dc):
+    rows, cols = p.shape
     out = np.zeros((rows, cols, 8))
-    for h, (dr, dc) in enumerate(HEADINGS):
-        open_ = np.ones((rows, cols), bool)
-        for t in range(1, depth + 1):
-            r0, c0 = pad + t * dr, pad + t * dc
-            window = (slice(r0, r0 + rows), slice(c0, c0 + cols))
-            open_ &= ~wall[window] | (p[window] > 0)
-            out[:, :, h] += np.where(open_, p[window], 0.0)
+    for r in range(rows):
+        for c in range(cols):
+            for h in range(8):
+                total = 0.0
+                for t in range(1, depth + 1):
+                    rr, cc = r + t * dr[h], c + t * dc[h]
+                    if not (0 <= rr < rows and 0 <= cc < cols):
+                        break  # the edge is a wall
+                    p_cell = p[rr, cc]
+                    if blocked[rr, cc] and not p_cell > 0:
+                        break
+                    total += p_cell
+                out[r, c, h] = total
     return out

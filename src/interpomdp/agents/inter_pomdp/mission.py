@@ -38,6 +38,7 @@ class Mission:
     view_pose: dict[int, Vantage] = field(default_factory=dict)
     graph: NavGraph | None = None
     graph_key: tuple = ()
+    p_unknown: np.ndarray | None = None  # P(obstacle) of each unknown cell the graph was made with
     risk: np.ndarray | None = None  # expected obstacles ahead of each pose
     risk_key: tuple | None = None
     moves: int = 0  # motion primitives a Navigate has executed so far
@@ -71,32 +72,46 @@ class Mission:
         the share of its unseen cells the camera's fan would take in times its refined belief b'
         (``refined``: b' of the missing targets, if already at hand), summed over the missing
         targets."""
-        if not missing:
-            return 0.0
-        seen = self.seen_from(pose)
-        seen = seen[~self.sem.seen.reshape(-1)[seen]]
-        loc = self.sem.cell_location.reshape(-1)[seen]
-        newly = np.bincount(loc[loc >= 0], minlength=len(self.sem))
-        share = np.divide(newly, self.sem.unseen, out=np.zeros(len(self.sem)),
-                          where=self.sem.unseen > 0)
+        return self.view_masses([pose], missing, p_detect, refined)[0]
+
+    def view_masses(self, poses: list[Pose], missing: list[int], p_detect: float = 0.95,
+                    refined: np.ndarray | None = None) -> list[float]:
+        """:meth:`view_mass` of each of ``poses``, their fans counted in one pass."""
+        if not missing or not poses:
+            return [0.0] * len(poses)
+        n = len(self.sem)
+        seen = [self.seen_from(p) for p in poses]
+        cells = np.concatenate(seen)
+        pose_of = np.repeat(np.arange(len(poses)), [len(c) for c in seen])
+        unseen = ~self.sem.seen.reshape(-1)[cells]
+        loc = self.sem.cell_location.reshape(-1)[cells[unseen]]
+        pose_of = pose_of[unseen]
+        inside = loc >= 0
+        newly = np.bincount(pose_of[inside] * n + loc[inside], minlength=len(poses) * n)
+        share = np.divide(newly.reshape(len(poses), n), self.sem.unseen,
+                          out=np.zeros((len(poses), n)), where=self.sem.unseen > 0)
+        share = np.minimum(share, 1.0)
         if refined is None:
             refined = self.beliefs.refined()[missing]
-        return p_detect * float((refined @ np.minimum(share, 1.0)).sum())
+        return [p_detect * float((refined @ row).sum()) for row in share]
 
     def nav_graph(self) -> NavGraph:
         """The pose graph of the known map, each unknown cell weighted by its expected collisions."""
         key = (self.occ.version, self.obstacles.version)
         if self.graph is None or key != self.graph_key:
-            extra = COLLISION * np.where(self.occ.unknown, self.obstacles.probability(), 0.0)
-            self.graph = NavGraph(self.occ.blocked, extra)
+            self.p_unknown = np.where(self.occ.unknown, self.obstacles.probability(), 0.0)
+            if self.graph is not None and key[0] == self.graph_key[0]:  # the same blocked cells
+                self.graph = self.graph.with_extra(COLLISION * self.p_unknown)
+            else:
+                self.graph = NavGraph(self.occ.blocked, COLLISION * self.p_unknown)
             self.graph_key = key
         return self.graph
 
     def risk_ahead(self) -> np.ndarray:
         """(rows, cols, 8): expected obstacles on the camera's depth straight ahead of each pose."""
         if self.risk_key != self.graph_key:
-            p = np.where(self.occ.unknown, self.obstacles.probability(), 0.0)
-            self.risk = risk_ahead(p, self.occ.blocked, int(self.robot.known.depth_cells))
+            self.nav_graph()
+            self.risk = risk_ahead(self.p_unknown, self.occ.blocked, int(self.robot.known.depth_cells))
             self.risk_key = self.graph_key
         return self.risk
 
@@ -147,9 +162,11 @@ class Mission:
         (:meth:`view_mass`); None when no fan sees any of it."""
         cols = self.robot.known.shape[1]
         best, best_worth = None, 0.0
-        for v in self.vantage.poses(loc, from_robot):
-            worth = self.view_mass(Pose(*divmod(v.cell, cols), v.heading), missing,
-                                   refined=refined) / (1.0 + v.steps / TRAVEL_SCALE)
+        poses = self.vantage.poses(loc, from_robot)
+        masses = self.view_masses([Pose(*divmod(v.cell, cols), v.heading) for v in poses], missing,
+                                  refined=refined)
+        for v, mass in zip(poses, masses, strict=True):
+            worth = mass / (1.0 + v.steps / TRAVEL_SCALE)
             if best is None or worth > best_worth:
                 best, best_worth = v, worth
         return best
