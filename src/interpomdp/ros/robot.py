@@ -159,15 +159,21 @@ class RosRobot:
         return fresh[-1] if fresh else None
 
     def wait_ready(self) -> None:
-        """Wait for the map and the first odometry; check the map fits the house and no other agent
-        drives the base."""
+        """Wait for the map, the first odometry and the base's goal subscription; check the map fits
+        the house and no other agent drives the base."""
         self.spin_until(lambda: self.map_msg, f"map on {self._topic('map_topic')}", self.p["startup_s"])
         self.check_map(self.map_msg)
         odom = self.spin_until(lambda: self._odom[-1] if self._odom else None,
                                f"odometry on {self._topic('odom_topic')}", self.p["startup_s"])
         self._set_pose(contract.grid_pose(self.geo, *odom[1:]))
-        # discovery is asynchronous: the base may be heard before another agent's goal publisher is
+        # discovery is asynchronous and per topic: the base may be heard before it hears the goals
+        # (a goal sent before then is lost), and before another agent's goal publisher is heard
+        self.spin_until(lambda: True if self._goal.get_subscription_count() else None,
+                        f"base subscribed to {self._topic('goal_topic')}", self.p["startup_s"])
         self.refuse_other_drivers(self.p["discovery_s"])
+        if not self._sense.get_subscription_count():
+            log.info("nothing subscribes to %s: a Sense is answered by the streamed scan and detections",
+                     self._topic("sense_topic"))
 
     def refuse_other_drivers(self, listen_s: float) -> None:
         """Raise :class:`RobotRefused` if another node publishes goals to this robot's base within
