@@ -360,3 +360,39 @@ def test_the_arrival_look_only_where_its_view_is_worth_it_and_no_start_look(grid
     assert run.result["success"] and "start" not in run.agent.senses
     with pytest.raises(ConfigError, match="look_cost"):
         InterPOMDPAgent(tree="states", objective="finds", look_cost=5.0)
+
+
+def test_a_look_for_obstacles_only_where_it_spares_collisions_and_dearer_routes(grid):
+    import numpy as np
+
+    from interpomdp.agents.inter_pomdp import InterPOMDPAgent
+    from interpomdp.agents.inter_pomdp.agent import _collisions_spared
+    from interpomdp.agents.inter_pomdp.low_level import GoalField
+    from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
+    from interpomdp.world.episode import episode_for
+
+    robot = robot_for(Simulator(episode_for(grid, 0), SimConfig(), np.random.default_rng(0)))
+    m = InterPOMDPAgent()._start(robot, np.random.default_rng(0))
+    free = np.argwhere(~m.occ.blocked)
+    far = free[np.argmax(np.abs(free - np.array(robot.pose.cell)).sum(1))]
+    goal = np.zeros((*m.occ.blocked.shape, 8), bool)
+    goal[far[0], far[1], :] = True
+    field = GoalField(m.nav_graph(), goal)
+    p = robot.pose
+    s = field.state(p.row, p.col, p.heading)
+    spared = _collisions_spared(m, field, s, int(robot.known.depth_cells))
+    # the route's first moves run through unseen floor the look would take in
+    assert 0 < spared <= len(m.seen_from(p)) * float(m.obstacles.probability().max())
+    m.obstacles.probability = lambda: np.zeros(m.occ.blocked.shape)  # no clutter expected
+    assert _collisions_spared(m, field, s, int(robot.known.depth_cells)) == 0
+    runs = {worth: run_episode(grid, "inter-pomdp", seed=4,
+                               config=RunConfig(agent_options={"low_sense_worth": worth}))
+            for worth in (None, 100.0)}
+    assert all(r.result["success"] for r in runs.values())
+    assert runs[None].agent.senses["low"] > 0 and runs[100.0].agent.senses["low"] == 0
+    cheap = InterPOMDPAgent()._start(robot, np.random.default_rng(0)).nav_graph()
+    dear = InterPOMDPAgent(route_collision_cost=30.0)._start(robot, np.random.default_rng(0)).nav_graph()
+    here = np.array([p.row * robot.known.shape[1] + p.col])
+    d_cheap, d_dear = cheap.cell_distances(here)[0], dear.cell_distances(here)[0]
+    reach = np.isfinite(d_cheap)
+    assert np.all(d_dear[reach] >= d_cheap[reach] - 1e-9) and np.any(d_dear[reach] > d_cheap[reach])

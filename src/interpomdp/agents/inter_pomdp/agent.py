@@ -21,7 +21,7 @@ from interpomdp.agents.inter_pomdp.high_level import (
     RootBelief,
     high_level_costs,
 )
-from interpomdp.agents.inter_pomdp.low_level import SENSE, GoalField, LowLevelModel, LowState
+from interpomdp.agents.inter_pomdp.low_level import COLLISION, SENSE, GoalField, LowLevelModel, LowState, turned
 from interpomdp.agents.inter_pomdp.mission import Mission
 from interpomdp.errors import ConfigError, did_you_mean
 from interpomdp.knowledge.registry import make_relation_model
@@ -31,7 +31,7 @@ from interpomdp.maps.vantage import FAN_VIEWS
 from interpomdp.planning.model import SearchHooks
 from interpomdp.planning.options import PlannerOptions
 from interpomdp.planning.pouct import POMCP, POUCT
-from interpomdp.robot import TURN_LEFT, Observation, Pose, Robot
+from interpomdp.robot import MOVE_AHEAD, TURN_LEFT, Observation, Pose, Robot
 from interpomdp.world.clutter import CLUTTER_MODELS, clutter_prior
 
 log = logging.getLogger(__name__)
@@ -64,6 +64,13 @@ class InterPOMDPOptions:
     use_search: bool = True  # offer the high level's Search (three more quarter-turn Senses)
     low_sense_cost: float = 2.0  # the low-level POMCP's price of a Sense (detections are a metric)
     low_sense_risk: float = 0.15  # expected obstacles ahead at which the low level may Sense
+    # the low level may Sense only where the look is expected to spare at least this many
+    # collisions: the obstacle belief of the unknown cells its fan takes in on the route of the next
+    # moves it protects (None: wherever the obstacles straight ahead reach low_sense_risk)
+    low_sense_worth: float | None = None
+    # the steps both levels' routes price an expected collision at, on each unknown cell (the
+    # obstacle belief times this): dearer routes keep to the floor seen already
+    route_collision_cost: float = COLLISION
     # a Sense on the way of a Navigate wherever a look from the pose is expected to detect at least
     # this many of the missing targets (b' x the share of each location's unseen part the fan takes
     # in); None (the default: fewer detections and collisions, steps within the noise): never
@@ -185,7 +192,8 @@ class InterPOMDPAgent(Agent):
         obstacles = ObstacleBelief(occ, rng, self.options.n_particles, density,
                                    self.options.use_particles)
         return Mission(robot, occ, sem, beliefs, obstacles, rng, targets,
-                       fan_views=self.options.vantage_views)
+                       fan_views=self.options.vantage_views,
+                       collision_cost=self.options.route_collision_cost)
 
     def _memory_weights(self, known, sem: SemanticMap, targets) -> np.ndarray:
         if not self.options.memory:
@@ -446,15 +454,41 @@ class InterPOMDPAgent(Agent):
 
     def _plan_low(self, m: Mission, field: GoalField, s: int) -> int:
         depth = int(m.robot.known.depth_cells)
-        model = LowLevelModel(field, m.obstacles.belief.states, depth, m.risk_ahead(),
-                              sense_cost=self.options.low_sense_cost,
-                              min_risk=self.options.low_sense_risk)
+        risk = m.risk_ahead()
+        min_risk = self.options.low_sense_risk
+        worth = self.options.low_sense_worth
+        if (worth is not None and risk.reshape(-1)[s] >= min_risk
+                and _collisions_spared(m, field, s, depth) < worth):
+            min_risk = np.inf
+        model = LowLevelModel(field, m.obstacles.belief.states, depth, risk,
+                              sense_cost=self.options.low_sense_cost, min_risk=min_risk)
         hooks = SearchHooks(q_init=model.q_init if self.options.low_q_init else None,
                             rollout_policy=model.rollout, leaf_value=model.leaf_value)
         planner = POMCP(model, self.options.low, hooks)
         # where the robot has just sensed, the cells ahead are as seen as they will get from here
         credit = depth if m.sensed_at == m.robot.pose else 0
         return planner.plan(_LowRoot(s, m.obstacles, credit), m.rng, context=self.options.low)
+
+
+def _collisions_spared(m: Mission, field: GoalField, s: int, moves: int) -> float:
+    """The collisions a Sense from pose state ``s`` is expected to spare: the obstacle belief of the
+    unknown cells its fan takes in on the field's route of the next ``moves`` moves."""
+    route = []
+    for _ in range(3 * moves):
+        if len(route) == moves or field.goal[s]:
+            break
+        action = int(field.policy[s])
+        if action == MOVE_AHEAD:
+            s = int(field.ahead[s])
+            route.append(s // 8)
+        else:
+            s = turned(s, action)
+    if not route:
+        return 0.0
+    p = m.robot.pose
+    in_view = np.intersect1d(np.array(route), m.seen_from(p))
+    unknown = m.occ.unknown.reshape(-1)[in_view]
+    return float(m.obstacles.probability().reshape(-1)[in_view][unknown].sum())
 
 
 class _LowRoot:
