@@ -362,7 +362,7 @@ def test_the_arrival_look_only_where_its_view_is_worth_it_and_no_start_look(grid
         InterPOMDPAgent(tree="states", objective="finds", look_cost=5.0)
 
 
-def test_a_look_for_obstacles_only_where_it_spares_collisions_and_dearer_routes(grid):
+def test_a_look_for_obstacles_only_where_it_spares_collisions(grid):
     import numpy as np
 
     from interpomdp.agents.inter_pomdp import InterPOMDPAgent
@@ -390,9 +390,3 @@ def test_a_look_for_obstacles_only_where_it_spares_collisions_and_dearer_routes(
             for worth in (None, 100.0)}
     assert all(r.result["success"] for r in runs.values())
     assert runs[None].agent.senses["low"] > 0 and runs[100.0].agent.senses["low"] == 0
-    cheap = InterPOMDPAgent()._start(robot, np.random.default_rng(0)).nav_graph()
-    dear = InterPOMDPAgent(route_collision_cost=30.0)._start(robot, np.random.default_rng(0)).nav_graph()
-    here = np.array([p.row * robot.known.shape[1] + p.col])
-    d_cheap, d_dear = cheap.cell_distances(here)[0], dear.cell_distances(here)[0]
-    reach = np.isfinite(d_cheap)
-    assert np.all(d_dear[reach] >= d_cheap[reach] - 1e-9) and np.any(d_dear[reach] > d_cheap[reach])

@@ -21,7 +21,7 @@ from interpomdp.agents.inter_pomdp.high_level import (
     RootBelief,
     high_level_costs,
 )
-from interpomdp.agents.inter_pomdp.low_level import COLLISION, SENSE, GoalField, LowLevelModel, LowState, turned
+from interpomdp.agents.inter_pomdp.low_level import SENSE, GoalField, LowLevelModel, LowState, turned
 from interpomdp.agents.inter_pomdp.mission import Mission
 from interpomdp.errors import ConfigError, did_you_mean
 from interpomdp.knowledge.registry import make_relation_model
@@ -68,9 +68,6 @@ class InterPOMDPOptions:
     # collisions: the obstacle belief of the unknown cells its fan takes in on the route of the next
     # moves it protects (None: wherever the obstacles straight ahead reach low_sense_risk)
     low_sense_worth: float | None = None
-    # the steps both levels' routes price an expected collision at, on each unknown cell (the
-    # obstacle belief times this): dearer routes keep to the floor seen already
-    route_collision_cost: float = COLLISION
     # a Sense on the way of a Navigate wherever a look from the pose is expected to detect at least
     # this many of the missing targets (b' x the share of each location's unseen part the fan takes
     # in); None (the default: fewer detections and collisions, steps within the noise): never
@@ -192,8 +189,7 @@ class InterPOMDPAgent(Agent):
         obstacles = ObstacleBelief(occ, rng, self.options.n_particles, density,
                                    self.options.use_particles)
         return Mission(robot, occ, sem, beliefs, obstacles, rng, targets,
-                       fan_views=self.options.vantage_views,
-                       collision_cost=self.options.route_collision_cost)
+                       fan_views=self.options.vantage_views)
 
     def _memory_weights(self, known, sem: SemanticMap, targets) -> np.ndarray:
         if not self.options.memory:

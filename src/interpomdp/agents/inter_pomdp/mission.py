@@ -33,7 +33,6 @@ class Mission:
     landmarks_used: int = 0  # landmarks of the semantic map already folded into b'
     searched: set[int] = field(default_factory=set)  # flat cells a Search was made from
     fan_views: int = FAN_VIEWS  # ``vantage_views``: viewpoints whose poses are checked with the fan
-    collision_cost: float = COLLISION  # ``route_collision_cost``: a route's price of an expected collision
     vantage: VantagePoints = field(init=False)
     # per location, the vantage pose of the last shortlist
     view_pose: dict[int, Vantage] = field(default_factory=dict)
@@ -88,7 +87,7 @@ class Mission:
         """The pose graph of the known map, each unknown cell weighted by its expected collisions."""
         key = (self.occ.version, self.obstacles.version)
         if self.graph is None or key != self.graph_key:
-            extra = self.collision_cost * np.where(self.occ.unknown, self.obstacles.probability(), 0.0)
+            extra = COLLISION * np.where(self.occ.unknown, self.obstacles.probability(), 0.0)
             self.graph = NavGraph(self.occ.blocked, extra)
             self.graph_key = key
         return self.graph
