@@ -76,6 +76,7 @@ ABLATIONS = {
     # a look for obstacles only where it is expected to spare 0.15 collisions on the route ahead
     "worth-low-senses": {"low_sense_worth": 0.15},
     "worth-low-senses-no-start-sense": {"low_sense_worth": 0.15, "start_sense": False},
+    "worth-low-senses-0.05": {"low_sense_worth": 0.05},
     # fewer looks all round: the low level's dearer, none at the start, none on arrival not worth it
     "lean-looks": {"low_sense_cost": 5.0, "start_sense": False, "arrival_view_mass": 0.02},
 }
