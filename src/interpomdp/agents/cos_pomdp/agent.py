@@ -37,6 +37,7 @@ from interpomdp.agents.cos_pomdp.planner import (
     hidden_keys_of,
     link_places,
     mark_seen,
+    nearest_views,
     sample_places,
 )
 from interpomdp.agents.visiting import Driver
@@ -68,6 +69,7 @@ class _Subgoal:
     action: int  # its action on the graph it was chosen on
     goal: np.ndarray | None = None  # (rows, cols, 8) arrival poses of a MoveTopo
     path: list[int] | None = None  # primitives still to run
+    planned_on: int = -1  # the map version the path was planned on
     steps: int = 0  # primitives a Stay's local search has run
 
 
@@ -83,7 +85,7 @@ class _Mission:
     views: dict = field(default_factory=dict)  # pose -> the belief cells in view (local search)
     views_key: int = -1  # the map version the views were computed for
     seen: dict = field(default_factory=dict)  # pose -> the cells the camera sees (agent's map)
-    nearest: np.ndarray | None = None  # per cell its nearest reachable cell
+    nearest: np.ndarray | None = None  # per cell its place cell (``_nearest_stand``)
     seen_key: int = -1  # the map version ``seen`` and ``nearest`` hold for
     hidden_keys: np.ndarray | None = None  # ``hidden`` for the local planner (None: to rebuild)
     watched: set = field(default_factory=set)  # (type, cell) of the watched classes last in view
@@ -201,8 +203,10 @@ class COSPOMDPAgent(Agent):
                 if not opts.replan_every_primitive and subgoal.steps >= opts.max_depth:
                     subgoal = None  # without replanning, a local search lasts its horizon
             else:
-                if not subgoal.path:
+                # replanned whenever the map changed, as every method drives: a frame's obstacles too
+                if not subgoal.path or subgoal.planned_on != driver.occupancy.version:
                     subgoal.path = driver.nav.plan(robot.pose, subgoal.goal)
+                    subgoal.planned_on = driver.occupancy.version
                     if subgoal.path is not None and not driver.affordable(len(subgoal.path)):
                         return  # the steps left cannot take it there
                     if subgoal.path is None:
@@ -277,16 +281,19 @@ class COSPOMDPAgent(Agent):
         """The camera's frame after a primitive (``observe="frame"``); True when it detected the
         target or a correlated class that the frame before had not (an object in view for many
         frames is one detection)."""
+        def frame() -> Observation:
+            obs = m.robot.frame()
+            m.driver.occupancy.update_sense(obs)  # the obstacles in view go on its map, as a Sense's
+            return obs
+
         before = m.watched
-        self._observe(m, target, belief, m.robot.frame)
+        self._observe(m, target, belief, frame)
         return bool(m.watched - before)
 
     def _observe(self, m: _Mission, target: str, belief: CorrelationalBelief, look) -> bool:
         pose = m.robot.pose
         predicted = self._seen_from(pose.row, pose.col, pose.heading)
         obs = look()
-        if look is m.robot.frame:
-            m.driver.occupancy.update_sense(obs)  # the obstacles in view, as a Sense's
         m.history.append(obs)
         # what its map said it would see but did not (unknown clutter in the way) stays hidden
         hidden = np.setdiff1d(predicted, obs.seen)
@@ -375,13 +382,19 @@ class COSPOMDPAgent(Agent):
         return out
 
     def _nearest_stand(self) -> np.ndarray:
-        """(rows, cols): per cell the flat index of its nearest reachable cell (cached per map)."""
+        """(rows, cols): per cell the flat index of its nearest reachable cell that sees it, its
+        nearest reachable cell where none does (cached per map). The original maps a cell to its
+        nearest reachable cell, which its unoccluded sensor sees; through walls, that cell is often
+        in the next room."""
         m = self._mission
         self._seen_from(*self.robot_pose.cell, 0)  # brings the caches up to the map's version
         if m.nearest is None:
             stand = m.driver.stand
             _, (nr, nc) = ndimage.distance_transform_edt(~stand, return_indices=True)
-            m.nearest = nr * stand.shape[1] + nc
+            views = np.full(stand.shape, -1, np.int64)
+            nearest_views(self._codes(), self.fan.offsets, self.fan.within, np.argwhere(stand),
+                          np.arange(0, 8, 2), views)  # four fans see all round
+            m.nearest = np.where(views >= 0, views, nr * stand.shape[1] + nc)
         return m.nearest
 
     def _arrival(self, graph: TopoGraph, place: int, belief: CorrelationalBelief) -> np.ndarray:
