@@ -307,3 +307,14 @@ def test_ctrl_c_stops_the_agent_cleanly(tmp_path):
     _, err = agent.communicate(timeout=20)
     assert agent.returncode == 130, err
     assert err.strip().splitlines()[-1] == "interpomdp: interrupted"
+
+
+def test_an_unknown_executor_parameter_is_refused_in_one_line(tmp_path):
+    pair = Pair(tmp_path)
+    pair.run(f"""
+        {_cli("ros agent", *MISSION, "--ros-args -p executor:=threads")} > agent.out 2> agent.err
+        echo $? > rc
+    """)
+    err = (tmp_path / "agent.err").read_text().strip().splitlines()
+    assert (tmp_path / "rc").read_text().strip() == "1"
+    assert err == ["interpomdp: error: ROS parameter executor must be 'events' or 'single', got 'threads'"]

@@ -59,6 +59,9 @@ def _prepare(args: argparse.Namespace):
 
 
 def _spin_context(args: argparse.Namespace, name: str):
+    # Fast DDS hands each message to a writer thread by default; written at once, a primitive's round
+    # trip takes about 2 ms here instead of 3.4 (docs/ros.md); the user's setting wins
+    os.environ.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS")
     import rclpy
     from rclpy.node import Node
 

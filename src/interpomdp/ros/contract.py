@@ -56,6 +56,7 @@ PARAMETERS: dict[str, object] = {
     "rviz_period_s": 0.5,  # the shortest time between two RViz updates (each resends the whole path)
     "deadline_s": 5.0,  # the longest wait for any answer (a primitive, odometry, a scan, detections)
     "startup_s": 20.0,  # the longest wait for the map and the first odometry
+    "executor": "events",  # events (rclpy's C++ events executor) or single (its Python one)
     "discovery_s": 1.0,  # after the base is heard, how long to listen for another agent driving it
 }
 AGENT_NODE, SIM_NODE = "interpomdp_agent", "interpomdp_sim"
@@ -71,12 +72,23 @@ def reliable(depth: int = 10, latched: bool = False):
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
-def executor_for(node):
-    """One executor kept for the node's life: ``rclpy.spin_once(node)`` adds and removes the node from
-    the global executor on every call, which cost more than the DDS round trip itself."""
+def executor_for(node, kind: str):
+    """One executor kept for the node's life (``rclpy.spin_once(node)`` adds the node to the global
+    executor and removes it again at every call). ``events``: rclpy's C++ events executor (marked
+    experimental in Jazzy; half the Python executor's time per primitive, ``docs/ros.md``);
+    ``single``: the Python SingleThreadedExecutor."""
     from rclpy.executors import SingleThreadedExecutor
 
-    executor = SingleThreadedExecutor(context=node.context)
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        executor = EventsExecutor(context=node.context)
+    elif kind == "single":
+        executor = SingleThreadedExecutor(context=node.context)
+    else:
+        from interpomdp.errors import ConfigError
+
+        raise ConfigError(f"ROS parameter executor must be 'events' or 'single', got {kind!r}")
     executor.add_node(node)
     return executor
 

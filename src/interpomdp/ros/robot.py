@@ -45,7 +45,7 @@ class RosRobot:
         from std_msgs.msg import Header, String
 
         self.node, self._known, self.p = node, known, params
-        self._executor = contract.executor_for(node)
+        self._executor = contract.executor_for(node, params["executor"])
         self._msgs = {"PoseStamped": PoseStamped, "Twist": Twist, "Header": Header}
         self.geo = known.plan.geometry
         self.fan = FanSensor.make(known.sensor.fov_deg, known.depth_cells)

@@ -44,7 +44,7 @@ class SimNode:
         from std_msgs.msg import Header, String
 
         self.node, self.sim, self.p = node, sim, params
-        self._executor = contract.executor_for(node)
+        self._executor = contract.executor_for(node, params["executor"])
         # what executes the actions: the simulator's robot, or a tracing one
         self.robot = robot if robot is not None else robot_for(sim)
         self.geo = sim.episode.grid.geometry
