@@ -141,7 +141,7 @@ def test_sim_killed_mid_mission_stops_the_robot_within_the_deadline(tmp_path):
         rclpy.init(); n = rclpy.create_node("watch"); got = []
         n.create_subscription(Twist, "cmd_vel", lambda m: got.append(m), 10)
         t0 = time.time()
-        while time.time() - t0 < float(sys.argv[1]): rclpy.spin_once(n, timeout_sec=0.1)
+        while time.time() - t0 < float(sys.argv[1]) and not got: rclpy.spin_once(n, timeout_sec=0.1)
         print("stops", sum(m.linear.x == 0 and m.angular.z == 0 for m in got))
     """))
     (tmp_path / "moving.py").write_text(textwrap.dedent(MOVING))
