@@ -56,8 +56,8 @@ PARAMETERS: dict[str, object] = {
     "rviz_period_s": 0.5,  # the shortest time between two RViz updates (each resends the whole path)
     "deadline_s": 5.0,  # the longest wait for any answer (a primitive, odometry, a scan, detections)
     "startup_s": 20.0,  # the longest wait for the map and the first odometry
-    "executor": "events",  # events (rclpy's C++ events executor) or single (its Python one)
-    "discovery_s": 1.0,  # after the base is heard, how long to listen for another agent driving it
+    "executor": "single",  # single (rclpy's Python executor) or events (its experimental C++ one)
+    "discovery_s": 2.0,  # after the base is heard, how long to listen for another agent driving it
 }
 AGENT_NODE, SIM_NODE = "interpomdp_agent", "interpomdp_sim"
 SCAN_BINS = 3600  # the simulated LiDAR's beams over 360 degrees

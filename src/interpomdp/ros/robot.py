@@ -45,7 +45,6 @@ class RosRobot:
         from std_msgs.msg import Header, String
 
         self.node, self._known, self.p = node, known, params
-        self._executor = contract.executor_for(node, params["executor"])
         self._msgs = {"PoseStamped": PoseStamped, "Twist": Twist, "Header": Header}
         self.geo = known.plan.geometry
         self.fan = FanSensor.make(known.sensor.fov_deg, known.depth_cells)
@@ -76,6 +75,8 @@ class RosRobot:
         self._cmd_vel = node.create_publisher(Twist, params["cmd_vel_topic"], qos)
         self._pose: Pose | None = None
         self.on_pose = None  # called with each new pose (the RViz trajectory)
+        # after every subscription: the events executor takes in the entities it is given
+        self._executor = contract.executor_for(node, params["executor"])
 
     # -- subscriptions ------------------------------------------------------------------------------
 
@@ -253,8 +254,12 @@ class RosRobot:
         goal.header.frame_id = self.p["map_frame"]
         contract.set_pose(goal.pose, *contract.pose_xy_yaw(self.geo, target))
         self._goal.publish(goal)
-        status = self.spin_until(lambda: self._status.pop(stamp, None),
-                                 f"answer to {name} on {self._topic('status_topic')}")
+        try:
+            status = self.spin_until(lambda: self._status.pop(stamp, None),
+                                     f"answer to {name} on {self._topic('status_topic')}")
+        except RobotTimeout:
+            self._refuse_if_driven()  # a base that another agent drives, heard only by now
+            raise
         if status not in (GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_ABORTED):
             self.stop()
             self.refuse_other_drivers(self.p["deadline_s"])  # was it refused because another agent moved it?

@@ -44,7 +44,6 @@ class SimNode:
         from std_msgs.msg import Header, String
 
         self.node, self.sim, self.p = node, sim, params
-        self._executor = contract.executor_for(node, params["executor"])
         # what executes the actions: the simulator's robot, or a tracing one
         self.robot = robot if robot is not None else robot_for(sim)
         self.geo = sim.episode.grid.geometry
@@ -68,6 +67,8 @@ class SimNode:
         self._odom_stamp = time.time_ns()  # when the pose last changed: the stamp odometry carries
         self._publish_odom(self._odom_stamp)
         node.create_timer(0.1, lambda: self._publish_odom(self._odom_stamp, record=False))
+        # after every subscription and timer: the events executor takes in the entities it is given
+        self._executor = contract.executor_for(node, params["executor"])
 
     def _publish(self, publisher, topic: str, msg) -> None:
         publisher.publish(msg)
