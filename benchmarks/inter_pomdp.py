@@ -77,6 +77,13 @@ ABLATIONS = {
     "worth-low-senses": {"low_sense_worth": 0.15},
     "worth-low-senses-no-start-sense": {"low_sense_worth": 0.15, "start_sense": False},
     "worth-low-senses-0.05": {"low_sense_worth": 0.05},
+    # which piece of furniture: a room holds one object of a type however many tables it has
+    "instance-share": {"instance_share": 0.5},
+    "instance-share-1": {"instance_share": 1.0},
+    # what an arrival look left of its location weighs half as much
+    "leftover-half": {"leftover_weight": 0.5},
+    # routes priced at 20 steps an expected collision, the low level looking only where it pays
+    "dearer-collisions-worth-low-senses": {"collision_cost": 20.0, "low_sense_worth": 0.15},
     # fewer looks all round: the low level's dearer, none at the start, none on arrival not worth it
     "lean-looks": {"low_sense_cost": 5.0, "start_sense": False, "arrival_view_mass": 0.02},
 }

@@ -390,3 +390,21 @@ def test_a_look_for_obstacles_only_where_it_spares_collisions(grid):
             for worth in (None, 100.0)}
     assert all(r.result["success"] for r in runs.values())
     assert runs[None].agent.senses["low"] > 0 and runs[100.0].agent.senses["low"] == 0
+
+
+def test_dearer_collisions_price_routes_through_unseen_floor_higher(grid):
+    import numpy as np
+
+    from interpomdp.agents.inter_pomdp import InterPOMDPAgent
+    from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
+    from interpomdp.world.episode import episode_for
+
+    robot = robot_for(Simulator(episode_for(grid, 0), SimConfig(), np.random.default_rng(0)))
+    p = robot.pose
+    here = np.array([p.row * robot.known.shape[1] + p.col])
+    dist = {}
+    for cost in (10.0, 20.0):
+        m = InterPOMDPAgent(collision_cost=cost)._start(robot, np.random.default_rng(0))
+        d = m.nav_graph().cell_distances(here)[0]
+        dist[cost] = d[np.isfinite(d)]
+    assert np.all(dist[20.0] >= dist[10.0] - 1e-9) and np.any(dist[20.0] > dist[10.0])

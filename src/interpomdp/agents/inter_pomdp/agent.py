@@ -21,7 +21,14 @@ from interpomdp.agents.inter_pomdp.high_level import (
     RootBelief,
     high_level_costs,
 )
-from interpomdp.agents.inter_pomdp.low_level import SENSE, GoalField, LowLevelModel, LowState, turned
+from interpomdp.agents.inter_pomdp.low_level import (
+    COLLISION,
+    SENSE,
+    GoalField,
+    LowLevelModel,
+    LowState,
+    turned,
+)
 from interpomdp.agents.inter_pomdp.low_level_compiled import plan_low
 from interpomdp.agents.inter_pomdp.mission import Mission
 from interpomdp.errors import ConfigError, did_you_mean
@@ -91,6 +98,14 @@ class InterPOMDPOptions:
     # of those fan-checked poses, the one whose look takes in the most of the missing targets'
     # belief anywhere in view per step of the way (False: the most of the location's own share)
     vantage_by_belief: bool = True
+    # a piece of furniture's prior is divided by (pieces of its type in its room) ** this: a room
+    # holds one object of a type however many tables it has (0: every piece weighs its type's prior)
+    instance_share: float = 0.0
+    # after an arrival look that took in part of its location, what is left of it weighs this much
+    # (None: as much as before; what is left is often out of sight from every nearby viewpoint)
+    leftover_weight: float | None = None
+    # the price of one expected collision in the routes' costs, in steps
+    collision_cost: float = COLLISION
     n_particles: int = 64
     clutter_density: float = 0.03  # prior share of unseen floor cells holding an obstacle
     # where the obstacle prior puts that clutter: "placed" (the episodes' clutter model: beside
@@ -183,6 +198,8 @@ class InterPOMDPAgent(Agent):
         targets = known.target_types
         prior = sem.prior(self.relation_model, targets, self.options.floor_weight)
         prior *= self._memory_weights(known, sem, targets)
+        if self.options.instance_share:
+            prior /= same_room_pieces(sem) ** self.options.instance_share
         beliefs = TargetBeliefs(prior, (), np.zeros((len(targets), 0)))
         density = self.options.clutter_density
         if self.options.obstacle_prior != "uniform":
@@ -190,7 +207,8 @@ class InterPOMDPAgent(Agent):
         obstacles = ObstacleBelief(occ, rng, self.options.n_particles, density,
                                    self.options.use_particles)
         return Mission(robot, occ, sem, beliefs, obstacles, rng, targets,
-                       fan_views=self.options.vantage_views)
+                       fan_views=self.options.vantage_views,
+                       collision_cost=self.options.collision_cost)
 
     def _memory_weights(self, known, sem: SemanticMap, targets) -> np.ndarray:
         if not self.options.memory:
@@ -351,6 +369,8 @@ class InterPOMDPAgent(Agent):
                     return
                 if m.sem.unseen[loc] == unseen:  # clutter hides what is left of it from there
                     m.beliefs.penalise(loc)
+                elif self.options.leftover_weight is not None and m.sem.unseen[loc] >= 1:
+                    m.beliefs.penalise(loc, self.options.leftover_weight)
             elif outcome == FAILED:
                 # no way to see it from here and now: stop proposing it until the map changes
                 m.beliefs.penalise(loc)
@@ -468,6 +488,13 @@ class InterPOMDPAgent(Agent):
                             rollout_policy=model.rollout, leaf_value=model.leaf_value)
         planner = POMCP(model, low, hooks)
         return planner.plan(_LowRoot(s, m.obstacles, credit), m.rng, context=low)
+
+
+def same_room_pieces(sem: SemanticMap) -> np.ndarray:
+    """Per location, the pieces of furniture of its type in its room (1 for a floor region)."""
+    pieces = Counter((loc.type, loc.room) for loc in sem.locations if loc.furniture >= 0)
+    return np.array([pieces[(loc.type, loc.room)] if loc.furniture >= 0 else 1
+                     for loc in sem.locations], float)
 
 
 def _collisions_spared(m: Mission, field: GoalField, s: int, moves: int) -> float:
