@@ -54,7 +54,6 @@ ABLATIONS = {
     "states-tree-no-q-init": {"tree": "states", "objective": "finds", "use_q_init": False},
     "finds-objective": {"objective": "finds"},
     "no-informed-rollout": {"use_informed_rollout": False},
-    "one-step-rollout": {"rollout": "one-step"},
     "route-depth-1": {"route_depth": 1},
     "no-search": {"use_search": False},
     "room-level": {"rooms": 2},
@@ -66,26 +65,16 @@ ABLATIONS = {
     # the Senses and vantage points
     "line-of-sight-vantage": {"vantage_views": 0},
     "own-share-vantage": {"vantage_by_belief": False},  # the baselines' pick among fan-checked poses
-    "passing-senses": {"passing_sense": 0.15},
     "every-search-sense": {"min_view_mass": 0.0},
-    "priced-looks": {"look_cost": 5.0},  # each Sense priced at 5 steps more in the belief tree
-    "arrival-only-where-worth": {"arrival_view_mass": 0.02},
-    "no-start-sense": {"start_sense": False},
-    "fewer-looks": {"look_cost": 5.0, "arrival_view_mass": 0.02},
     "dearer-low-senses": {"low_sense_cost": 5.0},
-    # a look for obstacles only where it is expected to spare 0.15 collisions on the route ahead
-    "worth-low-senses": {"low_sense_worth": 0.15},
-    "worth-low-senses-no-start-sense": {"low_sense_worth": 0.15, "start_sense": False},
+    # the defaults before the fewer looks: every look for obstacles the risk ahead allows, the start
+    # look z_0, routes priced at 10 steps an expected collision; and each of the three alone
+    "previous-defaults": {"low_sense_worth": None, "start_sense": True, "collision_cost": 10.0},
+    "every-low-sense": {"low_sense_worth": None},
+    "start-sense": {"start_sense": True},
+    "ten-step-collisions": {"collision_cost": 10.0},
+    "dearest-collisions": {"collision_cost": 30.0},
     "worth-low-senses-0.05": {"low_sense_worth": 0.05},
-    # which piece of furniture: a room holds one object of a type however many tables it has
-    "instance-share": {"instance_share": 0.5},
-    "instance-share-1": {"instance_share": 1.0},
-    # what an arrival look left of its location weighs half as much
-    "leftover-half": {"leftover_weight": 0.5},
-    # routes priced at 20 steps an expected collision, the low level looking only where it pays
-    "dearer-collisions-worth-low-senses": {"collision_cost": 20.0, "low_sense_worth": 0.15},
-    # fewer looks all round: the low level's dearer, none at the start, none on arrival not worth it
-    "lean-looks": {"low_sense_cost": 5.0, "start_sense": False, "arrival_view_mass": 0.02},
 }
 # the methods the Inter-POMDP options apply to (the others run their own defaults)
 FAMILY = ("inter-pomdp", "one-step")

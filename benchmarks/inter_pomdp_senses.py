@@ -1,7 +1,7 @@
 """Where Inter-POMDP's detections and steps go, one JSON object a line (analysis only: it reads the
 simulator's ground truth, which the agent never sees).
 
-- per Sense, by why it was taken (start, arrival, low, search, passing): how many a mission, how many
+- per Sense, by why it was taken (start, arrival, low, search): how many a mission, how many
   found a target, and the belief its view was expected to detect (``Mission.view_mass``: the
   expected number of missing targets it detects), with the Senses of tiny view mass;
 - calibration: per bin of that expected number, the targets the Senses of the bin found;

@@ -201,12 +201,11 @@ def test_the_time_objective_charges_each_step_once_per_missing_target():
     assert finds.step(start, 1, rng)[2] == -21.0 and finds.leaf_value(there, 1, None) == 0.0
 
 
-def test_a_bad_choice_of_objective_rollout_or_obstacle_prior_is_a_clear_error():
+def test_a_bad_choice_of_objective_tree_or_obstacle_prior_is_a_clear_error():
     from interpomdp.agents import make_agent
     from interpomdp.errors import ConfigError
 
-    for name, value in (("objective", "tme"), ("rollout", "greedy"), ("obstacle_prior", "x"),
-                        ("tree", "forest")):
+    for name, value in (("objective", "tme"), ("obstacle_prior", "x"), ("tree", "forest")):
         with pytest.raises(ConfigError, match=f"option {name}="):
             make_agent("inter-pomdp", **{name: value})
     with pytest.raises(ConfigError, match="tree=states"):  # the belief tree has no Q to initialise
@@ -286,15 +285,12 @@ def test_view_mass_is_what_a_sense_from_a_pose_would_take_in_of_the_belief(grid)
 
 
 @pytest.mark.slow
-def test_passing_senses_and_a_search_only_where_its_view_is_worth_it(grid):
-    runs = {opts: run_episode(grid, "inter-pomdp", seed=1, config=RunConfig(agent_options=dict(opts)))
-            for opts in [(("passing_sense", None),), (("passing_sense", 0.05),),
-                         (("min_view_mass", 10.0),)]}
-    never, passing, choosy = (runs[k] for k in runs)
-    assert all(r.result["success"] for r in runs.values())
-    assert "passing" not in never.agent.senses and passing.agent.senses["passing"] > 0
+def test_a_search_only_where_its_view_is_worth_it(grid):
+    choosy = run_episode(grid, "inter-pomdp", seed=1,
+                         config=RunConfig(agent_options={"min_view_mass": 10.0}))
+    assert choosy.result["success"]
     assert choosy.agent.senses["search"] == 0  # no view was worth a look: no Search Senses
-    looks = [(t, pose) for t, pose, _ in passing.simulator.senses]
+    looks = [(t, pose) for t, pose, _ in choosy.simulator.senses]
     assert all(a != b for a, b in itertools.pairwise(looks))
 
 
@@ -324,42 +320,12 @@ def test_vantage_views_pick_a_pose_whose_fan_sees_the_location(grid):
         assert share > 0 and m.view_share(loc, cell) == share
 
 
-def test_a_priced_look_makes_the_belief_tree_prefer_fewer_surer_looks():
-    import numpy as np
-
-    from interpomdp.agents.inter_pomdp.high_level import BeliefModel
-
-    free = _cluster_and_far_place("time")
-    priced = BeliefModel(free.c, [0], objective="time", look_cost=30.0)
-    _, _, reward, _ = priced.step(priced.root(), 3, None)
-    assert np.isclose(reward, -(32.0 + 30.0))  # the travel, the turn, the Sense and its price
-    best = [max(v, key=v.__getitem__) for v in (m.route_values(2, 8, 1.0) for m in (free, priced))]
-    assert best[0] in (0, 1, 2) and best[1] == 3  # three looks at the cluster no longer pay
-
-
-def test_the_arrival_look_only_where_its_view_is_worth_it_and_no_start_look(grid):
-    import numpy as np
-
-    from interpomdp.agents.inter_pomdp import InterPOMDPAgent
-    from interpomdp.errors import ConfigError
-    from interpomdp.sim.simulator import SimConfig, Simulator, robot_for
-    from interpomdp.world.episode import episode_for
-
-    robot = robot_for(Simulator(episode_for(grid, 0), SimConfig(), np.random.default_rng(0)))
-    m = InterPOMDPAgent()._start(robot, np.random.default_rng(0))
-    worth = m.view_mass(robot.pose, m.missing())
-    assert worth > 0
-    assert InterPOMDPAgent()._worth_looking(m)  # by default every arrival looks
-    assert InterPOMDPAgent(arrival_view_mass=worth / 2)._worth_looking(m)
-    assert not InterPOMDPAgent(arrival_view_mass=worth * 2)._worth_looking(m)
-    m.sensed_at = robot.pose
-    assert not InterPOMDPAgent()._worth_looking(m)  # never twice from one pose
-    run = run_episode(grid, "inter-pomdp", seed=1,
-                      config=RunConfig(agent_options={"arrival_view_mass": 0.02, "look_cost": 5.0,
-                                                      "start_sense": False}))
-    assert run.result["success"] and "start" not in run.agent.senses
-    with pytest.raises(ConfigError, match="look_cost"):
-        InterPOMDPAgent(tree="states", objective="finds", look_cost=5.0)
+def test_no_start_look_by_default_and_the_paper_s_z0_on_request(grid):
+    runs = {start: run_episode(grid, "inter-pomdp", seed=1,
+                               config=RunConfig(agent_options={"start_sense": start}))
+            for start in (False, True)}
+    assert all(r.result["success"] for r in runs.values())
+    assert "start" not in runs[False].agent.senses and runs[True].agent.senses["start"] == 1
 
 
 def test_a_look_for_obstacles_only_where_it_spares_collisions(grid):

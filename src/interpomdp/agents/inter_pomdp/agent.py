@@ -13,7 +13,6 @@ from interpomdp.agents.base import Agent, step, with_overrides
 from interpomdp.agents.inter_pomdp.beliefs import ObstacleBelief, TargetBeliefs
 from interpomdp.agents.inter_pomdp.high_level import (
     OBJECTIVES,
-    ROLLOUTS,
     TREES,
     BeliefModel,
     BeliefRoot,
@@ -45,7 +44,7 @@ from interpomdp.world.clutter import CLUTTER_MODELS, clutter_prior
 log = logging.getLogger(__name__)
 
 # how a Navigate ends: at its goal, given up, cut short by a find, or its location seen on the way
-REACHED, FAILED, INTERRUPTED, SEEN = "reached", "failed", "interrupted", "seen"
+REACHED, FAILED, INTERRUPTED = "reached", "failed", "interrupted"
 
 
 @dataclass(frozen=True)
@@ -63,9 +62,6 @@ class InterPOMDPOptions:
     n_init: float = 5.0  # pseudo-count of Q_init
     use_q_init: bool = True  # low-level costs initialise Q of new high-level action nodes
     use_informed_rollout: bool = True  # high-level rollouts follow b' and the costs
-    # how an informed rollout picks the next place: "sampled" (in proportion to b' per step of
-    # travel) or "one-step" (the best one-step value, so the tree improves on the one-step policy)
-    rollout: str = "sampled"
     use_particles: bool = True  # particle obstacle belief (False: the per-cell histogram)
     low_level_pomcp: bool = True  # POMCP over primitives (False: follow the A* field)
     low_q_init: bool = True  # the low-level POMCP's action nodes start from the A* field's values
@@ -75,37 +71,22 @@ class InterPOMDPOptions:
     # the low level may Sense only where the look is expected to spare at least this many
     # collisions: the obstacle belief of the unknown cells its fan takes in on the route of the next
     # moves it protects (None: wherever the obstacles straight ahead reach low_sense_risk)
-    low_sense_worth: float | None = None
-    # a Sense on the way of a Navigate wherever a look from the pose is expected to detect at least
-    # this many of the missing targets (b' x the share of each location's unseen part the fan takes
-    # in); None (the default: fewer detections and collisions, steps within the noise): never
-    passing_sense: float | None = None
+    low_sense_worth: float | None = 0.15
     # a Search's quarter-turn Sense only where its view is expected to detect at least this many
     # missing targets (0: every quarter turn)
     min_view_mass: float = 0.02
-    # the belief tree prices each Sense at this many steps more than its turn (a detection is a
-    # metric of its own): a look must be worth its detection
-    look_cost: float = 0.0
-    # the paper's initial observation z_0, a Sense before the first decision (False: none; the
-    # first Navigate's look is the first)
-    start_sense: bool = True
-    # the Sense on arrival only where its view is still expected to detect at least this many
-    # missing targets (the Senses on the way may have taken in the place already); None: always
-    arrival_view_mass: float | None = None
+    # the paper's initial observation z_0, a Sense before the first decision (False, the default:
+    # none; the first Navigate's look is the first)
+    start_sense: bool = False
     # a location's vantage pose is checked with the camera's fan on its this many best viewpoints
     # (maps.vantage, the rule every method shares; 0: the best viewpoint by its all-round share)
     vantage_views: int = FAN_VIEWS
     # of those fan-checked poses, the one whose look takes in the most of the missing targets'
     # belief anywhere in view per step of the way (False: the most of the location's own share)
     vantage_by_belief: bool = True
-    # a piece of furniture's prior is divided by (pieces of its type in its room) ** this: a room
-    # holds one object of a type however many tables it has (0: every piece weighs its type's prior)
-    instance_share: float = 0.0
-    # after an arrival look that took in part of its location, what is left of it weighs this much
-    # (None: as much as before; what is left is often out of sight from every nearby viewpoint)
-    leftover_weight: float | None = None
-    # the price of one expected collision in the routes' costs, in steps
-    collision_cost: float = COLLISION
+    # the price of one expected collision in the routes' costs, in steps (a collision itself
+    # costs the low level 10: twice that keeps routes off the clutter its fewer looks leave unseen)
+    collision_cost: float = 2 * COLLISION
     n_particles: int = 64
     clutter_density: float = 0.03  # prior share of unseen floor cells holding an obstacle
     # where the obstacle prior puts that clutter: "placed" (the episodes' clutter model: beside
@@ -138,7 +119,7 @@ class InterPOMDPAgent(Agent):
         super().__init__()
         self.options = with_overrides(options or InterPOMDPOptions(), overrides, self.name)
         for name, allowed in (("objective", OBJECTIVES), ("obstacle_prior", CLUTTER_MODELS),
-                              ("rollout", ROLLOUTS), ("tree", TREES)):
+                              ("tree", TREES)):
             if getattr(self.options, name) not in allowed:
                 value = getattr(self.options, name)
                 raise ConfigError(f"inter-pomdp option {name}={value!r} is not one of "
@@ -147,9 +128,6 @@ class InterPOMDPAgent(Agent):
             raise ConfigError("inter-pomdp option use_q_init=false is a switch of the states tree: "
                               "the belief tree searches its routes exactly and has no Q values to "
                               "initialise; add tree=states (and objective=finds for the paper's)")
-        if self.options.tree == "states" and self.options.look_cost:
-            raise ConfigError("inter-pomdp option look_cost is the belief tree's: the states tree "
-                              "prices a Sense by its own rewards; drop look_cost or use tree=beliefs")
         self.relation_model = make_relation_model(self.options.relations)
         self._mission: Mission | None = None
         # per Navigate of the last mission: (location, cost the high level planned with, primitives)
@@ -198,8 +176,6 @@ class InterPOMDPAgent(Agent):
         targets = known.target_types
         prior = sem.prior(self.relation_model, targets, self.options.floor_weight)
         prior *= self._memory_weights(known, sem, targets)
-        if self.options.instance_share:
-            prior /= same_room_pieces(sem) ** self.options.instance_share
         beliefs = TargetBeliefs(prior, (), np.zeros((len(targets), 0)))
         density = self.options.clutter_density
         if self.options.obstacle_prior != "uniform":
@@ -304,7 +280,7 @@ class InterPOMDPAgent(Agent):
         found_bits = sum(1 << i for i, t in enumerate(m.targets) if t in m.robot.found)
         if opts.tree == "beliefs":
             model = BeliefModel(costs, remaining, find_reward=opts.find_reward,
-                                objective=opts.objective, look_cost=opts.look_cost)
+                                objective=opts.objective)
             root = BeliefRoot(model)
         else:
             model = HighLevelModel(costs, len(m.targets), found_bits,
@@ -363,26 +339,16 @@ class InterPOMDPAgent(Agent):
             self.navigations.append((loc, planned, m.moves - start))
             if outcome == REACHED and not robot.done:
                 unseen = m.sem.unseen[loc]
-                if self._worth_looking(m):
+                if m.sensed_at != robot.pose:  # a second look from there would show nothing new
                     self._observe(m, self._sense(m, "arrival"))
                 elif m.sem.unseen[loc] < unseen_before:  # the looks on the way took it in
                     return
                 if m.sem.unseen[loc] == unseen:  # clutter hides what is left of it from there
                     m.beliefs.penalise(loc)
-                elif self.options.leftover_weight is not None and m.sem.unseen[loc] >= 1:
-                    m.beliefs.penalise(loc, self.options.leftover_weight)
             elif outcome == FAILED:
                 # no way to see it from here and now: stop proposing it until the map changes
                 m.beliefs.penalise(loc)
                 m.vantage.forget(loc)
-
-    def _worth_looking(self, m: Mission) -> bool:
-        """Whether to Sense on arrival: never again from where the robot last looked (it would show
-        nothing new); with ``arrival_view_mass``, only where the view is still worth a detection."""
-        if m.sensed_at == m.robot.pose:
-            return False
-        least = self.options.arrival_view_mass
-        return least is None or m.view_mass(m.robot.pose, m.missing()) >= least
 
     def _search(self, m: Mission) -> None:
         """Three more quarter turns, a Sense after each whose view is worth it (``min_view_mass``);
@@ -410,9 +376,8 @@ class InterPOMDPAgent(Agent):
     def _navigate(self, m: Mission, loc: int, vantage: int) -> str:
         """Drive to the vantage cell the high level planned with, facing what is left of ``loc``;
         if clutter turns up on it, to any of the location's best viewpoints instead. Returns
-        ``REACHED``, ``FAILED`` (no way there, or the budget ran out), ``INTERRUPTED`` (a Sense on
-        the way found a target, so the high level replans) or ``SEEN`` (a look on the way,
-        ``passing_sense``, took in what was left of the location)."""
+        ``REACHED``, ``FAILED`` (no way there, or the budget ran out), or ``INTERRUPTED`` (a Sense on
+        the way found a target, so the high level replans)."""
         robot, occ, opts = m.robot, m.occ, self.options
         codes = occ.visibility_codes()
         goal = np.zeros((*robot.known.shape, 8), bool)
@@ -443,15 +408,6 @@ class InterPOMDPAgent(Agent):
             budget -= 1
             if budget < 0:
                 return FAILED
-            if (opts.passing_sense is not None and m.sensed_at != p
-                    and m.view_mass(p, m.missing()) >= opts.passing_sense):
-                obs = self._sense(m, "passing")
-                self._observe(m, obs)
-                if obs.newly_found:
-                    return INTERRUPTED
-                if m.sem.unseen[loc] < 1:  # the look on the way took in what was left of it
-                    return SEEN
-                continue
             if opts.low_level_pomcp:
                 with self.stats.timed("low"):
                     action = self._plan_low(m, field, s)
@@ -488,13 +444,6 @@ class InterPOMDPAgent(Agent):
                             rollout_policy=model.rollout, leaf_value=model.leaf_value)
         planner = POMCP(model, low, hooks)
         return planner.plan(_LowRoot(s, m.obstacles, credit), m.rng, context=low)
-
-
-def same_room_pieces(sem: SemanticMap) -> np.ndarray:
-    """Per location, the pieces of furniture of its type in its room (1 for a floor region)."""
-    pieces = Counter((loc.type, loc.room) for loc in sem.locations if loc.furniture >= 0)
-    return np.array([pieces[(loc.type, loc.room)] if loc.furniture >= 0 else 1
-                     for loc in sem.locations], float)
 
 
 def _collisions_spared(m: Mission, field: GoalField, s: int, moves: int) -> float:

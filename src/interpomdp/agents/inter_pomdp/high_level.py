@@ -35,7 +35,6 @@ from interpomdp.maps.navigation import NavGraph
 from interpomdp.robot import REWARD_ACTION, declare_reward
 
 OBJECTIVES = ("time", "finds")
-ROLLOUTS = ("one-step", "sampled")
 TREES = ("states", "beliefs")
 
 
@@ -215,21 +214,13 @@ class HighLevelModel:
 
     def rollout(self, state, depth, context, rng: np.random.Generator) -> int:
         """Informed rollout: declare when done, sense on arrival, else go where b' per cost is high
-        (``context.rollout``: "sampled" in proportion to mass per cost, or "one-step": the place of
-        best one-step value, as the `one-step` method would, so the tree improves on that policy)."""
+        (drawn in proportion to mass per cost)."""
         node, _, found, sensed, visited = state
         if found == self.all_found:
             return self.declare
         if not sensed:
             return self.sense
         mass = self.remaining_mass(found)
-        if context is not None and context.rollout == "one-step":
-            q = self.c.p_sense * self.worth_mass(found) - self._weight(found) * \
-                self.c.cost[node, : self.k]
-            q[[k for k in range(self.k) if (visited >> k) & 1 or k == node]] = -np.inf
-            if np.isfinite(q).any():
-                return int(np.argmax(q))
-            return self.uniform_rollout(state, depth, context, rng)
         score = mass / (1.0 + self.c.cost[node, : self.k] / 10.0)
         if visited:  # a rollout looks at each place once
             score = score * [not (visited >> k) & 1 for k in range(self.k)]
@@ -299,7 +290,7 @@ class BeliefModel:
     observation = 0
 
     def __init__(self, costs: HighLevelCosts, remaining: list[int], find_reward: float = 100.0,
-                 objective: str = "time", p_search: float = 0.6, look_cost: float = 0.0):
+                 objective: str = "time", p_search: float = 0.6):
         if objective not in OBJECTIVES:
             raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
         self.c = costs
@@ -311,10 +302,9 @@ class BeliefModel:
         self.p_sense = np.asarray(costs.p_sense, float)
         self.search_p = costs.p_search if costs.p_search is not None else p_search * costs.near
         self.leaf = np.asarray(costs.leaf_cost, float)[self.remaining] if self.time else None
-        # the price of each Navigate: its travel and the Sense on arrival, each Sense priced at
-        # ``look_cost`` steps more (a detection is a metric of its own); a Search senses three times
-        self.travel = costs.cost[:, : self.k] - REWARD_ACTION * 2.0 + look_cost
-        self.search_price = costs.search_cost + 3.0 * look_cost
+        # the price of each Navigate: its travel and the Sense on arrival
+        self.travel = costs.cost[:, : self.k] - REWARD_ACTION * 2.0
+        self.search_price = costs.search_cost
         # per node, the price of each action: Navigate(k), Sense, Search, Declare
         self._price = np.concatenate([self.travel, np.tile([0.0, self.search_price, 0.0],
                                                            (len(self.travel), 1))], axis=1)
@@ -387,14 +377,10 @@ class BeliefModel:
 
     def rollout(self, state: BeliefState, depth, context, rng: np.random.Generator | None = None):
         """The classical greedy rule of search, the action of most expected finds (what they are
-        worth) per step; ``context.rollout="one-step"``: the action of best one-step value."""
+        worth) per step."""
         actions = self.legal_actions(state)
         gain, price = self._gains(state, actions)
-        if context is not None and context.rollout == "one-step":
-            score = self.q_init(state, depth, actions, context)[0]
-            score[actions.index(self.declare)] = -np.inf
-        else:
-            score = gain / np.maximum(price, 1e-9)
+        score = gain / np.maximum(price, 1e-9)
         best = int(np.argmax(score))
         return actions[best] if gain[best] > 0 else self.declare
 
