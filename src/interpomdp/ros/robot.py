@@ -190,7 +190,9 @@ class RosRobot:
         topic = self._topic("goal_topic")
         infos = self.node.get_publishers_info_by_topic(topic)  # this agent's own publisher among them
         if len(infos) > 1:
-            other = f"{infos[0].node_namespace.rstrip('/')}/{infos[0].node_name}"
+            own = (self.node.get_namespace(), self.node.get_name())
+            others = [i for i in infos if (i.node_namespace, i.node_name) != own] or infos
+            other = f"{others[0].node_namespace.rstrip('/')}/{others[0].node_name}"
             raise RobotRefused(f"another agent ({other}) already drives {topic}; run this one in its own "
                                "namespace (--ros-args -r __ns:=/NAME) or ROS_DOMAIN_ID")
 
