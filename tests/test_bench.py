@@ -96,6 +96,9 @@ def test_bad_options_name_the_problem():
     with pytest.raises(ConfigError, match="unknown method 'nope'"):
         BenchConfig(methods=("oracle", "nope"))
     assert house_refs(generate=2, rooms=(8, 9)) == ["generated-10000:8-9", "generated-10001:8-9"]
+    assert house_refs(generate=2, first_seed=40000) == ["generated-40000", "generated-40001"]
+    with pytest.raises(ConfigError, match="--house-seed"):
+        house_refs(generate=2, first_seed=-1)
 
 
 @pytest.mark.slow

@@ -11,6 +11,7 @@ from pathlib import Path
 from interpomdp.errors import ConfigError
 from interpomdp.eval.bench import (
     DEFAULT_METHODS,
+    GENERATED_SEED_BASE,
     MAX_EPISODES,
     BenchConfig,
     house_refs,
@@ -32,6 +33,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     houses.add_argument("--houses", nargs="+", metavar="PATH",
                         help="ProcTHOR house JSON files or folders of them")
     houses.add_argument("--generate", type=int, metavar="N", help="N generated houses")
+    parser.add_argument("--house-seed", type=int, metavar="SEED",
+                        help=f"seed of the first generated house (default {GENERATED_SEED_BASE}: "
+                             f"generated-{GENERATED_SEED_BASE} on)")
     parser.add_argument("--rooms", metavar="MIN-MAX",
                         help="room count range of generated houses (default 8-12)")
     parser.add_argument("--trials", type=int, default=5, help="episodes per house (default 5)")
@@ -90,6 +94,8 @@ def parse_agent_options(items: list[str], methods: tuple[str, ...]) -> dict:
 def run(args: argparse.Namespace) -> int:
     if args.rooms and not args.generate:
         raise ConfigError("--rooms applies to generated houses: give it with --generate N")
+    if args.house_seed is not None and not args.generate:
+        raise ConfigError("--house-seed applies to generated houses: give it with --generate N")
     if args.workers < 1:
         raise ConfigError(f"--workers must be at least 1, got {args.workers}")
     if args.step_limit < 1:
@@ -103,7 +109,8 @@ def run(args: argparse.Namespace) -> int:
                          trace_dir=None if args.trace_dir is None else str(args.trace_dir),
                          max_episodes=args.max_episodes)
     rooms = parse_rooms(args.rooms) if args.rooms else None
-    refs = house_refs(args.houses or (), args.generate, rooms)
+    refs = house_refs(args.houses or (), args.generate, rooms,
+                      GENERATED_SEED_BASE if args.house_seed is None else args.house_seed)
     t0 = time.perf_counter()
     result = run_bench(refs, config, args.out, workers=args.workers, scheduler=args.scheduler,
                        resume=args.resume, progress=not args.no_progress,

@@ -155,9 +155,9 @@ class Task:
 
 
 def house_refs(paths: Sequence[str | Path] = (), generate: int | None = None,
-               rooms: tuple[int, int] | None = None) -> list[str]:
+               rooms: tuple[int, int] | None = None, first_seed: int = GENERATED_SEED_BASE) -> list[str]:
     """The bench's houses: JSON files (folders are expanded to their ``*.json``) or ``generate``
-    generated houses (seeds from :data:`GENERATED_SEED_BASE`, ``rooms`` = (min, max) rooms)."""
+    generated houses (seeds ``first_seed`` on, ``rooms`` = (min, max) rooms)."""
     if paths and generate:
         raise ConfigError("give --houses or --generate, not both")
     refs: list[str] = []
@@ -176,7 +176,9 @@ def house_refs(paths: Sequence[str | Path] = (), generate: int | None = None,
         if generate < 1:
             raise ConfigError(f"--generate must be at least 1, got {generate}")
         suffix = "" if rooms is None else f":{rooms[0]}-{rooms[1]}"
-        refs.extend(f"{GENERATED_PREFIX}{GENERATED_SEED_BASE + i}{suffix}" for i in range(generate))
+        if first_seed < 0:
+            raise ConfigError(f"--house-seed must be at least 0, got {first_seed}")
+        refs.extend(f"{GENERATED_PREFIX}{first_seed + i}{suffix}" for i in range(generate))
     if not refs:
         raise ConfigError("no houses: give --houses PATH... or --generate N")
     return refs
