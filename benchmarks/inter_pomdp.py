@@ -75,6 +75,7 @@ ABLATIONS = {
     "ten-step-collisions": {"collision_cost": 10.0},
     "dearest-collisions": {"collision_cost": 30.0},
     "worth-low-senses-0.05": {"low_sense_worth": 0.05},
+    "worth-low-senses-0.1": {"low_sense_worth": 0.1},
 }
 # the methods the Inter-POMDP options apply to (the others run their own defaults)
 FAMILY = ("inter-pomdp", "one-step")
