@@ -67,11 +67,11 @@ ABLATIONS = {
     "own-share-vantage": {"vantage_by_belief": False},  # the baselines' pick among fan-checked poses
     "every-search-sense": {"min_view_mass": 0.0},
     "dearer-low-senses": {"low_sense_cost": 5.0},
-    # the defaults before the fewer looks: every look for obstacles the risk ahead allows, the start
-    # look z_0, routes priced at 10 steps an expected collision; and each of the three alone
-    "previous-defaults": {"low_sense_worth": None, "start_sense": True, "collision_cost": 10.0},
+    # the defaults before the fewer looks: every look for obstacles the risk ahead allows, routes
+    # priced at 10 steps an expected collision; and each alone
+    "previous-defaults": {"low_sense_worth": None, "collision_cost": 10.0},
     "every-low-sense": {"low_sense_worth": None},
-    "start-sense": {"start_sense": True},
+    "no-start-sense": {"start_sense": False},
     "ten-step-collisions": {"collision_cost": 10.0},
     "dearest-collisions": {"collision_cost": 30.0},
     "worth-low-senses-0.05": {"low_sense_worth": 0.05},

@@ -320,7 +320,7 @@ def test_vantage_views_pick_a_pose_whose_fan_sees_the_location(grid):
         assert share > 0 and m.view_share(loc, cell) == share
 
 
-def test_no_start_look_by_default_and_the_paper_s_z0_on_request(grid):
+def test_the_paper_s_start_look_z0_and_none(grid):
     runs = {start: run_episode(grid, "inter-pomdp", seed=1,
                                config=RunConfig(agent_options={"start_sense": start}))
             for start in (False, True)}

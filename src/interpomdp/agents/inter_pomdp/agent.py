@@ -75,9 +75,9 @@ class InterPOMDPOptions:
     # a Search's quarter-turn Sense only where its view is expected to detect at least this many
     # missing targets (0: every quarter turn)
     min_view_mass: float = 0.02
-    # the paper's initial observation z_0, a Sense before the first decision (False, the default:
-    # none; the first Navigate's look is the first)
-    start_sense: bool = False
+    # the paper's initial observation z_0, a Sense before the first decision (False: none; the
+    # first Navigate's look is the first)
+    start_sense: bool = True
     # a location's vantage pose is checked with the camera's fan on its this many best viewpoints
     # (maps.vantage, the rule every method shares; 0: the best viewpoint by its all-round share)
     vantage_views: int = FAN_VIEWS
