@@ -103,6 +103,9 @@ def test_episode_pictures_explain_every_mark_and_videos_play_at_their_frame_rate
     assert durations[:-1] == [200, 200, 200] and durations[-1] == 2000  # milliseconds
     # every frame draws the belief of its moment, not the last one
     beliefs = _beliefs(outcome)
-    shown = [_belief_at(beliefs, t) for t in np.linspace(0, len(outcome.simulator.trajectory) - 1, 4)]
+    moments = np.linspace(0, len(outcome.simulator.trajectory) - 1, 4)
+    shown = [_belief_at(beliefs, t) for t in moments]
     assert all(b is not None for b in shown)
-    assert len({b.step for b in shown}) == 4
+    for t, b in zip(moments, shown, strict=True):  # the latest belief held at that moment
+        assert b.moves <= t and not any(b.moves < c.moves <= t for c in beliefs)
+    assert len({b.step for b in shown}) >= 3
