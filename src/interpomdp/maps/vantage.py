@@ -30,6 +30,7 @@ import hashlib
 from collections import OrderedDict
 from typing import ClassVar, NamedTuple
 
+import numba
 import numpy as np
 
 from interpomdp.maps.occupancy import OccupancyMap
@@ -209,16 +210,21 @@ class VantagePoints:
 
     def fan_shares(self, loc: int, row: int, col: int, headings: list[int]) -> list[float]:
         """:meth:`fan_share` of each of ``headings`` from the cell, their fans counted in one pass."""
-        seen = [self.seen_from(row, col, h) for h in headings]
-        cells = np.concatenate(seen)
-        hit = self.sem.cell_location.reshape(-1)[cells] == loc
         left = float(self.sem.unseen[loc])
-        if left > 0:
-            hit &= ~self.sem.seen.reshape(-1)[cells]
-        pose_of = np.repeat(np.arange(len(seen)), [len(c) for c in seen])
-        counts = np.bincount(pose_of[hit], minlength=len(seen))
+        counts = self.location_counts([(row, col, h) for h in headings], unseen_only=left > 0)
         whole = left if left > 0 else self.sem.size[loc]
-        return [float(n) / whole for n in counts.tolist()]
+        return [float(n) / whole for n in counts[:, loc].tolist()]
+
+    def location_counts(self, poses: list[tuple[int, int, int]], unseen_only: bool = True
+                        ) -> np.ndarray:
+        """(poses, locations): how many cells of each location a Sense from each pose (row, col,
+        heading) would see (:meth:`seen_from`); ``unseen_only``: of the cells not seen yet."""
+        seen = [self.seen_from(*p) for p in poses]
+        offsets = np.zeros(len(seen) + 1, np.int64)
+        np.cumsum([len(c) for c in seen], out=offsets[1:])
+        cells = np.concatenate(seen) if seen else np.zeros(0, np.int64)
+        return _location_counts(cells, offsets, self.sem.cell_location.reshape(-1),
+                                self.sem.seen.reshape(-1), unseen_only, len(self.sem))
 
     def standing(self, loc: int) -> np.ndarray:
         """The viewpoints of ``loc`` free to stand on (no obstacle found there)."""
@@ -310,3 +316,17 @@ class VantagePoints:
         self._cache.pop(loc, None)
         self._standing.pop(loc, None)
         self._looks.pop(loc, None)
+
+
+@numba.njit(cache=True)
+def _location_counts(cells, offsets, cell_location, seen, unseen_only, n_locations):
+    """(poses, locations) counts of the cells ``cells[offsets[p]:offsets[p + 1]]`` of pose ``p``
+    in each location (those not ``seen`` only, with ``unseen_only``)."""
+    out = np.zeros((len(offsets) - 1, n_locations), np.int64)
+    for p in range(len(offsets) - 1):
+        for i in range(offsets[p], offsets[p + 1]):
+            c = cells[i]
+            loc = cell_location[c]
+            if loc >= 0 and not (unseen_only and seen[c]):
+                out[p, loc] += 1
+    return out

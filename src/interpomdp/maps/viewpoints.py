@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from interpomdp.world.grid import HEADINGS
@@ -59,8 +60,25 @@ def seers(codes: np.ndarray, targets: np.ndarray, stand: np.ndarray, depth: floa
 def facing(cell: tuple[int, int], targets: np.ndarray) -> int:
     """The heading from ``cell`` towards the middle of ``targets`` (the nearest ones weigh most)."""
     targets = np.asarray(targets).reshape(-1, 2).astype(float)
-    d = targets - np.asarray(cell, float)
-    dist = np.hypot(d[:, 0], d[:, 1])
-    near = d[dist <= dist.min() + 2.0]
-    angle = np.arctan2(near[:, 0].mean(), near[:, 1].mean())
-    return int(np.argmin(np.abs(np.angle(np.exp(1j * (_ANGLES - angle))))))
+    return int(_facing(float(cell[0]), float(cell[1]), targets, _ANGLES))
+
+
+@numba.njit(cache=True)
+def _facing(row, col, targets, angles):
+    """:func:`facing` in compiled code: the mean offset of the targets within 2 cells of the
+    nearest, and the heading of least wrapped angle to it (the first of a tie)."""
+    n = len(targets)
+    dist = np.empty(n)
+    for i in range(n):
+        dist[i] = np.hypot(targets[i, 0] - row, targets[i, 1] - col)
+    near = dist.min() + 2.0
+    sr = sc = 0.0
+    k = 0
+    for i in range(n):
+        if dist[i] <= near:
+            sr += targets[i, 0] - row
+            sc += targets[i, 1] - col
+            k += 1
+    angle = np.arctan2(sr / k, sc / k)
+    off = np.abs(np.angle(np.exp(1j * (angles - angle))))
+    return np.argmin(off)

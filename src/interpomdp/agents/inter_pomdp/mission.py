@@ -79,21 +79,14 @@ class Mission:
         """:meth:`view_mass` of each of ``poses``, their fans counted in one pass."""
         if not missing or not poses:
             return [0.0] * len(poses)
-        n = len(self.sem)
-        seen = [self.seen_from(p) for p in poses]
-        cells = np.concatenate(seen)
-        pose_of = np.repeat(np.arange(len(poses)), [len(c) for c in seen])
-        unseen = ~self.sem.seen.reshape(-1)[cells]
-        loc = self.sem.cell_location.reshape(-1)[cells[unseen]]
-        pose_of = pose_of[unseen]
-        inside = loc >= 0
-        newly = np.bincount(pose_of[inside] * n + loc[inside], minlength=len(poses) * n)
-        share = np.divide(newly.reshape(len(poses), n), self.sem.unseen,
-                          out=np.zeros((len(poses), n)), where=self.sem.unseen > 0)
+        newly = self.vantage.location_counts([(p.row, p.col, p.heading) for p in poses])
+        share = np.divide(newly, self.sem.unseen, out=np.zeros(newly.shape), where=self.sem.unseen > 0)
         share = np.minimum(share, 1.0)
         if refined is None:
             refined = self.beliefs.refined()[missing]
-        return [p_detect * float((refined @ row).sum()) for row in share]
+        # one matrix-vector product per pose, as refined @ row would be
+        detect = (refined[None] @ share[:, :, None])[:, :, 0].sum(1)
+        return [p_detect * d for d in detect.tolist()]
 
     def nav_graph(self) -> NavGraph:
         """The pose graph of the known map, each unknown cell weighted by its expected collisions."""
@@ -155,21 +148,24 @@ class Mission:
                 return focused
         return self._shortlist(mass, from_robot, k, by_belief)
 
-    def _best_view(self, loc: int, from_robot: np.ndarray, missing: list[int],
-                   refined: np.ndarray) -> Vantage | None:
-        """Of the fan-checked poses of ``loc`` (:meth:`VantagePoints.poses`), the one whose look
-        takes in the most of the missing targets' belief anywhere in view per step of the way
-        (:meth:`view_mass`); None when no fan sees any of it."""
+    def _best_views(self, locs: list[int], from_robot: np.ndarray, missing: list[int],
+                    refined: np.ndarray) -> list[Vantage | None]:
+        """Per location of ``locs``: of its fan-checked poses (:meth:`VantagePoints.poses`), the one
+        whose look takes in the most of the missing targets' belief anywhere in view per step of the
+        way (:meth:`view_mass`); None when no fan sees any of it. Every pose's mass in one pass."""
         cols = self.robot.known.shape[1]
-        best, best_worth = None, 0.0
-        poses = self.vantage.poses(loc, from_robot)
-        masses = self.view_masses([Pose(*divmod(v.cell, cols), v.heading) for v in poses], missing,
-                                  refined=refined)
-        for v, mass in zip(poses, masses, strict=True):
-            worth = mass / (1.0 + v.steps / TRAVEL_SCALE)
-            if best is None or worth > best_worth:
-                best, best_worth = v, worth
-        return best
+        poses = [self.vantage.poses(loc, from_robot) for loc in locs]
+        masses = iter(self.view_masses([Pose(*divmod(v.cell, cols), v.heading) for p in poses for v in p],
+                                       missing, refined=refined))
+        out: list[Vantage | None] = []
+        for mine in poses:
+            best, best_worth = None, 0.0
+            for v in mine:
+                worth = next(masses) / (1.0 + v.steps / TRAVEL_SCALE)
+                if best is None or worth > best_worth:
+                    best, best_worth = v, worth
+            out.append(best)
+        return out
 
     def room_focus(self, mass: np.ndarray, from_robot: np.ndarray, rooms: int) -> np.ndarray:
         """Per location: whether it lies in one of the ``rooms`` rooms of most mass per step of the
@@ -188,18 +184,20 @@ class Mission:
     def _shortlist(self, mass: np.ndarray, from_robot: np.ndarray, k: int,
                    by_belief: bool = False) -> tuple[list[int], list[int]]:
         reach: dict[int, tuple[int, float]] = {}
-        missing = self.missing()
-        refined = self.beliefs.refined()[missing] if by_belief else None
-        for loc in np.argsort(-mass, kind="stable")[: 4 * k]:
-            if mass[loc] <= 1e-9:
-                break
-            best = self._best_view(int(loc), from_robot, missing, refined) if by_belief else None
-            best = best or self.vantage.best(int(loc), from_robot)  # the rule every method uses
+        order = np.argsort(-mass, kind="stable")[: 4 * k]
+        locs = order[:np.count_nonzero(mass[order] > 1e-9)].tolist()
+        if by_belief:
+            missing = self.missing()
+            views = self._best_views(locs, from_robot, missing, self.beliefs.refined()[missing])
+        else:
+            views = [None] * len(locs)
+        for loc, best in zip(locs, views, strict=True):
+            best = best or self.vantage.best(loc, from_robot)  # the rule every method uses
             if best is None:
-                self.view_pose.pop(int(loc), None)
+                self.view_pose.pop(loc, None)
                 continue
-            self.view_pose[int(loc)] = best
-            reach[int(loc)] = (best.cell, best.steps)
+            self.view_pose[loc] = best
+            reach[loc] = (best.cell, best.steps)
         by_mass = sorted(reach, key=lambda loc: -mass[loc])
         by_rate = sorted(reach, key=lambda loc: -mass[loc] / (1.0 + reach[loc][1] / 10.0))
         chosen: list[int] = []
