@@ -57,7 +57,8 @@ class HouseViews:
     its viewpoints (mask, share) while none of it has been seen and no obstacle is known near it;
     per pose, the flat cells its fan sees while no obstacle is known within the camera's depth;
     per cell, the cells it is seen from (within the camera's depth) while no obstacle is known
-    within the camera's depth of it. Arrays are read-only."""
+    within the camera's depth of it; per location and viewpoint, the headings whose fan sees some of
+    it while none of it is seen and no obstacle is known near it. Arrays are read-only."""
 
     MAX_HOUSES = 4  # known maps kept per process
 
@@ -67,6 +68,8 @@ class HouseViews:
         self.views: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.fans: dict[tuple[int, int, int], np.ndarray] = {}
         self.seers: dict[int, np.ndarray] = {}  # flat cell -> flat cells that see it
+        # location -> viewpoint -> [(heading, fan share)] near facing it, while none of it is seen
+        self.looks: dict[int, dict[int, list[tuple[int, float]]]] = {}
 
     @classmethod
     def of(cls, sem: SemanticMap, occ: OccupancyMap, fan: FanSensor) -> HouseViews:
@@ -118,9 +121,8 @@ class VantagePoints:
         self._windows: dict[tuple[int, int], tuple[slice, slice]] = {}
         # pose -> (map version it was checked at, obstacles within depth, flat cells seen)
         self._fans: dict[tuple[int, int, int], tuple[int, int, np.ndarray]] = {}
-        # location -> (key, what is left of it, viewpoint -> [(heading, fan share)] near facing it)
-        self._looks: dict[int, tuple[tuple[float, int], np.ndarray,
-                                     dict[int, list[tuple[int, float]]]]] = {}
+        # location -> (key, viewpoint -> [(heading, fan share)] near facing it)
+        self._looks: dict[int, tuple[tuple[float, int], dict[int, list[tuple[int, float]]]]] = {}
         # location -> (viewpoint mask, map version, flat cells free to stand on, their shares)
         self._standing: dict[int, tuple[np.ndarray, int, np.ndarray, np.ndarray]] = {}
         self._house = HouseViews.of(sem, occ, self.fan)
@@ -263,30 +265,39 @@ class VantagePoints:
         if not n:
             return []
         vp, _ = self._ranked(loc, from_robot)
+        looks = self._looks_at(loc)
         out: list[Vantage] = []
         for i, c in enumerate(vp[:4 * n].tolist()):
             if i >= n and out:  # past the n best, only until a fan sees some of it
                 break
-            out += [Vantage(c, h, share, float(from_robot[c])) for h, share in self._fans_at(loc, c)]
+            found = looks.get(c)
+            if found is None:
+                found = looks[c] = self._fans_at(loc, c)
+            out += [Vantage(c, h, share, float(from_robot[c])) for h, share in found]
         return out
 
-    def _fans_at(self, loc: int, cell: int) -> list[tuple[int, float]]:
-        """(heading, fan share) of the three headings nearest to facing ``loc`` from ``cell`` whose
-        fan sees some of it; cached, like :meth:`views`, until more of it is seen or an obstacle
-        turns up near it (within the camera's depth and the two cells a fan's ray may stray)."""
+    def _looks_at(self, loc: int) -> dict[int, list[tuple[int, float]]]:
+        """Viewpoint -> :meth:`_fans_at` of ``loc`` so far; kept, like :meth:`views`, until more of
+        it is seen or an obstacle turns up near it (within the camera's depth and the two cells a
+        fan's ray may stray), and shared per house while none of it is seen and none is near."""
         key = (float(self.sem.unseen[loc]), self._near(loc, self._depth + 2))
         entry = self._looks.get(loc)
         if entry is None or entry[0] != key:
-            entry = self._looks[loc] = (key, self.sem.unseen_cells(loc), {})
-        looks = entry[2].get(cell)
-        if looks is None:
-            r, c = divmod(cell, self.occ.known.shape[1])
-            h0 = facing((r, c), entry[1])
-            headings = [h0, (h0 + 1) % 8, (h0 - 1) % 8]
-            shares = self.fan_shares(loc, r, c, headings)
-            looks = entry[2][cell] = [(h, share) for h, share in zip(headings, shares, strict=True)
-                                      if share > 0]
-        return looks
+            if key == (float(self.sem.size[loc]), 0):
+                looks = self._house.looks.setdefault(loc, {})
+            else:
+                looks = {}
+            entry = self._looks[loc] = (key, looks)
+        return entry[1]
+
+    def _fans_at(self, loc: int, cell: int) -> list[tuple[int, float]]:
+        """(heading, fan share) of the three headings nearest to facing ``loc`` from ``cell`` whose
+        fan sees some of it."""
+        r, c = divmod(cell, self.occ.known.shape[1])
+        h0 = facing((r, c), self.sem.unseen_cells(loc))
+        headings = [h0, (h0 + 1) % 8, (h0 - 1) % 8]
+        shares = self.fan_shares(loc, r, c, headings)
+        return [(h, share) for h, share in zip(headings, shares, strict=True) if share > 0]
 
     def best(self, loc: int, from_robot: np.ndarray) -> Vantage | None:
         """The vantage pose of ``loc`` given the path length from the robot to every cell (flat):
