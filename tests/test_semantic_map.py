@@ -150,3 +150,46 @@ def test_a_partly_seen_locations_viewpoints_from_the_shared_cells_seen_from_are_
         got_mask, got_share = vantage.views(loc)
         assert np.array_equal(got_mask, mask)
         assert np.array_equal(got_share, coverage / min(len(cells), MAX_VIEW_TARGETS))
+
+
+def test_facing_is_the_heading_of_least_wrapped_angle_to_the_nearest_targets_mean_offset():
+    from interpomdp.maps.viewpoints import _ANGLES, facing
+
+    rng = np.random.default_rng(0)
+    for _ in range(2000):
+        targets = rng.integers(0, 30, (int(rng.integers(1, 40)), 2))
+        cell = tuple(int(v) for v in rng.integers(0, 30, 2))
+        d = targets - np.asarray(cell, float)
+        dist = np.hypot(d[:, 0], d[:, 1])
+        near = d[dist <= dist.min() + 2.0]
+        angle = np.arctan2(near[:, 0].mean(), near[:, 1].mean())
+        expected = int(np.argmin(np.abs(np.angle(np.exp(1j * (_ANGLES - angle))))))
+        assert facing(cell, targets) == expected
+
+
+def test_a_batch_of_view_masses_is_each_poses_own_matrix_vector_product_bit_for_bit():
+    rng = np.random.default_rng(1)
+    for _ in range(300):
+        refined = rng.random((int(rng.integers(1, 5)), int(rng.integers(10, 200))))
+        share = np.where(rng.random((int(rng.integers(1, 30)), refined.shape[1])) < 0.05,
+                         rng.random((1, refined.shape[1])), 0.0)
+        batch = (refined[None] @ share[:, :, None])[:, :, 0].sum(1).tolist()
+        assert batch == [float((refined @ row).sum()) for row in share]
+
+
+def test_a_locations_fan_checked_headings_are_shared_per_house_only_while_none_of_it_is_seen(grid):
+    from interpomdp.maps.occupancy import OccupancyMap
+    from interpomdp.maps.vantage import HouseViews, VantagePoints
+
+    HouseViews._kept.clear()
+    known = robot_for(Simulator(episode_for(grid, 0), SimConfig(), np.random.default_rng(0))).known
+    first = VantagePoints(SemanticMap(known, floor_tile=6), OccupancyMap(known))
+    loc = next(loc.index for loc in first.sem.locations if loc.type == "Fridge")
+    everywhere = np.zeros(known.shape[0] * known.shape[1])  # every cell one step away
+    poses = first.poses(loc, everywhere)
+    assert poses and all(v.share > 0 for v in poses)
+    second = VantagePoints(SemanticMap(known, floor_tile=6), OccupancyMap(known))
+    assert second.poses(loc, everywhere) == poses
+    assert second._looks_at(loc) is first._looks_at(loc)
+    second.sem.observe(np.ravel_multi_index(second.sem.locations[loc].cells[:1].T, known.shape))
+    assert second._looks_at(loc) is not first._looks_at(loc)
