@@ -6,12 +6,15 @@ the other on the same worker."""
 
 from __future__ import annotations
 
+import pytest
+
 try:
     from xdist.scheduler import LoadGroupScheduling
 except ImportError:  # pytest-xdist absent: the suite runs in one process
     LoadGroupScheduling = None
 
 
+@pytest.hookimpl(optionalhook=True)  # a hook of pytest-xdist's, unknown without it
 def pytest_xdist_make_scheduler(config, log):
     if LoadGroupScheduling is None or config.getvalue("dist") != "loadgroup":
         return None
