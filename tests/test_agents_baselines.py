@@ -466,6 +466,26 @@ def test_cos_pomdp_topological_pomdp_lumps_cells_exactly_and_its_sampler_is_stea
     assert len({tuple(p) for p in a} & {tuple(p) for p in b}) >= len(a) - 2
 
 
+def test_cos_pomdp_a_target_cells_closest_place_is_the_nearest_that_sees_it():
+    """Behind a wall the Euclidean nearest place does not see the target: the rollouts' "closer to
+    the target" and the lumping use the nearest place that does."""
+    from interpomdp.agents.cos_pomdp import TopoGraph, TopoPOMDP
+    from interpomdp.agents.cos_pomdp.planner import closest_places
+
+    cells = np.array([[0, 0], [0, 4], [0, 20]])
+    coords = np.array([[0, 3], [0, 12], [9, 9]])  # next to place 1 but seen from place 2 only
+    around = np.array([[0, 0, 0], [0, 0, 0], [1, 1, 0]], bool)
+    length = np.array([[0, 4, 30], [4, 0, 26], [30, 26, 0]], float)
+    graph = TopoGraph(cells, [[1], [0, 2], [1]], length, around[:, None].repeat(8, 1), around,
+                      around.any(0))
+    assert closest_places(graph, coords).tolist() == [2, 2, 1]  # unseen: the Euclidean nearest
+    topo = TopoPOMDP(graph, coords)
+    s = int(topo.state(0, topo.cell_class[0], 0))
+    assert topo.hooks.rollout_probs[s, 1] > 0  # the rollouts head to place 2 through place 1
+    s = int(topo.state(1, topo.cell_class[0], 0))
+    assert topo.hooks.rollout_probs[s, 2] > 0 and topo.hooks.rollout_probs[s, 0] == 0
+
+
 def test_cos_pomdp_local_rollouts_follow_the_original_action_prior():
     from interpomdp.agents.cos_pomdp import LocalModel
     from interpomdp.robot import MOVE_AHEAD, TURN_LEFT, TURN_RIGHT

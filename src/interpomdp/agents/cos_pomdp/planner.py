@@ -12,7 +12,7 @@ the target would be seen; as in the original (a pomdp_py POUCT built without an 
 this prior guides the rollouts only. It is planned by the compiled POUCT
 (:class:`~interpomdp.planning.compiled.TabularPOUCT`) on an exact lumping of the topological POMDP:
 target cells seen from the same places (and within the Done distance of the same places), with the
-same nearest place, are one target state (the model cannot tell them apart).
+same closest place (:func:`closest_places`), are one target state (the model cannot tell them apart).
 
 Low level: under Stay, a POUCT over the primitives with the same belief (only moves that change the
 pose are legal; rollouts by the original's local action prior), compiled with numba: the search of
@@ -113,11 +113,21 @@ def link_places(cells: np.ndarray, length: np.ndarray, degree: tuple[int, int]) 
     return [list(map(int, np.flatnonzero(adj[i]))) for i in range(m)]
 
 
+def closest_places(graph: TopoGraph, coords: np.ndarray) -> np.ndarray:
+    """(n,) per target cell its closest place on the graph: the Euclidean nearest of the places
+    that see it, the Euclidean nearest where none does (the rule a cell's place follows, as the
+    original's ``closest_node``, whose unoccluded sensor sees a target from its nearest place)."""
+    euclid = np.hypot(coords[:, None, 0] - graph.cells[None, :, 0],
+                      coords[:, None, 1] - graph.cells[None, :, 1])
+    seen_from = np.where(graph.around.T, euclid, np.inf)
+    return np.where(graph.around.any(axis=0), np.argmin(seen_from, axis=1), np.argmin(euclid, axis=1))
+
+
 class TopoPOMDP:
     """COS-POMDP's high-level POMDP on a topological graph, as a :class:`TabularPOMDP`.
 
     A state is (place, target class, view): target cells that the same places see (and hold
-    within the Done distance) and that have the same nearest place are one class (an exact
+    within the Done distance) and that have the same closest place are one class (an exact
     lumping: the model treats them alike); view 0 out of view, 1 in view, 2 in view within the Done
     distance. Actions ``0..M-1`` MoveTopo, ``M`` Stay, ``M + 1`` Done (it succeeds in view 2);
     observation 1 when the target is detected. One absorbing terminal state follows Done.
@@ -128,9 +138,7 @@ class TopoPOMDP:
         self.g = graph
         m = self.m = len(graph.cells)
         self.stay, self.done = m, m + 1
-        euclid = np.hypot(coords[:, None, 0] - graph.cells[None, :, 0],
-                          coords[:, None, 1] - graph.cells[None, :, 1])
-        closest = np.argmin(euclid, axis=1)
+        closest = closest_places(graph, coords)
         signature = np.concatenate([graph.around.T, graph.reach.T, closest[:, None]], axis=1)
         # the rows as bytes: one sort of n_space keys instead of a lexicographic sort of columns
         keys = np.packbits(np.concatenate([graph.around.T, graph.reach.T], axis=1), axis=1)
