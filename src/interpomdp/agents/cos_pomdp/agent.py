@@ -32,12 +32,13 @@ from interpomdp.agents.cos_pomdp.models import CorrelationalBelief
 from interpomdp.agents.cos_pomdp.options import COSPOMDPOptions
 from interpomdp.agents.cos_pomdp.planner import (
     LocalModel,
+    NearestViews,
+    PoseViews,
     TopoGraph,
     TopoPOMDP,
     hidden_keys_of,
     link_places,
     mark_seen,
-    nearest_views,
     sample_places,
 )
 from interpomdp.agents.visiting import Driver
@@ -80,6 +81,8 @@ class _Mission:
     driver: Driver
     correlations: CorrelationModel
     footprints: dict[str, np.ndarray]  # furniture classes on the known map
+    pose_views: PoseViews  # what each pose sees on the agent's map (the local search's camera)
+    nearest_views: NearestViews  # per cell the nearest reachable cell that sees it
     history: list[Observation] = field(default_factory=list)
     hidden: dict = field(default_factory=dict)  # pose -> cells its last look did not see
     views: dict = field(default_factory=dict)  # pose -> the belief cells in view (local search)
@@ -146,8 +149,9 @@ class COSPOMDPAgent(Agent):
             if len(f.cells):
                 mask = footprints.setdefault(f.type, np.zeros(known.shape, bool))
                 mask[f.cells[:, 0], f.cells[:, 1]] = True
-        return _Mission(robot, rng, driver, correlations, footprints,
-                        graph_seed=int(rng.integers(2**31)))
+        codes = driver.occupancy.visibility_codes()
+        return _Mission(robot, rng, driver, correlations, footprints, PoseViews(self.fan, codes),
+                        NearestViews(self.fan, codes.shape), graph_seed=int(rng.integers(2**31)))
 
     def _search_region(self, known, driver: Driver) -> np.ndarray:
         """The cells an object can be in (floor and furniture tops) that the camera can see from
@@ -391,9 +395,7 @@ class COSPOMDPAgent(Agent):
         if m.nearest is None:
             stand = m.driver.stand
             _, (nr, nc) = ndimage.distance_transform_edt(~stand, return_indices=True)
-            views = np.full(stand.shape, -1, np.int64)
-            nearest_views(self._codes(), self.fan.offsets, self.fan.within, np.argwhere(stand),
-                          np.arange(0, 8, 2), views)  # four fans see all round
+            views = m.nearest_views.table(self._codes(), stand)  # four fans see all round
             m.nearest = np.where(views >= 0, views, nr * stand.shape[1] + nc)
         return m.nearest
 
@@ -413,7 +415,7 @@ class COSPOMDPAgent(Agent):
             if m.hidden_keys is None:
                 m.hidden_keys = hidden_keys_of(m.hidden, occupancy.blocked.shape)
             model = LocalModel(occupancy.blocked, self._codes(), self.fan, belief.coords,
-                               m.hidden_keys, self.done_cells)
+                               m.hidden_keys, self.done_cells, m.pose_views)
             action, values = model.plan(m.robot.pose, belief.belief, self.options.planner, m.rng)
             self.stats.simulations.append(self.options.num_sims)
             if action == model.done and not belief.probs[self._view_now(belief) == 2].any():

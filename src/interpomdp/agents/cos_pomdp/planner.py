@@ -245,31 +245,55 @@ def _ray(codes, offsets, within, r, c, h, ray, out):
 
 
 @numba.njit(cache=True)
-def _sees(codes, offsets, within, hidden, depth, r, c, h, tr, tc):
-    """Whether the camera at (r, c, h) sees cell (tr, tc): ``FanSensor.visible_cells`` on the
-    agent's map for one cell, less the cells a look from that pose missed (``hidden``: sorted keys
-    ``pose * n_cells + cell``)."""
-    rows, cols = codes.shape
-    target = tr * cols + tc
-    seen = tr == r and tc == c
-    if not seen:
-        if (tr - r) ** 2 + (tc - c) ** 2 > (depth + 1.0) ** 2:
-            return False
-        cells = np.empty(offsets.shape[2], np.int64)
+def _set_bit(bits, b):
+    bits[b >> 6] |= np.uint64(1) << np.uint64(b & 63)
+
+
+@numba.njit(cache=True)
+def _has_bit(bits, b):
+    return (bits[b >> 6] >> np.uint64(b & 63)) & np.uint64(1) == np.uint64(1)
+
+
+@numba.njit(cache=True)
+def _fill_view(codes, offsets, within, half, r, c, headings, bits):
+    """Set in ``bits`` (zeroed first) the cells the camera at (r, c) sees facing each of
+    ``headings``, the robot's own cell included: bit ``(dr + half) * (2 half + 1) + dc + half`` for
+    the cell at offset (dr, dc)."""
+    cols = codes.shape[1]
+    side = 2 * half + 1
+    bits[:] = 0
+    _set_bit(bits, half * side + half)
+    buffer = np.empty(offsets.shape[2], np.int64)
+    for h in headings:
         for ray in range(offsets.shape[1]):
-            n = _ray(codes, offsets, within, r, c, h, ray, cells)
-            for k in range(n):
-                if cells[k] == target:
-                    seen = True
-                    break
-            if seen:
-                break
-    if seen and hidden.size:
-        key = ((r * cols + c) * 8 + h) * (rows * cols) + target
+            for k in range(_ray(codes, offsets, within, r, c, h, ray, buffer)):
+                dr, dc = buffer[k] // cols - r, buffer[k] % cols - c
+                _set_bit(bits, (dr + half) * side + dc + half)
+
+
+@numba.njit(cache=True)
+def _sees(env, r, c, h, tr, tc):
+    """Whether the camera at (r, c, h) sees cell (tr, tc): ``FanSensor.visible_cells`` on the
+    agent's map, by the pose's bitset of :class:`PoseViews` (cast on first use), less the cells
+    a look from that pose missed (``hidden``: sorted keys ``pose * n_cells + cell``)."""
+    codes, offsets, within, hidden = env[1], env[2], env[3], env[4]
+    half, known, bits = env[8], env[9], env[10]
+    dr, dc = tr - r, tc - c
+    if abs(dr) > half or abs(dc) > half:
+        return False
+    rows, cols = codes.shape
+    pose = (r * cols + c) * 8 + h
+    if not known[pose]:
+        _fill_view(codes, offsets, within, half, r, c, np.array([h]), bits[pose])
+        known[pose] = True
+    if not _has_bit(bits[pose], (dr + half) * (2 * half + 1) + dc + half):
+        return False
+    if hidden.size:
+        key = pose * (rows * cols) + tr * cols + tc
         i = np.searchsorted(hidden, key)
         if i < hidden.size and hidden[i] == key:
             return False
-    return seen
+    return True
 
 
 @numba.njit(cache=True)
@@ -288,25 +312,43 @@ def mark_seen(codes, offsets, within, cells, headings, out):
 
 
 @numba.njit(cache=True)
-def nearest_views(codes, offsets, within, cells, headings, out):
-    """Per cell (``out``, (rows, cols), filled with -1) the flat index of the nearest of ``cells``
-    (Euclidean) whose camera sees it facing one of ``headings``: ``FanSensor.visible_cells``'s
-    rule, as :func:`mark_seen`; -1 where none does."""
-    cols = codes.shape[1]
-    flat = out.reshape(-1)
-    best = np.full(flat.size, np.inf)
-    buffer = np.empty(offsets.shape[2], np.int64)
-    for i in range(cells.shape[0]):
-        r, c = cells[i, 0], cells[i, 1]
-        me = r * cols + c
-        best[me], flat[me] = 0.0, me
-        for h in headings:
-            for ray in range(offsets.shape[1]):
-                for k in range(_ray(codes, offsets, within, r, c, h, ray, buffer)):
-                    cell = buffer[k]
-                    d = (cell // cols - r) ** 2 + (cell % cols - c) ** 2
-                    if d < best[cell]:
-                        best[cell], flat[cell] = d, me
+def _mark_view(bits, half, r, c, out):
+    """Mark in ``out`` the cells of the bitset ``bits`` of a view from (r, c) (:func:`_fill_view`)."""
+    rows, cols = out.shape
+    side = 2 * half + 1
+    for dr in range(-half, half + 1):
+        for dc in range(-half, half + 1):
+            if 0 <= r + dr < rows and 0 <= c + dc < cols and \
+                    _has_bit(bits, (dr + half) * side + dc + half):
+                out[r + dr, c + dc] = True
+
+
+@numba.njit(cache=True)
+def _refresh_nearest(codes, offsets, within, headings, half, stand, dirty, seen, best):
+    """:class:`NearestViews`' update: recast the views of the ``dirty`` cells (``seen``: per cell
+    its bitset of what a camera there sees facing ``headings``; zero unless it stands in
+    ``stand``), then recompute ``best`` for every cell those views held before or hold now."""
+    rows, cols = codes.shape
+    side = 2 * half + 1
+    affected = np.zeros(rows * cols, np.bool_)
+    for cell in dirty:
+        r, c = cell // cols, cell % cols
+        _mark_view(seen[cell], half, r, c, affected.reshape(rows, cols))  # what it saw
+        if stand[r, c]:
+            _fill_view(codes, offsets, within, half, r, c, headings, seen[cell])
+            _mark_view(seen[cell], half, r, c, affected.reshape(rows, cols))  # what it sees now
+        else:
+            seen[cell, :] = 0
+    for t in np.flatnonzero(affected):
+        tr, tc = t // cols, t % cols
+        nearest, d_best = -1, np.inf
+        for r in range(max(tr - half, 0), min(tr + half + 1, rows)):  # row-major: ties to the first
+            for c in range(max(tc - half, 0), min(tc + half + 1, cols)):
+                if stand[r, c] and _has_bit(seen[r * cols + c], (tr - r + half) * side + tc - c + half):
+                    d = (tr - r) ** 2 + (tc - c) ** 2
+                    if d < d_best:
+                        nearest, d_best = r * cols + c, d
+        best[t] = nearest
 
 
 @numba.njit(cache=True)
@@ -316,11 +358,12 @@ def _facing_error(headings, r, c, h, tr, tc):
 
 
 @numba.njit(cache=True)
-def _succeeds(codes, offsets, within, hidden, depth, done_cells, r, c, h, tr, tc):
+def _succeeds(env, r, c, h, tr, tc):
     """Whether a Done would succeed: the target in view (within ``done_cells`` when >= 0)."""
+    done_cells = env[7]
     if done_cells >= 0 and math.hypot(tr - r, tc - c) > done_cells:
         return False
-    return _sees(codes, offsets, within, hidden, depth, r, c, h, tr, tc)
+    return _sees(env, r, c, h, tr, tc)
 
 
 @numba.njit(cache=True)
@@ -329,10 +372,10 @@ def _rollout_action(env, r, c, h, tr, tc, rng):
     Preferred: Done when it would succeed; the first primitive (move ahead, turn left, turn right)
     that brings the robot closer to the target or turns it towards it; a primitive after which the
     target would be seen."""
-    blocked, codes, offsets, within, hidden, headings, depth, done_cells = env
+    blocked, headings = env[0], env[5]
     options = np.empty(4, np.int64)
     n = 0
-    if _succeeds(codes, offsets, within, hidden, depth, done_cells, r, c, h, tr, tc):
+    if _succeeds(env, r, c, h, tr, tc):
         options[n] = DONE
         n += 1
     ar, ac = _ahead(blocked, headings, r, c, h)
@@ -340,7 +383,7 @@ def _rollout_action(env, r, c, h, tr, tc, rng):
         options[n] = MOVE_AHEAD
         n += 1
     else:
-        if ar >= 0 and _sees(codes, offsets, within, hidden, depth, ar, ac, h, tr, tc):
+        if ar >= 0 and _sees(env, ar, ac, h, tr, tc):
             options[n] = MOVE_AHEAD
             n += 1
         error = _facing_error(headings, r, c, h, tr, tc)
@@ -350,7 +393,7 @@ def _rollout_action(env, r, c, h, tr, tc, rng):
                 options[n] = action
                 n += 1
                 break
-            if _sees(codes, offsets, within, hidden, depth, r, c, h2, tr, tc):
+            if _sees(env, r, c, h2, tr, tc):
                 options[n] = action
                 n += 1
     if n == 0:  # the legal actions
@@ -366,9 +409,9 @@ def _rollout_action(env, r, c, h, tr, tc, rng):
 @numba.njit(cache=True)
 def _local_step(env, r, c, h, tr, tc, action):
     """One step of the local model: (row, col, heading, observation, reward, terminal)."""
-    blocked, codes, offsets, within, hidden, headings, depth, done_cells = env
+    blocked, headings = env[0], env[5]
     if action == DONE:
-        ok = _succeeds(codes, offsets, within, hidden, depth, done_cells, r, c, h, tr, tc)
+        ok = _succeeds(env, r, c, h, tr, tc)
         return r, c, h, 0, REWARD_DECLARE_SUCCESS if ok else REWARD_DECLARE_FAILURE, True
     if action == MOVE_AHEAD:
         ar, ac = _ahead(blocked, headings, r, c, h)
@@ -376,7 +419,7 @@ def _local_step(env, r, c, h, tr, tc, action):
             r, c = ar, ac
     else:
         h = (h + 1) % 8 if action == TURN_LEFT else (h + 7) % 8
-    seen = _sees(codes, offsets, within, hidden, depth, r, c, h, tr, tc)
+    seen = _sees(env, r, c, h, tr, tc)
     return r, c, h, 1 if seen else 0, -STEP_COST, False
 
 
@@ -457,19 +500,93 @@ def hidden_keys_of(hidden: dict, shape: tuple[int, int]) -> np.ndarray:
     return np.unique(np.concatenate(keys)).astype(np.int64) if keys else np.zeros(0, np.int64)
 
 
+def _changed_near(old: np.ndarray, new: np.ndarray, reach: int) -> np.ndarray:
+    """(rows, cols) bool: the cells within ``reach`` (Chebyshev) of a cell whose code differs."""
+    near = np.zeros(new.shape, bool)
+    for r, c in np.argwhere(old != new):
+        near[max(r - reach, 0):r + reach + 1, max(c - reach, 0):c + reach + 1] = True
+    return near
+
+
+class PoseViews:
+    """What the camera sees from each pose on the agent's map, for the local search's view test:
+    per pose a bitset over the cells within the fan's reach, cast on first use and kept until a
+    cell within that reach changes its visibility code (:meth:`update`)."""
+
+    def __init__(self, fan: FanSensor, codes: np.ndarray):
+        self.half = int(np.abs(fan.offsets[fan.within]).max())  # the fan's reach (Chebyshev)
+        words = ((2 * self.half + 1) ** 2 + 63) // 64
+        self.codes = np.array(codes)
+        self.known = np.zeros(codes.size * 8, np.bool_)
+        self.bits = np.zeros((codes.size * 8, words), np.uint64)
+
+    def update(self, codes: np.ndarray) -> None:
+        """Forget the poses that a change of ``codes`` since the last update may have altered."""
+        if codes.shape != self.codes.shape:
+            raise ValueError(f"PoseViews of a {self.codes.shape} map given codes of {codes.shape}")
+        near = _changed_near(self.codes, codes, self.half)
+        if near.any():
+            self.known.reshape(*codes.shape, 8)[near] = False
+            self.codes = np.array(codes)
+
+
+class NearestViews:
+    """Per cell, its nearest standing cell (Euclidean; ties to the first in row-major order) whose
+    camera sees it facing one of ``headings``, kept as the map changes: an update recasts the views
+    of the standing cells within the fan's reach of a changed code (and of those that stopped or
+    started standing), and recomputes the cells those views held before or hold now."""
+
+    def __init__(self, fan: FanSensor, shape: tuple[int, int], headings=(0, 2, 4, 6)):
+        self.fan = fan
+        self.headings = np.asarray(headings, np.int64)
+        self.half = int(np.abs(fan.offsets[fan.within]).max())
+        words = ((2 * self.half + 1) ** 2 + 63) // 64
+        self.codes: np.ndarray | None = None
+        self.stand = np.zeros(shape, bool)
+        self.seen = np.zeros((shape[0] * shape[1], words), np.uint64)
+        self.best = np.full(shape, -1, np.int64)
+
+    def table(self, codes: np.ndarray, stand: np.ndarray) -> np.ndarray:
+        """(rows, cols) per cell the flat index of its nearest standing cell that sees it (-1:
+        none does), on the map of ``codes`` with the standing cells ``stand``; read-only."""
+        if codes.shape != self.stand.shape or stand.shape != self.stand.shape:
+            raise ValueError(f"NearestViews of a {self.stand.shape} map given codes of {codes.shape}"
+                             f" and standing cells of {stand.shape}")
+        moved = self.stand != stand
+        if self.codes is not None:
+            moved |= _changed_near(self.codes, codes, self.half) & (self.stand | stand)
+        else:
+            moved |= stand
+        if moved.any():
+            _refresh_nearest(np.ascontiguousarray(codes), self.fan.offsets, self.fan.within,
+                             self.headings, self.half, np.ascontiguousarray(stand),
+                             np.flatnonzero(moved), self.seen, self.best.reshape(-1))
+        self.codes, self.stand = np.array(codes), np.array(stand, bool)
+        out = self.best.view()
+        out.flags.writeable = False
+        return out
+
+
 class LocalModel:
     """The low level under Stay: primitives on the agent's map, the same target belief, Done as at
     the high level (the target in view, within ``done_cells`` when given); what a pose sees is
     the belief update's own sensor model (the camera's fan on the agent's map, ``codes``, less the
-    cells a look from that pose missed: ``hidden``, pose -> flat cells)."""
+    cells a look from that pose missed: ``hidden``, pose -> flat cells), read from ``views`` (the
+    poses' views cast so far; made afresh when not given)."""
 
     def __init__(self, blocked: np.ndarray, codes: np.ndarray, fan: FanSensor, coords: np.ndarray,
-                 hidden: dict | np.ndarray | None = None, done_cells: float | None = None):
+                 hidden: dict | np.ndarray | None = None, done_cells: float | None = None,
+                 views: PoseViews | None = None):
         hidden_keys = hidden if isinstance(hidden, np.ndarray) else hidden_keys_of(hidden or {},
                                                                                    codes.shape)
+        if views is None:
+            views = PoseViews(fan, codes)
+        else:
+            views.update(codes)
         self.env = (np.ascontiguousarray(blocked), np.ascontiguousarray(codes), fan.offsets,
                     fan.within, hidden_keys, HEADINGS.astype(np.int64), float(fan.depth),
-                    -1.0 if done_cells is None else float(done_cells))
+                    -1.0 if done_cells is None else float(done_cells), views.half, views.known,
+                    views.bits)
         self.coords = np.ascontiguousarray(coords, np.int64)
         self.done = DONE
 
@@ -490,5 +607,5 @@ class LocalModel:
         return int(_rollout_action(self.env, r, c, h, self.coords[t, 0], self.coords[t, 1], rng))
 
     def sees(self, r: int, c: int, h: int, t: int) -> bool:
-        return bool(_sees(*self.env[1:5], self.env[6], r, c, h, *self.coords[t]))
+        return bool(_sees(self.env, r, c, h, *self.coords[t]))
 
