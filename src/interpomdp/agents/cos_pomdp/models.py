@@ -30,16 +30,50 @@ log = logging.getLogger(__name__)
 
 
 @numba.njit(cache=True)
-def _count_within(cells, offsets, shape):
-    """(rows, cols): per grid cell, how many of ``cells`` lie at one of ``offsets`` from it (a
-    convolution of the few seen cells with a symmetric kernel)."""
-    out = np.zeros(shape)
-    for i in range(cells.shape[0]):
-        for j in range(offsets.shape[0]):
-            r, c = cells[i, 0] + offsets[j, 0], cells[i, 1] + offsets[j, 1]
-            if 0 <= r < shape[0] and 0 <= c < shape[1]:
-                out[r, c] += 1.0
-    return out
+def _null_likelihood(seen, spans, close, norm, false_rate, coords, shape, lik):
+    """Multiply into ``lik`` (per belief cell at ``coords``) a correlated class's null after the
+    ``seen`` cells: ``1 - inside / norm`` clipped to [0, 1], mixed with ``false_rate``, where
+    ``inside`` counts the seen cells within the class's disk around the cell (``spans[dy + R]``:
+    its half-width at row offset dy, -1 for none), or, for a far class, outside it. The counts are
+    sums of row prefix counts, exact as the integers they are."""
+    rows, cols = shape
+    reach = (spans.size - 1) // 2
+    prefix = np.zeros((rows, cols + 1))  # per row, the seen cells left of each column
+    r0, r1, c0, c1 = rows, -1, cols, -1
+    for i in range(seen.shape[0]):
+        r, c = seen[i, 0], seen[i, 1]
+        prefix[r, c + 1] += 1.0
+        r0, r1, c0, c1 = min(r0, r), max(r1, r), min(c0, c), max(c1, c)
+    for r in range(max(r0, 0), r1 + 1):
+        for c in range(cols):
+            prefix[r, c + 1] += prefix[r, c]
+    n = float(seen.shape[0])
+    for i in range(coords.shape[0]):
+        r, c = coords[i, 0], coords[i, 1]
+        inside = 0.0
+        if r0 - reach <= r <= r1 + reach and c0 - reach <= c <= c1 + reach:
+            for dy in range(max(-reach, r0 - r), min(reach, r1 - r) + 1):
+                w = spans[dy + reach]
+                lo, hi = max(c - w, 0), min(c + w + 1, cols)
+                if w >= 0 and lo < hi:
+                    inside += prefix[r + dy, hi] - prefix[r + dy, lo]
+        if not close:
+            inside = n - inside
+        p = min(max(1.0 - inside / norm[i], 0.0), 1.0)
+        lik[i] *= (1.0 - false_rate) * p + false_rate
+
+
+def _spans(kernel: np.ndarray) -> np.ndarray:
+    """Per row of a disk kernel (odd side), its half-width (-1 for an empty row)."""
+    centre = kernel.shape[1] // 2
+    spans = np.full(kernel.shape[0], -1, np.int64)
+    for dy, row in enumerate(kernel):
+        cols = np.flatnonzero(row) - centre
+        if cols.size:
+            if not np.array_equal(cols, np.arange(-cols.max(), cols.max() + 1)):
+                raise ValueError("a correlation kernel row is not one centred span")
+            spans[dy] = cols.max()
+    return spans
 
 
 def _disk(radius: float) -> np.ndarray:
@@ -78,7 +112,7 @@ class CorrelationalBelief:
             kernel = ((dist <= radius) if close else (dist < radius)).astype(float)
             count = np.rint(fftconvolve(mask, kernel, mode="same"))
             norm = count if close else mask.sum() - count
-            self.classes.append((cls_type, radius, close, np.argwhere(kernel) - kernel.shape[0] // 2,
+            self.classes.append((cls_type, radius, close, _spans(kernel),
                                  np.maximum(norm.reshape(-1)[self.flat], 1.0)))
         self.known = {t: m for t, m in (known or {}).items() if m.any()}
         lik = np.ones(self.flat.size)
@@ -105,7 +139,8 @@ class CorrelationalBelief:
                 i = self.index[r * self.space.shape[1] + c]
                 if i >= 0:
                     lik[i] = 1.0
-        for cls_type, radius, close, offsets, norm in self.classes:
+        seen_cells = self.coords[seen_idx]
+        for cls_type, radius, close, spans, norm in self.classes:
             if cls_type in self.known:
                 continue
             cells = [d.cell for d in obs.landmarks if d.type == cls_type]
@@ -114,18 +149,9 @@ class CorrelationalBelief:
                 where[tuple(np.asarray(cells).T)] = True
                 lik *= self._detected(where, radius, close, norm)
             elif seen_idx.size:
-                inside = self._within(seen_idx, offsets)
-                if not close:
-                    inside = seen_idx.size - inside
-                p = np.clip(1.0 - inside / norm, 0.0, 1.0)
-                lik *= (1 - self.false_rate) * p + self.false_rate
+                _null_likelihood(seen_cells, spans, close, norm, self.false_rate, self.coords,
+                                 self.space.shape, lik)
         self._apply(lik)
-
-    def _within(self, seen_idx: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-        """Per belief cell, how many of the seen belief cells lie at one of ``offsets`` (a
-        symmetric kernel) from it."""
-        grid = _count_within(self.coords[seen_idx], offsets, self.space.shape)
-        return grid[self.coords[:, 0], self.coords[:, 1]]
 
     def _detected(self, footprint: np.ndarray, radius: float, close: bool,
                   norm: np.ndarray) -> np.ndarray:
