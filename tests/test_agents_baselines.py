@@ -576,7 +576,7 @@ def test_cos_pomdp_frames_put_the_obstacles_in_view_on_its_map_and_it_drives_aro
 
 
 def test_cos_pomdp_compiled_camera_sees_what_the_fan_sensor_sees(grid):
-    from interpomdp.agents.cos_pomdp.planner import LocalModel, mark_seen
+    from interpomdp.agents.cos_pomdp.planner import LocalModel
     from interpomdp.world.visibility import FanSensor
 
     sim = Simulator(episode_for(grid, 0))
@@ -586,10 +586,7 @@ def test_cos_pomdp_compiled_camera_sees_what_the_fan_sensor_sees(grid):
     model = LocalModel(~sim.passable, codes, fan, coords)
     for r, c in cells[:12]:
         for h in (0, 3, 6):
-            seen = np.zeros(grid.shape, bool)
-            mark_seen(codes, fan.offsets, fan.within, np.array([[r, c]]), np.array([h]), seen)
             expected = fan.visible_cells(codes, int(r), int(c), h)
-            assert np.array_equal(np.flatnonzero(seen), expected)
             near = [i for i in range(coords.shape[0])
                     if np.abs(coords[i] - (r, c)).max() <= 9][::3]
             assert [model.sees(int(r), int(c), h, i) for i in near] == [

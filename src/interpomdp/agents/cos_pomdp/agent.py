@@ -38,7 +38,6 @@ from interpomdp.agents.cos_pomdp.planner import (
     TopoPOMDP,
     hidden_keys_of,
     link_places,
-    mark_seen,
     sample_places,
 )
 from interpomdp.agents.visiting import Driver
@@ -51,6 +50,13 @@ from interpomdp.world.visibility import FanSensor
 log = logging.getLogger(__name__)
 
 MAX_STUCK = 3  # unreachable places picked in a row before a target is given up
+
+
+def _less(cells: np.ndarray, removed: np.ndarray, size: int) -> np.ndarray:
+    """The flat ``cells`` (sorted, unique) not among ``removed``: ``np.setdiff1d`` by a mask."""
+    keep = np.ones(size, bool)
+    keep[removed] = False
+    return cells[keep[cells]]
 
 
 @dataclass
@@ -141,7 +147,11 @@ class COSPOMDPAgent(Agent):
                            self.options.done_share * known.sensor.declare_m / self.cell_m)
         self.fan = FanSensor.make(known.sensor.fov_deg, known.depth_cells)
         driver = Driver(robot, OccupancyMap(known))
-        self.space = self._search_region(known, driver)
+        codes = driver.occupancy.visibility_codes()
+        nearest = NearestViews.of(self.fan, codes, driver.stand)  # four fans see all round
+        # the cells an object can be in (floor and furniture tops) that the camera sees from
+        # somewhere the robot can reach (a target elsewhere could never be found)
+        self.space = (plan.room >= 0) & ~plan.wall & (nearest.table(codes, driver.stand) >= 0)
         correlations = self.correlations or default_correlations(plan.name,
                                                                  self.options.training_houses)
         footprints: dict[str, np.ndarray] = {}
@@ -149,18 +159,8 @@ class COSPOMDPAgent(Agent):
             if len(f.cells):
                 mask = footprints.setdefault(f.type, np.zeros(known.shape, bool))
                 mask[f.cells[:, 0], f.cells[:, 1]] = True
-        codes = driver.occupancy.visibility_codes()
         return _Mission(robot, rng, driver, correlations, footprints, PoseViews(self.fan, codes),
-                        NearestViews(self.fan, codes.shape), graph_seed=int(rng.integers(2**31)))
-
-    def _search_region(self, known, driver: Driver) -> np.ndarray:
-        """The cells an object can be in (floor and furniture tops) that the camera can see from
-        somewhere the robot can reach (a target elsewhere could never be found)."""
-        plan = known.plan
-        seen = np.zeros(plan.free.shape, bool)
-        mark_seen(driver.occupancy.visibility_codes(), self.fan.offsets, self.fan.within,
-                  np.argwhere(driver.stand), np.arange(0, 8, 2), seen)  # four fans see all round
-        return (plan.room >= 0) & ~plan.wall & seen
+                        nearest, graph_seed=int(rng.integers(2**31)))
 
     # -- one target ---------------------------------------------------------------------------------
 
@@ -300,7 +300,7 @@ class COSPOMDPAgent(Agent):
         obs = look()
         m.history.append(obs)
         # what its map said it would see but did not (unknown clutter in the way) stays hidden
-        hidden = np.setdiff1d(predicted, obs.seen)
+        hidden = _less(predicted, obs.seen, self.space.size)
         if not np.array_equal(hidden, m.hidden.get(pose, ())):
             m.hidden[pose] = hidden
             m.hidden_keys = None
@@ -353,7 +353,7 @@ class COSPOMDPAgent(Agent):
             seen = self._seen_from(r, c, h)
             hidden = m.hidden.get(Pose(r, c, h))
             if hidden is not None:
-                seen = np.setdiff1d(seen, hidden)
+                seen = _less(seen, hidden, self.space.size)
             idx = belief.index[seen]
             out = m.views[(r, c, h)] = frozenset(idx[idx >= 0].tolist())
         return out
@@ -395,7 +395,7 @@ class COSPOMDPAgent(Agent):
         if m.nearest is None:
             stand = m.driver.stand
             _, (nr, nc) = ndimage.distance_transform_edt(~stand, return_indices=True)
-            views = m.nearest_views.table(self._codes(), stand)  # four fans see all round
+            views = m.nearest_views.table(self._codes(), stand)
             m.nearest = np.where(views >= 0, views, nr * stand.shape[1] + nc)
         return m.nearest
 
@@ -435,7 +435,7 @@ class COSPOMDPAgent(Agent):
                               self.options.num_places, self.options.place_sep_m / self.cell_m,
                               m.graph_seed)
         flat = cells[:, 0] * self.space.shape[1] + cells[:, 1]
-        length = driver.nav.cell_distances(flat)[:, flat]
+        length = driver.nav.cell_distances(flat, flat)
         length = np.minimum(length, length.T)
         neighbours = link_places(cells, length, self.options.degree)
         fans = np.zeros((len(cells), 8, belief.flat.size), bool)

@@ -22,8 +22,11 @@ pose are legal; rollouts by the original's local action prior), compiled with nu
 
 from __future__ import annotations
 
+import hashlib
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numba
 import numpy as np
@@ -297,21 +300,6 @@ def _sees(env, r, c, h, tr, tc):
 
 
 @numba.njit(cache=True)
-def mark_seen(codes, offsets, within, cells, headings, out):
-    """Mark in ``out`` (rows, cols) every cell the camera sees from each of ``cells`` facing each
-    of ``headings``: ``FanSensor.visible_cells`` for many poses at once."""
-    flat = out.reshape(-1)
-    buffer = np.empty(offsets.shape[2], np.int64)
-    for i in range(cells.shape[0]):
-        r, c = cells[i, 0], cells[i, 1]
-        out[r, c] = True
-        for h in headings:
-            for ray in range(offsets.shape[1]):
-                for k in range(_ray(codes, offsets, within, r, c, h, ray, buffer)):
-                    flat[buffer[k]] = True
-
-
-@numba.njit(cache=True)
 def _mark_view(bits, half, r, c, out):
     """Mark in ``out`` the cells of the bitset ``bits`` of a view from (r, c) (:func:`_fill_view`)."""
     rows, cols = out.shape
@@ -352,9 +340,19 @@ def _refresh_nearest(codes, offsets, within, headings, half, stand, dirty, seen,
 
 
 @numba.njit(cache=True)
-def _facing_error(headings, r, c, h, tr, tc):
-    off = math.atan2(tr - r, tc - c) - math.atan2(headings[h, 0], headings[h, 1])
-    return abs(math.atan2(math.sin(off), math.cos(off)))
+def _faces_closer(headings, dr, dc, h2, h):
+    """Whether heading ``h2`` points closer (by angle) than ``h`` to the offset (dr, dc) ((0, 0)
+    as (0, 1), as ``atan2(0, 0) = 0``): the cosines ``v.u / |u|`` compared as signed squares in
+    integers, so never a rounding; the same answer as comparing the angles
+    ``|atan2(sin(a - b), cos(a - b))|`` in floating point, whose rounding cannot reach the gap
+    between two headings' errors at a grid offset."""
+    if dr == 0 and dc == 0:
+        dc = 1
+    p = dr * headings[h2, 0] + dc * headings[h2, 1]
+    q = dr * headings[h, 0] + dc * headings[h, 1]
+    norm2 = headings[h2, 0] ** 2 + headings[h2, 1] ** 2
+    norm = headings[h, 0] ** 2 + headings[h, 1] ** 2
+    return p * abs(p) * norm > q * abs(q) * norm2
 
 
 @numba.njit(cache=True)
@@ -386,10 +384,9 @@ def _rollout_action(env, r, c, h, tr, tc, rng):
         if ar >= 0 and _sees(env, ar, ac, h, tr, tc):
             options[n] = MOVE_AHEAD
             n += 1
-        error = _facing_error(headings, r, c, h, tr, tc)
         for action in (TURN_LEFT, TURN_RIGHT):
             h2 = (h + 1) % 8 if action == TURN_LEFT else (h + 7) % 8
-            if _facing_error(headings, r, c, h2, tr, tc) < error:
+            if _faces_closer(headings, tr - r, tc - c, h2, h):
                 options[n] = action
                 n += 1
                 break
@@ -534,7 +531,13 @@ class NearestViews:
     """Per cell, its nearest standing cell (Euclidean; ties to the first in row-major order) whose
     camera sees it facing one of ``headings``, kept as the map changes: an update recasts the views
     of the standing cells within the fan's reach of a changed code (and of those that stopped or
-    started standing), and recomputes the cells those views held before or hold now."""
+    started standing), and recomputes the cells those views held before or hold now.
+
+    :meth:`of` starts a mission's table from a copy of the one kept for the same known map (a few
+    maps per process), so only the first mission in a house casts every view."""
+
+    MAX_HOUSES = 4  # known maps kept per process
+    _kept: ClassVar[OrderedDict[bytes, NearestViews]] = OrderedDict()
 
     def __init__(self, fan: FanSensor, shape: tuple[int, int], headings=(0, 2, 4, 6)):
         self.fan = fan
@@ -545,6 +548,26 @@ class NearestViews:
         self.stand = np.zeros(shape, bool)
         self.seen = np.zeros((shape[0] * shape[1], words), np.uint64)
         self.best = np.full(shape, -1, np.int64)
+
+    @classmethod
+    def of(cls, fan: FanSensor, codes: np.ndarray, stand: np.ndarray) -> NearestViews:
+        """A table of ``codes`` and ``stand``: a copy of the one kept for them, made if none is."""
+        digest = hashlib.blake2b(digest_size=16)
+        digest.update(repr((codes.shape, codes.dtype.str, fan.fov_deg, fan.depth)).encode())
+        digest.update(np.ascontiguousarray(codes).tobytes())
+        digest.update(np.packbits(stand).tobytes())
+        key = digest.digest()
+        kept = cls._kept.get(key)
+        if kept is None:
+            kept = cls._kept[key] = cls(fan, codes.shape)
+            kept.table(codes, stand)
+            while len(cls._kept) > cls.MAX_HOUSES:
+                cls._kept.popitem(last=False)
+        cls._kept.move_to_end(key)
+        out = cls(fan, codes.shape)
+        out.codes, out.stand = kept.codes.copy(), kept.stand.copy()
+        out.seen, out.best = kept.seen.copy(), kept.best.copy()
+        return out
 
     def table(self, codes: np.ndarray, stand: np.ndarray) -> np.ndarray:
         """(rows, cols) per cell the flat index of its nearest standing cell that sees it (-1:
