@@ -98,6 +98,34 @@ def test_compiled_dijkstra_gives_scipys_costs_bit_for_bit_on_random_grids():
         NavGraph(np.zeros((3, 3), bool)).cell_distances(np.array([9]))
 
 
+def test_a_graph_with_more_blocked_cells_has_a_fresh_builds_pose_graph_entry_for_entry():
+    from interpomdp.robot import Pose
+
+    for seed in range(10):
+        rng = np.random.default_rng(seed)
+        rows, cols = rng.integers(4, 16, size=2)
+        blocked = rng.random((rows, cols)) < 0.2
+        extra = rng.random((rows, cols)) * 3.1
+        graph = NavGraph(blocked, extra)
+        graph.pose_graph  # built, so the next one derives its own from it
+        for _ in range(3):
+            blocked = blocked | (rng.random((rows, cols)) < 0.08)
+            derived, fresh = graph.blocking(blocked), NavGraph(blocked, extra)
+            a, b = derived.pose_graph, fresh.pose_graph
+            assert np.array_equal(a.indptr, b.indptr) and np.array_equal(a.indices, b.indices)
+            assert np.array_equal(a.data, b.data), seed
+            free = np.argwhere(~blocked)
+            if len(free):
+                start, goal = Pose(*free[0], 0), np.zeros((rows, cols), bool)
+                goal[tuple(free[-1])] = True
+                assert derived.plan(start, goal) == fresh.plan(start, goal)
+            graph = derived
+    fewer = NavGraph(np.zeros((3, 3), bool))
+    fewer.pose_graph
+    assert fewer.blocking(np.eye(3, dtype=bool)).blocking(np.zeros((3, 3), bool)).pose_graph.nnz == \
+        NavGraph(np.zeros((3, 3), bool)).pose_graph.nnz  # a cell unblocked: a fresh build
+
+
 def test_blob_growth_by_shifts_is_scipys_2x2_dilation():
     from scipy import ndimage
 

@@ -41,6 +41,28 @@ class NavGraph:
         graph._move_list = self._move_list
         return graph
 
+    def blocking(self, blocked: np.ndarray) -> NavGraph:
+        """The graph of ``blocked`` under the same entry costs. Where ``blocked`` only adds cells to
+        this graph's, its pose graph (once built) is this one's without the edges that touch an
+        added cell: the same matrix, entry for entry, as a fresh build; otherwise a fresh graph."""
+        graph = NavGraph(blocked, self.extra)
+        if self._pose_graph is None or (self.blocked & ~graph.blocked).any():
+            return graph
+        old = self._pose_graph
+        cols = self.shape[1]
+        src = np.repeat(np.arange(old.shape[0]), np.diff(old.indptr))
+        cell, to = src // 8, old.indices // 8
+        free = ~graph.blocked.reshape(-1)
+        keep = free[cell] & free[to]
+        diagonal = (HEADINGS[src % 8, 0] != 0) & (HEADINGS[src % 8, 1] != 0) & (cell != to)
+        corner = cell[diagonal]  # a diagonal move needs both orthogonal neighbours free
+        keep[diagonal] &= free[corner + HEADINGS[src[diagonal] % 8, 0] * cols] & \
+            free[corner + HEADINGS[src[diagonal] % 8, 1]]
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(src[keep], minlength=old.shape[0]))])
+        graph._pose_graph = csr_matrix((old.data[keep], old.indices[keep], indptr.astype(old.indptr.dtype)),
+                                       shape=old.shape)
+        return graph
+
     # -- moves ----------------------------------------------------------------------------------
 
     def _moves(self):
