@@ -34,6 +34,7 @@ class NavGraph:
         self._pose_graph: csr_matrix | None = None
         self._move_list: list[tuple[np.ndarray, np.ndarray]] | None = None
         self._move_cost: np.ndarray | None = None
+        self._base: NavGraph | None = None  # a graph with fewer blocked cells to derive the pose graph from
 
     def with_extra(self, extra: np.ndarray) -> NavGraph:
         """The graph of the same blocked cells under other entry costs (sharing the legal moves)."""
@@ -43,25 +44,21 @@ class NavGraph:
 
     def blocking(self, blocked: np.ndarray) -> NavGraph:
         """The graph of ``blocked`` under the same entry costs. Where ``blocked`` only adds cells to
-        this graph's, its pose graph (once built) is this one's without the edges that touch an
-        added cell: the same matrix, entry for entry, as a fresh build; otherwise a fresh graph."""
+        those of this graph (or of the graph this one's pose graph would come from), the new pose
+        graph, when first needed, is that one's without the edges that touch an added cell: the
+        same matrix, entry for entry, as a fresh build."""
         graph = NavGraph(blocked, self.extra)
-        if self._pose_graph is None or (self.blocked & ~graph.blocked).any():
-            return graph
-        old = self._pose_graph
-        cols = self.shape[1]
-        src = np.repeat(np.arange(old.shape[0]), np.diff(old.indptr))
-        cell, to = src // 8, old.indices // 8
-        free = ~graph.blocked.reshape(-1)
-        keep = free[cell] & free[to]
-        diagonal = (HEADINGS[src % 8, 0] != 0) & (HEADINGS[src % 8, 1] != 0) & (cell != to)
-        corner = cell[diagonal]  # a diagonal move needs both orthogonal neighbours free
-        keep[diagonal] &= free[corner + HEADINGS[src[diagonal] % 8, 0] * cols] & \
-            free[corner + HEADINGS[src[diagonal] % 8, 1]]
-        indptr = np.concatenate([[0], np.cumsum(np.bincount(src[keep], minlength=old.shape[0]))])
-        graph._pose_graph = csr_matrix((old.data[keep], old.indices[keep], indptr.astype(old.indptr.dtype)),
-                                       shape=old.shape)
+        base = self if self._pose_graph is not None else self._base
+        if base is not None and not (base.blocked & ~graph.blocked).any():
+            graph._base = base
         return graph
+
+    def _pose_graph_of(self, base: NavGraph) -> csr_matrix:
+        """``base``'s pose graph without the edges that touch a cell blocked here."""
+        old = base.pose_graph
+        indptr, indices, data = _kept_edges(old.indptr, old.indices, old.data,
+                                            ~self.blocked.reshape(-1), self.shape[1])
+        return csr_matrix((data, indices, indptr), shape=old.shape)
 
     # -- moves ----------------------------------------------------------------------------------
 
@@ -90,6 +87,8 @@ class NavGraph:
 
     @property
     def pose_graph(self) -> csr_matrix:
+        if self._pose_graph is None and self._base is not None:
+            self._pose_graph, self._base = self._pose_graph_of(self._base), None
         if self._pose_graph is None:
             n = self.blocked.size
             extra = self.extra.reshape(-1)
@@ -226,6 +225,29 @@ def _pop(heap_d, heap_n, size):
 
 _DR = HEADINGS[:, 0].copy()
 _DC = HEADINGS[:, 1].copy()
+
+
+@numba.njit(cache=True)
+def _kept_edges(indptr, indices, data, free, cols):
+    """The pose graph's (indptr, indices, data) without the edges that touch a cell not ``free``:
+    a turn's cell, a move's two cells and, for a diagonal move, both orthogonal neighbours."""
+    n = len(indptr) - 1
+    out_ptr = np.zeros(n + 1, indptr.dtype)
+    out_idx = np.empty(len(indices), indices.dtype)
+    out_data = np.empty(len(data), data.dtype)
+    k = 0
+    for s in range(n):
+        cell, h = s // 8, s % 8
+        for j in range(indptr[s], indptr[s + 1]):
+            to = indices[j] // 8
+            keep = free[cell] and free[to]
+            if keep and to != cell and _DR[h] != 0 and _DC[h] != 0:
+                keep = free[cell + _DR[h] * cols] and free[cell + _DC[h]]
+            if keep:
+                out_idx[k], out_data[k] = indices[j], data[j]
+                k += 1
+        out_ptr[s + 1] = k
+    return out_ptr, out_idx[:k].copy(), out_data[:k].copy()
 
 
 @numba.njit(cache=True)
