@@ -12,6 +12,8 @@ def cumulative(probs: np.ndarray) -> np.ndarray:
     select an outcome of probability 0. Rows must have positive mass.
     """
     weights = np.asarray(probs, dtype=np.float64)
+    if weights.shape[-1] == 1:  # one outcome: always it
+        return np.ones(weights.shape)
     cum = np.cumsum(weights, axis=-1)
     cum /= cum[..., -1:]
     n = weights.shape[-1]

@@ -177,7 +177,9 @@ class Simulator:
         the target instances among it within ``within_m``."""
         p = self.pose
         seen = self.fan.visible_cells(self.codes, p.row, p.col, p.heading)
-        hit = np.flatnonzero(np.isin(self._object_flat, seen))
+        in_view = np.zeros(self.codes.size, bool)
+        in_view[seen] = True
+        hit = np.flatnonzero(in_view[self._object_flat])
         if self.config.detect_prob < 1.0 and hit.size:
             hit = hit[self.rng.random(hit.size) < self.config.detect_prob]
         grid = self.episode.grid
