@@ -107,7 +107,7 @@ def test_a_graph_with_more_blocked_cells_has_a_fresh_builds_pose_graph_entry_for
         blocked = rng.random((rows, cols)) < 0.2
         extra = rng.random((rows, cols)) * 3.1
         graph = NavGraph(blocked, extra)
-        graph.pose_graph  # built, so the next one derives its own from it
+        assert graph.pose_graph.nnz  # built, so the next one derives its own from it
         for _ in range(3):
             blocked = blocked | (rng.random((rows, cols)) < 0.08)
             derived, fresh = graph.blocking(blocked), NavGraph(blocked, extra)
@@ -121,7 +121,7 @@ def test_a_graph_with_more_blocked_cells_has_a_fresh_builds_pose_graph_entry_for
                 assert derived.plan(start, goal) == fresh.plan(start, goal)
             graph = derived
     fewer = NavGraph(np.zeros((3, 3), bool))
-    fewer.pose_graph
+    assert fewer.pose_graph.nnz
     assert fewer.blocking(np.eye(3, dtype=bool)).blocking(np.zeros((3, 3), bool)).pose_graph.nnz == \
         NavGraph(np.zeros((3, 3), bool)).pose_graph.nnz  # a cell unblocked: a fresh build
 

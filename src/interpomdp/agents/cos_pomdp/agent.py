@@ -387,9 +387,9 @@ class COSPOMDPAgent(Agent):
 
     def _nearest_stand(self) -> np.ndarray:
         """(rows, cols): per cell the flat index of its nearest reachable cell that sees it, its
-        nearest reachable cell where none does (cached per map). The original maps a cell to its
-        nearest reachable cell, which its unoccluded sensor sees; through walls, that cell is often
-        in the next room."""
+        nearest reachable cell where none does (cached per map; the table of views is updated only
+        where the map changed, ``NearestViews``). The original maps a cell to its nearest reachable
+        cell, which its unoccluded sensor sees; through walls, that cell is often in the next room."""
         m = self._mission
         self._seen_from(*self.robot_pose.cell, 0)  # brings the caches up to the map's version
         if m.nearest is None:

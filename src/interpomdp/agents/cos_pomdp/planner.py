@@ -17,7 +17,8 @@ same nearest place, are one target state (the model cannot tell them apart).
 Low level: under Stay, a POUCT over the primitives with the same belief (only moves that change the
 pose are legal; rollouts by the original's local action prior), compiled with numba: the search of
 :class:`~interpomdp.planning.pouct.POUCT` on a model whose view test is the belief update's camera
-(``FanSensor.visible_cells``'s rays on the agent's map, less what a look from that pose missed).
+(``FanSensor.visible_cells``'s rays on the agent's map, less what a look from that pose missed),
+each pose's view cast once and kept until the map changes within its reach (:class:`PoseViews`).
 """
 
 from __future__ import annotations
