@@ -12,18 +12,22 @@ the target would be seen; as in the original (a pomdp_py POUCT built without an 
 this prior guides the rollouts only. It is planned by the compiled POUCT
 (:class:`~interpomdp.planning.compiled.TabularPOUCT`) on an exact lumping of the topological POMDP:
 target cells seen from the same places (and within the Done distance of the same places), with the
-same nearest place, are one target state (the model cannot tell them apart).
+same closest place (:func:`closest_places`), are one target state (the model cannot tell them apart).
 
 Low level: under Stay, a POUCT over the primitives with the same belief (only moves that change the
 pose are legal; rollouts by the original's local action prior), compiled with numba: the search of
 :class:`~interpomdp.planning.pouct.POUCT` on a model whose view test is the belief update's camera
-(``FanSensor.visible_cells``'s rays on the agent's map, less what a look from that pose missed).
+(``FanSensor.visible_cells``'s rays on the agent's map, less what a look from that pose missed),
+each pose's view cast once and kept until the map changes within its reach (:class:`PoseViews`).
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numba
 import numpy as np
@@ -113,11 +117,21 @@ def link_places(cells: np.ndarray, length: np.ndarray, degree: tuple[int, int]) 
     return [list(map(int, np.flatnonzero(adj[i]))) for i in range(m)]
 
 
+def closest_places(graph: TopoGraph, coords: np.ndarray) -> np.ndarray:
+    """(n,) per target cell its closest place on the graph: the Euclidean nearest of the places
+    that see it, the Euclidean nearest where none does (the rule a cell's place follows, as the
+    original's ``closest_node``, whose unoccluded sensor sees a target from its nearest place)."""
+    euclid = np.hypot(coords[:, None, 0] - graph.cells[None, :, 0],
+                      coords[:, None, 1] - graph.cells[None, :, 1])
+    seen_from = np.where(graph.around.T, euclid, np.inf)
+    return np.where(graph.around.any(axis=0), np.argmin(seen_from, axis=1), np.argmin(euclid, axis=1))
+
+
 class TopoPOMDP:
     """COS-POMDP's high-level POMDP on a topological graph, as a :class:`TabularPOMDP`.
 
     A state is (place, target class, view): target cells that the same places see (and hold
-    within the Done distance) and that have the same nearest place are one class (an exact
+    within the Done distance) and that have the same closest place are one class (an exact
     lumping: the model treats them alike); view 0 out of view, 1 in view, 2 in view within the Done
     distance. Actions ``0..M-1`` MoveTopo, ``M`` Stay, ``M + 1`` Done (it succeeds in view 2);
     observation 1 when the target is detected. One absorbing terminal state follows Done.
@@ -128,9 +142,7 @@ class TopoPOMDP:
         self.g = graph
         m = self.m = len(graph.cells)
         self.stay, self.done = m, m + 1
-        euclid = np.hypot(coords[:, None, 0] - graph.cells[None, :, 0],
-                          coords[:, None, 1] - graph.cells[None, :, 1])
-        closest = np.argmin(euclid, axis=1)
+        closest = closest_places(graph, coords)
         signature = np.concatenate([graph.around.T, graph.reach.T, closest[:, None]], axis=1)
         # the rows as bytes: one sort of n_space keys instead of a lexicographic sort of columns
         keys = np.packbits(np.concatenate([graph.around.T, graph.reach.T], axis=1), axis=1)
@@ -245,82 +257,120 @@ def _ray(codes, offsets, within, r, c, h, ray, out):
 
 
 @numba.njit(cache=True)
-def _sees(codes, offsets, within, hidden, depth, r, c, h, tr, tc):
-    """Whether the camera at (r, c, h) sees cell (tr, tc): ``FanSensor.visible_cells`` on the
-    agent's map for one cell, less the cells a look from that pose missed (``hidden``: sorted keys
-    ``pose * n_cells + cell``)."""
-    rows, cols = codes.shape
-    target = tr * cols + tc
-    seen = tr == r and tc == c
-    if not seen:
-        if (tr - r) ** 2 + (tc - c) ** 2 > (depth + 1.0) ** 2:
-            return False
-        cells = np.empty(offsets.shape[2], np.int64)
+def _set_bit(bits, b):
+    bits[b >> 6] |= np.uint64(1) << np.uint64(b & 63)
+
+
+@numba.njit(cache=True)
+def _has_bit(bits, b):
+    return (bits[b >> 6] >> np.uint64(b & 63)) & np.uint64(1) == np.uint64(1)
+
+
+@numba.njit(cache=True)
+def _fill_view(codes, offsets, within, half, r, c, headings, bits):
+    """Set in ``bits`` (zeroed first) the cells the camera at (r, c) sees facing each of
+    ``headings``, the robot's own cell included: bit ``(dr + half) * (2 half + 1) + dc + half`` for
+    the cell at offset (dr, dc)."""
+    cols = codes.shape[1]
+    side = 2 * half + 1
+    bits[:] = 0
+    _set_bit(bits, half * side + half)
+    buffer = np.empty(offsets.shape[2], np.int64)
+    for h in headings:
         for ray in range(offsets.shape[1]):
-            n = _ray(codes, offsets, within, r, c, h, ray, cells)
-            for k in range(n):
-                if cells[k] == target:
-                    seen = True
-                    break
-            if seen:
-                break
-    if seen and hidden.size:
-        key = ((r * cols + c) * 8 + h) * (rows * cols) + target
+            for k in range(_ray(codes, offsets, within, r, c, h, ray, buffer)):
+                dr, dc = buffer[k] // cols - r, buffer[k] % cols - c
+                _set_bit(bits, (dr + half) * side + dc + half)
+
+
+@numba.njit(cache=True)
+def _sees(env, r, c, h, tr, tc):
+    """Whether the camera at (r, c, h) sees cell (tr, tc): ``FanSensor.visible_cells`` on the
+    agent's map, by the pose's bitset of :class:`PoseViews` (cast on first use), less the cells
+    a look from that pose missed (``hidden``: sorted keys ``pose * n_cells + cell``)."""
+    codes, offsets, within, hidden = env[1], env[2], env[3], env[4]
+    half, known, bits = env[8], env[9], env[10]
+    dr, dc = tr - r, tc - c
+    if abs(dr) > half or abs(dc) > half:
+        return False
+    rows, cols = codes.shape
+    pose = (r * cols + c) * 8 + h
+    if not known[pose]:
+        _fill_view(codes, offsets, within, half, r, c, np.array([h]), bits[pose])
+        known[pose] = True
+    if not _has_bit(bits[pose], (dr + half) * (2 * half + 1) + dc + half):
+        return False
+    if hidden.size:
+        key = pose * (rows * cols) + tr * cols + tc
         i = np.searchsorted(hidden, key)
         if i < hidden.size and hidden[i] == key:
             return False
-    return seen
+    return True
 
 
 @numba.njit(cache=True)
-def mark_seen(codes, offsets, within, cells, headings, out):
-    """Mark in ``out`` (rows, cols) every cell the camera sees from each of ``cells`` facing each
-    of ``headings``: ``FanSensor.visible_cells`` for many poses at once."""
-    flat = out.reshape(-1)
-    buffer = np.empty(offsets.shape[2], np.int64)
-    for i in range(cells.shape[0]):
-        r, c = cells[i, 0], cells[i, 1]
-        out[r, c] = True
-        for h in headings:
-            for ray in range(offsets.shape[1]):
-                for k in range(_ray(codes, offsets, within, r, c, h, ray, buffer)):
-                    flat[buffer[k]] = True
+def _mark_view(bits, half, r, c, out):
+    """Mark in ``out`` the cells of the bitset ``bits`` of a view from (r, c) (:func:`_fill_view`)."""
+    rows, cols = out.shape
+    side = 2 * half + 1
+    for dr in range(-half, half + 1):
+        for dc in range(-half, half + 1):
+            if 0 <= r + dr < rows and 0 <= c + dc < cols and \
+                    _has_bit(bits, (dr + half) * side + dc + half):
+                out[r + dr, c + dc] = True
 
 
 @numba.njit(cache=True)
-def nearest_views(codes, offsets, within, cells, headings, out):
-    """Per cell (``out``, (rows, cols), filled with -1) the flat index of the nearest of ``cells``
-    (Euclidean) whose camera sees it facing one of ``headings``: ``FanSensor.visible_cells``'s
-    rule, as :func:`mark_seen`; -1 where none does."""
-    cols = codes.shape[1]
-    flat = out.reshape(-1)
-    best = np.full(flat.size, np.inf)
-    buffer = np.empty(offsets.shape[2], np.int64)
-    for i in range(cells.shape[0]):
-        r, c = cells[i, 0], cells[i, 1]
-        me = r * cols + c
-        best[me], flat[me] = 0.0, me
-        for h in headings:
-            for ray in range(offsets.shape[1]):
-                for k in range(_ray(codes, offsets, within, r, c, h, ray, buffer)):
-                    cell = buffer[k]
-                    d = (cell // cols - r) ** 2 + (cell % cols - c) ** 2
-                    if d < best[cell]:
-                        best[cell], flat[cell] = d, me
+def _refresh_nearest(codes, offsets, within, headings, half, stand, dirty, seen, best):
+    """:class:`NearestViews`' update: recast the views of the ``dirty`` cells (``seen``: per cell
+    its bitset of what a camera there sees facing ``headings``; zero unless it stands in
+    ``stand``), then recompute ``best`` for every cell those views held before or hold now."""
+    rows, cols = codes.shape
+    side = 2 * half + 1
+    affected = np.zeros(rows * cols, np.bool_)
+    for cell in dirty:
+        r, c = cell // cols, cell % cols
+        _mark_view(seen[cell], half, r, c, affected.reshape(rows, cols))  # what it saw
+        if stand[r, c]:
+            _fill_view(codes, offsets, within, half, r, c, headings, seen[cell])
+            _mark_view(seen[cell], half, r, c, affected.reshape(rows, cols))  # what it sees now
+        else:
+            seen[cell, :] = 0
+    for t in np.flatnonzero(affected):
+        tr, tc = t // cols, t % cols
+        nearest, d_best = -1, np.inf
+        for r in range(max(tr - half, 0), min(tr + half + 1, rows)):  # row-major: ties to the first
+            for c in range(max(tc - half, 0), min(tc + half + 1, cols)):
+                if stand[r, c] and _has_bit(seen[r * cols + c], (tr - r + half) * side + tc - c + half):
+                    d = (tr - r) ** 2 + (tc - c) ** 2
+                    if d < d_best:
+                        nearest, d_best = r * cols + c, d
+        best[t] = nearest
 
 
 @numba.njit(cache=True)
-def _facing_error(headings, r, c, h, tr, tc):
-    off = math.atan2(tr - r, tc - c) - math.atan2(headings[h, 0], headings[h, 1])
-    return abs(math.atan2(math.sin(off), math.cos(off)))
+def _faces_closer(headings, dr, dc, h2, h):
+    """Whether heading ``h2`` points closer (by angle) than ``h`` to the offset (dr, dc) ((0, 0)
+    as (0, 1), as ``atan2(0, 0) = 0``): the cosines ``v.u / |u|`` compared as signed squares in
+    integers, so never a rounding; the same answer as comparing the angles
+    ``|atan2(sin(a - b), cos(a - b))|`` in floating point, whose rounding cannot reach the gap
+    between two headings' errors at a grid offset."""
+    if dr == 0 and dc == 0:
+        dc = 1
+    p = dr * headings[h2, 0] + dc * headings[h2, 1]
+    q = dr * headings[h, 0] + dc * headings[h, 1]
+    norm2 = headings[h2, 0] ** 2 + headings[h2, 1] ** 2
+    norm = headings[h, 0] ** 2 + headings[h, 1] ** 2
+    return p * abs(p) * norm > q * abs(q) * norm2
 
 
 @numba.njit(cache=True)
-def _succeeds(codes, offsets, within, hidden, depth, done_cells, r, c, h, tr, tc):
+def _succeeds(env, r, c, h, tr, tc):
     """Whether a Done would succeed: the target in view (within ``done_cells`` when >= 0)."""
+    done_cells = env[7]
     if done_cells >= 0 and math.hypot(tr - r, tc - c) > done_cells:
         return False
-    return _sees(codes, offsets, within, hidden, depth, r, c, h, tr, tc)
+    return _sees(env, r, c, h, tr, tc)
 
 
 @numba.njit(cache=True)
@@ -329,10 +379,10 @@ def _rollout_action(env, r, c, h, tr, tc, rng):
     Preferred: Done when it would succeed; the first primitive (move ahead, turn left, turn right)
     that brings the robot closer to the target or turns it towards it; a primitive after which the
     target would be seen."""
-    blocked, codes, offsets, within, hidden, headings, depth, done_cells = env
+    blocked, headings = env[0], env[5]
     options = np.empty(4, np.int64)
     n = 0
-    if _succeeds(codes, offsets, within, hidden, depth, done_cells, r, c, h, tr, tc):
+    if _succeeds(env, r, c, h, tr, tc):
         options[n] = DONE
         n += 1
     ar, ac = _ahead(blocked, headings, r, c, h)
@@ -340,17 +390,16 @@ def _rollout_action(env, r, c, h, tr, tc, rng):
         options[n] = MOVE_AHEAD
         n += 1
     else:
-        if ar >= 0 and _sees(codes, offsets, within, hidden, depth, ar, ac, h, tr, tc):
+        if ar >= 0 and _sees(env, ar, ac, h, tr, tc):
             options[n] = MOVE_AHEAD
             n += 1
-        error = _facing_error(headings, r, c, h, tr, tc)
         for action in (TURN_LEFT, TURN_RIGHT):
             h2 = (h + 1) % 8 if action == TURN_LEFT else (h + 7) % 8
-            if _facing_error(headings, r, c, h2, tr, tc) < error:
+            if _faces_closer(headings, tr - r, tc - c, h2, h):
                 options[n] = action
                 n += 1
                 break
-            if _sees(codes, offsets, within, hidden, depth, r, c, h2, tr, tc):
+            if _sees(env, r, c, h2, tr, tc):
                 options[n] = action
                 n += 1
     if n == 0:  # the legal actions
@@ -366,9 +415,9 @@ def _rollout_action(env, r, c, h, tr, tc, rng):
 @numba.njit(cache=True)
 def _local_step(env, r, c, h, tr, tc, action):
     """One step of the local model: (row, col, heading, observation, reward, terminal)."""
-    blocked, codes, offsets, within, hidden, headings, depth, done_cells = env
+    blocked, headings = env[0], env[5]
     if action == DONE:
-        ok = _succeeds(codes, offsets, within, hidden, depth, done_cells, r, c, h, tr, tc)
+        ok = _succeeds(env, r, c, h, tr, tc)
         return r, c, h, 0, REWARD_DECLARE_SUCCESS if ok else REWARD_DECLARE_FAILURE, True
     if action == MOVE_AHEAD:
         ar, ac = _ahead(blocked, headings, r, c, h)
@@ -376,7 +425,7 @@ def _local_step(env, r, c, h, tr, tc, action):
             r, c = ar, ac
     else:
         h = (h + 1) % 8 if action == TURN_LEFT else (h + 7) % 8
-    seen = _sees(codes, offsets, within, hidden, depth, r, c, h, tr, tc)
+    seen = _sees(env, r, c, h, tr, tc)
     return r, c, h, 1 if seen else 0, -STEP_COST, False
 
 
@@ -457,19 +506,119 @@ def hidden_keys_of(hidden: dict, shape: tuple[int, int]) -> np.ndarray:
     return np.unique(np.concatenate(keys)).astype(np.int64) if keys else np.zeros(0, np.int64)
 
 
+def _changed_near(old: np.ndarray, new: np.ndarray, reach: int) -> np.ndarray:
+    """(rows, cols) bool: the cells within ``reach`` (Chebyshev) of a cell whose code differs."""
+    near = np.zeros(new.shape, bool)
+    for r, c in np.argwhere(old != new):
+        near[max(r - reach, 0):r + reach + 1, max(c - reach, 0):c + reach + 1] = True
+    return near
+
+
+class PoseViews:
+    """What the camera sees from each pose on the agent's map, for the local search's view test:
+    per pose a bitset over the cells within the fan's reach, cast on first use and kept until a
+    cell within that reach changes its visibility code (:meth:`update`)."""
+
+    def __init__(self, fan: FanSensor, codes: np.ndarray):
+        self.half = int(np.abs(fan.offsets[fan.within]).max())  # the fan's reach (Chebyshev)
+        words = ((2 * self.half + 1) ** 2 + 63) // 64
+        self.codes = np.array(codes)
+        self.known = np.zeros(codes.size * 8, np.bool_)
+        self.bits = np.zeros((codes.size * 8, words), np.uint64)
+
+    def update(self, codes: np.ndarray) -> None:
+        """Forget the poses that a change of ``codes`` since the last update may have altered."""
+        if codes.shape != self.codes.shape:
+            raise ValueError(f"PoseViews of a {self.codes.shape} map given codes of {codes.shape}")
+        near = _changed_near(self.codes, codes, self.half)
+        if near.any():
+            self.known.reshape(*codes.shape, 8)[near] = False
+            self.codes = np.array(codes)
+
+
+class NearestViews:
+    """Per cell, its nearest standing cell (Euclidean; ties to the first in row-major order) whose
+    camera sees it facing one of ``headings``, kept as the map changes: an update recasts the views
+    of the standing cells within the fan's reach of a changed code (and of those that stopped or
+    started standing), and recomputes the cells those views held before or hold now.
+
+    :meth:`of` starts a mission's table from a copy of the one kept for the same known map (a few
+    maps per process), so only the first mission in a house casts every view."""
+
+    MAX_HOUSES = 4  # known maps kept per process
+    _kept: ClassVar[OrderedDict[bytes, NearestViews]] = OrderedDict()
+
+    def __init__(self, fan: FanSensor, shape: tuple[int, int], headings=(0, 2, 4, 6)):
+        self.fan = fan
+        self.headings = np.asarray(headings, np.int64)
+        self.half = int(np.abs(fan.offsets[fan.within]).max())
+        words = ((2 * self.half + 1) ** 2 + 63) // 64
+        self.codes: np.ndarray | None = None
+        self.stand = np.zeros(shape, bool)
+        self.seen = np.zeros((shape[0] * shape[1], words), np.uint64)
+        self.best = np.full(shape, -1, np.int64)
+
+    @classmethod
+    def of(cls, fan: FanSensor, codes: np.ndarray, stand: np.ndarray) -> NearestViews:
+        """A table of ``codes`` and ``stand``: a copy of the one kept for them, made if none is."""
+        digest = hashlib.blake2b(digest_size=16)
+        digest.update(repr((codes.shape, codes.dtype.str, fan.fov_deg, fan.depth)).encode())
+        digest.update(np.ascontiguousarray(codes).tobytes())
+        digest.update(np.packbits(stand).tobytes())
+        key = digest.digest()
+        kept = cls._kept.get(key)
+        if kept is None:
+            kept = cls._kept[key] = cls(fan, codes.shape)
+            kept.table(codes, stand)
+            while len(cls._kept) > cls.MAX_HOUSES:
+                cls._kept.popitem(last=False)
+        cls._kept.move_to_end(key)
+        out = cls(fan, codes.shape)
+        out.codes, out.stand = kept.codes.copy(), kept.stand.copy()
+        out.seen, out.best = kept.seen.copy(), kept.best.copy()
+        return out
+
+    def table(self, codes: np.ndarray, stand: np.ndarray) -> np.ndarray:
+        """(rows, cols) per cell the flat index of its nearest standing cell that sees it (-1:
+        none does), on the map of ``codes`` with the standing cells ``stand``; read-only."""
+        if codes.shape != self.stand.shape or stand.shape != self.stand.shape:
+            raise ValueError(f"NearestViews of a {self.stand.shape} map given codes of {codes.shape}"
+                             f" and standing cells of {stand.shape}")
+        moved = self.stand != stand
+        if self.codes is not None:
+            moved |= _changed_near(self.codes, codes, self.half) & (self.stand | stand)
+        else:
+            moved |= stand
+        if moved.any():
+            _refresh_nearest(np.ascontiguousarray(codes), self.fan.offsets, self.fan.within,
+                             self.headings, self.half, np.ascontiguousarray(stand),
+                             np.flatnonzero(moved), self.seen, self.best.reshape(-1))
+        self.codes, self.stand = np.array(codes), np.array(stand, bool)
+        out = self.best.view()
+        out.flags.writeable = False
+        return out
+
+
 class LocalModel:
     """The low level under Stay: primitives on the agent's map, the same target belief, Done as at
     the high level (the target in view, within ``done_cells`` when given); what a pose sees is
     the belief update's own sensor model (the camera's fan on the agent's map, ``codes``, less the
-    cells a look from that pose missed: ``hidden``, pose -> flat cells)."""
+    cells a look from that pose missed: ``hidden``, pose -> flat cells), read from ``views`` (the
+    poses' views cast so far; made afresh when not given)."""
 
     def __init__(self, blocked: np.ndarray, codes: np.ndarray, fan: FanSensor, coords: np.ndarray,
-                 hidden: dict | np.ndarray | None = None, done_cells: float | None = None):
+                 hidden: dict | np.ndarray | None = None, done_cells: float | None = None,
+                 views: PoseViews | None = None):
         hidden_keys = hidden if isinstance(hidden, np.ndarray) else hidden_keys_of(hidden or {},
                                                                                    codes.shape)
+        if views is None:
+            views = PoseViews(fan, codes)
+        else:
+            views.update(codes)
         self.env = (np.ascontiguousarray(blocked), np.ascontiguousarray(codes), fan.offsets,
                     fan.within, hidden_keys, HEADINGS.astype(np.int64), float(fan.depth),
-                    -1.0 if done_cells is None else float(done_cells))
+                    -1.0 if done_cells is None else float(done_cells), views.half, views.known,
+                    views.bits)
         self.coords = np.ascontiguousarray(coords, np.int64)
         self.done = DONE
 
@@ -490,5 +639,5 @@ class LocalModel:
         return int(_rollout_action(self.env, r, c, h, self.coords[t, 0], self.coords[t, 1], rng))
 
     def sees(self, r: int, c: int, h: int, t: int) -> bool:
-        return bool(_sees(*self.env[1:5], self.env[6], r, c, h, *self.coords[t]))
+        return bool(_sees(self.env, r, c, h, *self.coords[t]))
 
