@@ -31,11 +31,14 @@ if LoadGroupScheduling is not None:
             def groups_of(n) -> list[str]:  # a group's scope is its name; a test's, its node id
                 return [scope for scope in self.assigned_work.get(n, {}) if "::" not in scope]
 
-            groups = [scope for scope in self.workqueue if "::" not in scope]
-            tests = (scope for scope in self.workqueue if "::" in scope)
-            if groups and not groups_of(node):
-                pick = groups[0]
-            else:  # a second group on this worker only when nothing else is left
-                pick = next(tests, None) or groups[0]
-            self.workqueue.move_to_end(pick, last=False)
+            try:  # xdist's internals (3.5-3.9); where they differ, its own order
+                groups = [scope for scope in self.workqueue if "::" not in scope]
+                tests = (scope for scope in self.workqueue if "::" in scope)
+                if groups and not groups_of(node):
+                    pick = groups[0]
+                else:  # a second group on this worker only when nothing else is left
+                    pick = next(tests, None) or next(iter(self.workqueue))
+                self.workqueue.move_to_end(pick, last=False)
+            except (AttributeError, TypeError):
+                pass
             super()._assign_work_unit(node)
