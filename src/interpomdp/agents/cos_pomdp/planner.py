@@ -514,14 +514,20 @@ def _changed_near(old: np.ndarray, new: np.ndarray, reach: int) -> np.ndarray:
     return near
 
 
+def _view_window(fan: FanSensor) -> tuple[int, int]:
+    """The fan's reach (Chebyshev, cells) and the 64-bit words of a view's bitset over the square
+    window of that reach around the camera (:func:`_fill_view`)."""
+    half = int(np.abs(fan.offsets[fan.within]).max())
+    return half, ((2 * half + 1) ** 2 + 63) // 64
+
+
 class PoseViews:
     """What the camera sees from each pose on the agent's map, for the local search's view test:
     per pose a bitset over the cells within the fan's reach, cast on first use and kept until a
     cell within that reach changes its visibility code (:meth:`update`)."""
 
     def __init__(self, fan: FanSensor, codes: np.ndarray):
-        self.half = int(np.abs(fan.offsets[fan.within]).max())  # the fan's reach (Chebyshev)
-        words = ((2 * self.half + 1) ** 2 + 63) // 64
+        self.half, words = _view_window(fan)
         self.codes = np.array(codes)
         self.known = np.zeros(codes.size * 8, np.bool_)
         self.bits = np.zeros((codes.size * 8, words), np.uint64)
@@ -551,8 +557,7 @@ class NearestViews:
     def __init__(self, fan: FanSensor, shape: tuple[int, int], headings=(0, 2, 4, 6)):
         self.fan = fan
         self.headings = np.asarray(headings, np.int64)
-        self.half = int(np.abs(fan.offsets[fan.within]).max())
-        words = ((2 * self.half + 1) ** 2 + 63) // 64
+        self.half, words = _view_window(fan)
         self.codes: np.ndarray | None = None
         self.stand = np.zeros(shape, bool)
         self.seen = np.zeros((shape[0] * shape[1], words), np.uint64)
