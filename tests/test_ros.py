@@ -7,6 +7,8 @@ Skipped without the ros extra unless INTERPOMDP_REQUIRE_ROS=1 (CI), where a miss
 
 from __future__ import annotations
 
+import contextlib
+import io
 import itertools
 import json
 import os
@@ -19,6 +21,7 @@ import time
 
 import pytest
 
+from interpomdp import cli
 from interpomdp.agents import AGENTS
 
 try:
@@ -38,6 +41,8 @@ pytestmark = pytest.mark.xdist_group("ros")
 MISSION = ["--generate", "3", "--targets", "Apple", "--seed", "1"]
 SEARCH = ["--generate", "3", "--seed", "1"]  # three targets: long enough for a detector to be heard
 LONG = ["--generate", "3", "--seed", "0", "--method", "random"]  # a mission long enough to interrupt
+# an agent where no other one can be: a short listen for another agent driving the base (default 2 s)
+ALONE = "-p discovery_s:=0.2"
 # 20..219, distinct per test in this run: each of the two pytest-xdist workers has its own hundred
 _worker = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw") or 0) % 2
 _domains = itertools.count(20 + 100 * _worker + (os.getpid() % 10) * 8)
@@ -78,9 +83,10 @@ def _cli(*args: str) -> str:
 
 
 def _in_process(method: str, mission: list[str]) -> dict:
-    out = subprocess.run([sys.executable, "-m", "interpomdp.cli", "run", *mission, "--method", method,
-                          "--json"], capture_output=True, text=True, check=True)
-    return json.loads(out.stdout)
+    """`interpomdp run --json`, in this process (no DDS)."""
+    with contextlib.redirect_stdout(io.StringIO()) as out:
+        assert cli.main(["run", *mission, "--method", method, "--json"]) == 0
+    return json.loads(out.getvalue())
 
 
 def _metrics(record: dict) -> tuple:
@@ -110,7 +116,7 @@ def test_mission_over_dds_equals_in_process(tmp_path, method):
     got = pair.run(f"""
         {_cli("ros sim", mission, "--json")} > sim.json 2> sim.err &
         SIM=$!
-        {_cli("ros agent", mission, "--json")} > agent.json 2> agent.err
+        {_cli("ros agent", mission, "--json", "--ros-args", ALONE)} > agent.json 2> agent.err
         echo "agent $?" > rc
         wait $SIM; echo "sim $?" >> rc
     """)
@@ -151,10 +157,9 @@ def test_sim_killed_mid_mission_stops_the_robot_within_the_deadline(tmp_path):
         $PY moving.py > watch.out &
         {_cli("ros sim", *LONG)} > /dev/null 2> sim.err &
         SIM=$!
-        {_cli("ros agent", *LONG, "--ros-args -p deadline_s:=2.0")} >agent.out 2>agent.err &
+        {_cli("ros agent", *LONG, "--ros-args -p deadline_s:=2.0", ALONE)} >agent.out 2>agent.err &
         AGENT=$!
         # kill the sim once the mission runs (the agent's trajectory has poses)
-        $PY -c "import time; time.sleep(1)"
         timeout 40 bash -c 'until grep -q moving watch.out 2>/dev/null; do sleep 0.2; done'
         kill -9 $SIM
         wait $AGENT
@@ -209,7 +214,8 @@ def test_odometry_that_stops_ends_the_mission_with_a_clear_error(tmp_path):
     pair.run(f"""
         $PY base.py &
         BASE=$!
-        {_cli("ros agent", *MISSION, "--method random --ros-args -p deadline_s:=1.5")} >agent.out 2>agent.err
+        {_cli("ros agent", *MISSION, "--method random --ros-args -p deadline_s:=1.5", ALONE)} >agent.out \
+            2>agent.err
         echo $? > rc
         kill $BASE
     """, timeout=60)
@@ -224,6 +230,7 @@ GARBAGE = """
     from std_msgs.msg import String
     rclpy.init(); n = rclpy.create_node("bad_detector")
     pub = n.create_publisher(String, "detections", 10)
+    print("publishing", flush=True)
     def body(frame, entries):
         s, ns = divmod(time.time_ns(), 10**9)
         return json.dumps({"header": {"stamp": {"sec": s, "nanosec": ns}, "frame_id": frame},
@@ -242,9 +249,9 @@ def test_garbage_from_a_detector_is_ignored_with_one_warning(tmp_path):
     pair = Pair(tmp_path)
     (tmp_path / "garbage.py").write_text(textwrap.dedent(GARBAGE))
     pair.run(f"""
-        $PY garbage.py &
+        $PY garbage.py > garbage.out &
         BAD=$!
-        sleep 4
+        timeout 40 bash -c 'until grep -q publishing garbage.out 2>/dev/null; do sleep 0.1; done'
         {_cli("ros sim", *SEARCH, "--method greedy")} > /dev/null 2> sim.err &
         SIM=$!
         {_cli("ros agent", *SEARCH, "--method greedy --json")} > agent.json 2> agent.err
@@ -282,7 +289,7 @@ def test_bag_records_the_mission_and_replays(tmp_path):
     pair.run(f"""
         {_cli("ros sim", *MISSION, "--method greedy", "--bag mission")} > sim.out 2> sim.err &
         SIM=$!
-        {_cli("ros agent", *MISSION, "--method greedy")} >agent.out 2>agent.err
+        {_cli("ros agent", *MISSION, "--method greedy --ros-args", ALONE)} >agent.out 2>agent.err
         wait $SIM
     """)
     assert (tmp_path / "mission" / "metadata.yaml").is_file(), (tmp_path / "sim.err").read_text()
