@@ -241,7 +241,7 @@ GARBAGE = """
     while time.time() - t0 < 60:
         for text in (body("map", [nan]), body("map", [alien]), body("camera", [nan]), "not json"):
             pub.publish(String(data=text))
-        rclpy.spin_once(n, timeout_sec=0.01)
+        rclpy.spin_once(n, timeout_sec=0.1)  # 40 bad messages a second, not a busy loop
 """
 
 
@@ -272,7 +272,7 @@ def test_a_second_agent_on_one_domain_refuses_to_start(tmp_path):
         $PY moving.py > watch.out &
         {_cli("ros sim", *LONG)} > /dev/null 2> sim.err &
         SIM=$!
-        {_cli("ros agent", *LONG)} > first.out 2> first.err &
+        {_cli("ros agent", *LONG, "--ros-args", ALONE)} > first.out 2> first.err &
         FIRST=$!
         timeout 40 bash -c 'until grep -q moving watch.out 2>/dev/null; do sleep 0.2; done'
         {_cli("ros agent", *LONG)} > second.out 2> second.err
