@@ -349,7 +349,7 @@ def test_a_look_for_obstacles_only_where_it_spares_collisions(grid):
     spared = _collisions_spared(m, field, s, int(robot.known.depth_cells))
     # the route's first moves run through unseen floor the look would take in
     assert 0 < spared <= len(m.seen_from(p)) * float(m.obstacles.probability().max())
-    m.obstacles.probability = lambda: np.zeros(m.occ.blocked.shape)  # no clutter expected
+    m.p_unknown = np.zeros(m.occ.blocked.shape)  # the graph's obstacle chances: no clutter expected
     assert _collisions_spared(m, field, s, int(robot.known.depth_cells)) == 0
     runs = {worth: run_episode(grid, "inter-pomdp", seed=4,
                                config=RunConfig(agent_options={"low_sense_worth": worth}))

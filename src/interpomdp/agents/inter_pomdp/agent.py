@@ -464,7 +464,7 @@ def _collisions_spared(m: Mission, field: GoalField, s: int, moves: int) -> floa
     p = m.robot.pose
     in_view = np.intersect1d(np.array(route), m.seen_from(p))
     unknown = m.occ.unknown.reshape(-1)[in_view]
-    return float(m.obstacles.probability().reshape(-1)[in_view][unknown].sum())
+    return float(m.p_unknown.reshape(-1)[in_view][unknown].sum())  # the graph's: the same belief
 
 
 class _LowRoot:

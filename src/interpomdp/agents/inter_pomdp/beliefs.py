@@ -3,6 +3,7 @@ and the particle belief over unknown floor obstacles."""
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from scipy import ndimage
 
@@ -135,16 +136,36 @@ class ObstacleBelief:
         chance, which would make those cells look certainly free to the cost field.
         """
         occ = self.occupancy
-        prior = np.where(occ.unknown, self.density, 0.0)
-        if self.use_particles:
-            n, a = self.belief.n, PRIOR_PARTICLES
-            p = (n * self.belief.mean() + a * prior) / (n + a)
-        else:
-            p = prior
-        return np.where(occ.obstacle, 1.0, np.where(occ.unknown, p, 0.0))
+        unknown = occ.unknown
+        prior = np.where(unknown, self.density, 0.0)
+        if not self.use_particles:
+            return np.where(occ.obstacle, 1.0, prior)
+        return _shrunk_mean(self.belief.weights, self.belief.states, prior, unknown, occ.obstacle,
+                            PRIOR_PARTICLES)
 
     def sample(self, rng: np.random.Generator) -> int:
         return self.belief.sample_index(rng)
 
     def layout(self, k: int) -> np.ndarray:
         return self.belief.states[k]
+
+
+@numba.njit(cache=True)
+def _shrunk_mean(weights, layouts, prior, unknown, obstacle, a):
+    """Per cell: 1 on an obstacle found; on an unknown cell the weighted share of the ``layouts``
+    holding an obstacle there, shrunk towards ``prior`` by ``a`` pseudo-particles; else 0. The weights
+    are summed in particle order, one cell at a time (no BLAS product: its threads would only compete
+    with the other work on a busy machine)."""
+    n = len(weights)
+    out = np.zeros(prior.shape)
+    for r in range(prior.shape[0]):
+        for c in range(prior.shape[1]):
+            if obstacle[r, c]:
+                out[r, c] = 1.0
+            elif unknown[r, c]:
+                mean = 0.0
+                for i in range(n):
+                    if layouts[i, r, c]:
+                        mean += weights[i]
+                out[r, c] = (n * mean + a * prior[r, c]) / (n + a)
+    return out

@@ -31,6 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from interpomdp.agents.inter_pomdp.high_level_compiled import route_values as compiled_route_values
 from interpomdp.maps.navigation import NavGraph
 from interpomdp.robot import REWARD_ACTION, declare_reward
 
@@ -385,7 +386,8 @@ class BeliefModel:
         return actions[best] if gain[best] > 0 else self.declare
 
     def route_values(self, exhaustive: int, horizon: int, discount: float, context=None,
-                     rng: np.random.Generator | None = None) -> dict[int, float]:
+                     rng: np.random.Generator | None = None, compiled: bool = True
+                     ) -> dict[int, float]:
         """Per root action, the value of the best route that starts with it: every route of
         ``exhaustive`` looks is tried, each then finished by the greedy rule (:meth:`rollout`; with
         ``rng``, by uniformly random legal actions instead) up to ``horizon`` looks; the route's
@@ -394,7 +396,11 @@ class BeliefModel:
 
         A node's belief is the product of the looks made on its path, in whatever order, so the
         value of the rest of a route depends only on where the robot stands and which looks were
-        made: it is computed once per such node (without ``rng``)."""
+        made: it is computed once per such node (without ``rng``). Without ``rng`` the search runs
+        compiled (:mod:`~interpomdp.agents.inter_pomdp.high_level_compiled`: the same values) unless
+        ``compiled=False``."""
+        if rng is None and compiled:
+            return compiled_route_values(self, exhaustive, horizon, discount)
         finish = self.rollout if rng is None else self.uniform_rollout
         memo: dict[tuple[int, int, int, int], float] = {}
 
