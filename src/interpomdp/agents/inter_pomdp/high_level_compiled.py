@@ -38,8 +38,7 @@ def route_values(model, exhaustive: int, horizon: int, discount: float) -> dict[
               float(model.find_reward), float(model.search_price), int(exhaustive), int(horizon),
               float(discount))
     actions, values = _route_values(model_, np.ascontiguousarray(root.left, float),
-                                    np.ascontiguousarray(root.missing, float),
-                                    Dict.empty(_KEY, types.float64))
+                                    np.ascontiguousarray(root.missing, float))
     return dict(zip(actions.tolist(), values.tolist(), strict=True))
 
 
@@ -199,11 +198,12 @@ def _finish(m, node, visited, searched, left, missing, depth, memo):
 
 
 @njit(cache=True)
-def _route_values(m, left, missing, memo):
+def _route_values(m, left, missing):
     """Per root action, ``first(root, a, 0)``: the exhaustive levels walked depth first in the order
     the recursion takes (each node's value memoised once complete, looked up on entry), the levels past
     them by :func:`_finish`."""
     k, near, leaf, time, exhaustive, horizon, discount = m[0], m[5], m[9], m[10], m[13], m[14], m[15]
+    memo = Dict.empty(_KEY, types.float64)  # made in compiled code: nothing to compile per process
     levels = max(exhaustive, 0) + 1
     r, kk = left.shape
     lefts = np.empty((levels, r, kk))
