@@ -221,7 +221,11 @@ class VantagePoints:
                         ) -> np.ndarray:
         """(poses, locations): how many cells of each location a Sense from each pose (row, col,
         heading) would see (:meth:`seen_from`); ``unseen_only``: of the cells not seen yet."""
-        seen = [self.seen_from(*p) for p in poses]
+        fans, version = self._fans, self.occ.version
+        seen = []
+        for p in poses:  # seen_from, its cache read here first: a shortlist counts hundreds of poses
+            cached = fans.get(p)
+            seen.append(cached[2] if cached is not None and cached[0] == version else self.seen_from(*p))
         offsets = np.zeros(len(seen) + 1, np.int64)
         np.cumsum([len(c) for c in seen], out=offsets[1:])
         cells = np.concatenate(seen) if seen else np.zeros(0, np.int64)

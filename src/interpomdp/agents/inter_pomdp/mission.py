@@ -78,9 +78,14 @@ class Mission:
     def view_masses(self, poses: list[Pose], missing: list[int], p_detect: float = 0.95,
                     refined: np.ndarray | None = None) -> list[float]:
         """:meth:`view_mass` of each of ``poses``, their fans counted in one pass."""
+        return self._view_masses([(p.row, p.col, p.heading) for p in poses], missing, p_detect, refined)
+
+    def _view_masses(self, poses: list[tuple[int, int, int]], missing: list[int], p_detect: float = 0.95,
+                     refined: np.ndarray | None = None) -> list[float]:
+        """:meth:`view_masses` of (row, col, heading) poses."""
         if not missing or not poses:
             return [0.0] * len(poses)
-        newly = self.vantage.location_counts([(p.row, p.col, p.heading) for p in poses])
+        newly = self.vantage.location_counts(poses)
         share = np.divide(newly, self.sem.unseen, out=np.zeros(newly.shape), where=self.sem.unseen > 0)
         share = np.minimum(share, 1.0)
         if refined is None:
@@ -156,8 +161,8 @@ class Mission:
         way (:meth:`view_mass`); None when no fan sees any of it. Every pose's mass in one pass."""
         cols = self.robot.known.shape[1]
         poses = [self.vantage.poses(loc, from_robot) for loc in locs]
-        masses = iter(self.view_masses([Pose(*divmod(v.cell, cols), v.heading) for p in poses for v in p],
-                                       missing, refined=refined))
+        at = [(v.cell // cols, v.cell % cols, v.heading) for p in poses for v in p]
+        masses = iter(self._view_masses(at, missing, refined=refined))
         out: list[Vantage | None] = []
         for mine in poses:
             best, best_worth = None, 0.0
