@@ -15,11 +15,11 @@ all-round share, facing what is left of the location.
 
 The viewpoints of a location are recomputed when more of it has been seen and when an obstacle turns
 up within the camera's depth of it (it may hide the location from some cells); a pose's fan is
-recast when an obstacle turns up within the camera's depth of the pose. A look that clutter blocked
+recast when an obstacle turns up on a cell its rays run over. A look that clutter blocked
 then leads to another vantage pose rather than the same blocked one.
 
 What the known map alone decides, a whole location's viewpoints with no obstacle found near it and
-a pose's fan with none within the camera's depth, is the same in every mission in a house: it is
+a pose's fan with none on its rays' cells, is the same in every mission in a house: it is
 kept per known map (:class:`HouseViews`, a few houses per process) and shared by every mission and
 method there, so each trial starts with the looks the earlier ones already cast.
 """
@@ -55,7 +55,7 @@ class Vantage(NamedTuple):
 class HouseViews:
     """The views a house's known map alone decides, shared by the missions in it: per location,
     its viewpoints (mask, share) while none of it has been seen and no obstacle is known near it;
-    per pose, the flat cells its fan sees while no obstacle is known within the camera's depth;
+    per pose, the flat cells its fan sees while no obstacle is known on the cells its rays run over;
     per cell, the cells it is seen from (within the camera's depth) while no obstacle is known
     within the camera's depth of it; per location and viewpoint, the headings whose fan sees some of
     it while none of it is seen and no obstacle is known near it. Arrays are read-only."""
@@ -100,8 +100,8 @@ class VantagePoints:
     """Viewpoints and vantage poses of the locations of a :class:`SemanticMap`.
 
     A location's viewpoints are cached until more of it has been seen, an obstacle is found near it
-    (:meth:`near_obstacles`), or :meth:`forget`; a pose's fan until an obstacle is found within the
-    camera's depth of it.
+    (:meth:`near_obstacles`), or :meth:`forget`; a pose's fan until an obstacle is found on a cell
+    its rays run over (the camera's fan reads the map nowhere else).
 
     Args:
         fan_views: how many of a location's best viewpoints (by all-round share per step of the way)
@@ -117,6 +117,8 @@ class VantagePoints:
         known = occ.known
         self.fan = FanSensor.make(known.sensor.fov_deg, known.depth_cells)
         self._depth = int(np.ceil(known.depth_cells))
+        # per heading, the offsets of every cell a fan's rays may run over
+        self._ray_cells = [np.unique(self.fan.offsets[h][self.fan.within[h]], axis=0) for h in range(8)]
         self._cache: dict[int, tuple[tuple[float, int], np.ndarray, np.ndarray]] = {}
         self._windows: dict[tuple[int, int], tuple[slice, slice]] = {}
         # pose -> (map version it was checked at, obstacles within depth, flat cells seen)
@@ -185,15 +187,13 @@ class VantagePoints:
 
     def seen_from(self, row: int, col: int, heading: int) -> np.ndarray:
         """Flat cells (sorted) a Sense from the pose would see on the agent's map, the obstacles
-        found so far occluding; recast only when an obstacle turns up within the camera's depth."""
+        found so far occluding; recast only when an obstacle turns up on a cell its rays run over."""
         key = (row, col, heading)
         cached = self._fans.get(key)
         version = self.occ.version
         if cached is not None and cached[0] == version:
             return cached[2]
-        d = self._depth
-        near = int(np.count_nonzero(
-            self.occ.obstacle[max(row - d, 0):row + d + 1, max(col - d, 0):col + d + 1]))
+        near = _obstacles_at(self.occ.obstacle, row, col, self._ray_cells[heading])
         if cached is None or cached[1] != near:
             cells = self._house.fans.get(key) if near == 0 else None
             if cells is None:
@@ -345,3 +345,15 @@ def _location_counts(cells, offsets, cell_location, seen, unseen_only, n_locatio
             if loc >= 0 and not (unseen_only and seen[c]):
                 out[p, loc] += 1
     return out
+
+
+@numba.njit(cache=True)
+def _obstacles_at(obstacle, row, col, offsets):
+    """How many cells of ``obstacle`` are set at (row, col) + each of ``offsets`` (within the map)."""
+    rows, cols = obstacle.shape
+    n = 0
+    for i in range(len(offsets)):
+        r, c = row + offsets[i, 0], col + offsets[i, 1]
+        if 0 <= r < rows and 0 <= c < cols and obstacle[r, c]:
+            n += 1
+    return n
