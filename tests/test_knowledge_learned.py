@@ -1,20 +1,28 @@
-"""Scene graphs (no torch needed) and the learned GATv2 relation model (skipped without torch)."""
+"""Scene graphs and the learned GATv2 relation model: its numpy inference and checkpoints (no torch
+needed), its training and the numpy network against torch's (skipped without torch)."""
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
 import sys
+import zipfile
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from house_fixtures import HOUSES_DIR
 from interpomdp.errors import ConfigError
 from interpomdp.knowledge import make_relation_model
+from interpomdp.knowledge.gatv2_numpy import NumpyRelationNet
 from interpomdp.knowledge.learned import (
+    SHIPPED_MODEL,
     LearnedRelationModel,
     TrainConfig,
-    learned_available,
     train_relation_model,
+    training_available,
 )
 from interpomdp.knowledge.scene_graph import (
     ADJACENT,
@@ -22,20 +30,23 @@ from interpomdp.knowledge.scene_graph import (
     FURNITURE,
     IN,
     NEAR,
+    NUM_RELATIONS,
     OBJECT,
     ON,
     ROOM,
     TEXT_DIM,
     UNDER,
     UNKNOWN,
+    SceneGraph,
     default_vocabulary,
     scene_graph,
     text_features,
     type_text,
 )
 from interpomdp.world.house import Connection, House, Item, Room, SmallObject
+from interpomdp.world.procthor import load_house
 
-needs_torch = pytest.mark.skipif(not learned_available(), reason="torch / torch-geometric missing")
+needs_torch = pytest.mark.skipif(not training_available(), reason="torch / torch-geometric missing")
 
 
 def square(x0: float) -> np.ndarray:
@@ -95,13 +106,80 @@ def test_known_map_graph_has_no_objects_and_unknown_types_get_token_zero():
     assert not np.isin(g.edge_type, [ON, UNDER, NEAR]).any()
 
 
-def test_learned_backend_without_torch_is_a_clear_error(monkeypatch, tmp_path):
+def test_training_without_torch_is_a_clear_error(monkeypatch):
     monkeypatch.setitem(sys.modules, "interpomdp.knowledge.gatv2", None)
-    assert not learned_available()
-    checkpoint = tmp_path / "model.pt"
-    checkpoint.write_bytes(b"x")
+    assert not training_available()
     with pytest.raises(ConfigError, match="pip install 'interpomdp\\[learned\\]'"):
-        LearnedRelationModel.load(checkpoint)
+        train_relation_model([house(0)], TrainConfig(features="words"))
+
+
+def test_the_shipped_checkpoint_scores_links_without_torch():
+    script = """
+import sys
+sys.modules["torch"] = sys.modules["torch_geometric"] = None  # any import of them fails
+from interpomdp.agents.csg_tl import scene_graph_model
+from interpomdp.knowledge.learned import LearnedRelationModel
+from interpomdp.world.generator import generated_house
+model = scene_graph_model("learned")
+assert isinstance(model, LearnedRelationModel), model
+house = generated_house(0)
+scores = model.furniture_scores(house, ["Mug", "Pillow"])
+assert scores.shape == (2, len(house.furniture)) and ((scores > 0) & (scores < 1)).all()
+assert not [name for name, m in sys.modules.items() if "torch" in name and m is not None]
+print(model.summary["relations"])
+"""
+    env = {**os.environ, "INTERPOMDP_RELATION_MODEL": ""}
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["1500"] and "commonsense table instead" not in done.stderr
+
+
+def test_a_bad_checkpoint_is_a_clear_error_naming_the_file(tmp_path):
+    shipped = LearnedRelationModel.load(SHIPPED_MODEL)
+    state = {f"net/{name}": a for name, a in shipped.net.state.items()}
+    meta = {"format": "interpomdp-relations-gatv2/4", "vocabulary": list(shipped.vocabulary)}
+    tables = {"c_of_table": shipped.c_of_table, "c_room_table": shipped.c_room_table}
+    cases = {
+        "text.npz": None,
+        "foreign.npz": {"weights": np.zeros(3)},
+        "future.npz": {"meta": json.dumps({**meta, "format": "interpomdp-relations-gatv2/9"}),
+                       **tables, **state},
+        "missing.npz": {"meta": json.dumps(meta), **tables,
+                        **{k: v for k, v in state.items() if k != "net/convs.1.att"}},
+        "shape.npz": {"meta": json.dumps(meta), **tables, **state,
+                      "net/scorer.0.weight": np.zeros((32, 95), np.float32)},
+        "tables.npz": {"meta": json.dumps(meta), **state, "c_of_table": shipped.c_of_table[1:],
+                       "c_room_table": shipped.c_room_table},
+        "truncated.npz": SHIPPED_MODEL.read_bytes()[:100_000],
+    }
+    why = {"text.npz": "not a zip file", "foreign.npz": "no 'meta' array",
+           "future.npz": "format 'interpomdp-relations-gatv2/9'",
+           "missing.npz": "no array 'convs.1.att'", "shape.npz": "'scorer.0.weight' has shape",
+           "tables.npz": "c_of_table has size", "truncated.npz": ""}
+    for name, content in cases.items():
+        path = tmp_path / name
+        if content is None:
+            path.write_text("not a checkpoint")
+        elif isinstance(content, bytes):
+            path.write_bytes(content)
+        else:
+            np.savez(path, **content)
+        with pytest.raises(ConfigError, match=f"{path}: not a learned relation-model checkpoint") as err:
+            LearnedRelationModel.load(path)
+        assert why[name] in str(err.value)
+    with pytest.raises(ConfigError, match="no such relation-model checkpoint"):
+        LearnedRelationModel.load(tmp_path / "missing.pt")
+
+
+def test_a_torch_checkpoint_without_torch_names_the_conversion(tmp_path, monkeypatch):
+    path = tmp_path / "old.pt"
+    with zipfile.ZipFile(path, "w") as archive:  # the layout torch.save writes
+        archive.writestr("old/data.pkl", b"")
+    monkeypatch.setitem(sys.modules, "torch", None)
+    with pytest.raises(ConfigError, match=f"{path}: .*former torch format.*pip install torch==2.13.0"
+                                          f".*interpomdp relations convert {path} --out FILE.npz"):
+        LearnedRelationModel.load(path)
 
 
 def test_text_features_of_a_type_share_words_with_where_it_is_kept():
@@ -130,10 +208,15 @@ TINY = TrainConfig(relations=40, epochs=60, batch_size=8, lr=3e-3, dim=16, heads
 
 @pytest.fixture(scope="module")
 def trained():
-    if not learned_available():
+    if not training_available():
         pytest.skip("torch / torch-geometric missing")
     houses = [house(k) for k in range(8)]
     return train_relation_model(houses, TINY)
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    return LearnedRelationModel.load(SHIPPED_MODEL)
 
 
 @needs_torch
@@ -155,44 +238,136 @@ def test_training_is_reproducible_from_the_seed(trained):
     assert again["loss_history"] == summary["loss_history"]
 
 
+def torch_net(net: NumpyRelationNet):
+    """The torch network of ``net``'s weights."""
+    import torch
+
+    from interpomdp.knowledge.gatv2 import RelationNet
+
+    s = net.state
+    out = RelationNet(s["features"], net.dim, net.heads, net.layers, s["relation_features"])
+    out.load_state_dict({name: torch.from_numpy(a) for name, a in s.items()})
+    return out.eval()
+
+
+def torch_probabilities(net, graph: SceneGraph, targets: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    """``RelationNet``'s link probabilities as training computes its logits."""
+    import torch
+
+    from interpomdp.knowledge.gatv2 import to_torch
+
+    with torch.no_grad():
+        h = net.encode(to_torch(graph))[torch.from_numpy(nodes)]
+        logits = net.link_logits(torch.from_numpy(np.repeat(targets, len(nodes))),
+                                 h.repeat(len(targets), 1))
+    return torch.sigmoid(logits).reshape(len(targets), len(nodes)).numpy()
+
+
+def random_graph(rng: np.random.Generator, num_types: int, nodes: int, edges: int) -> SceneGraph:
+    """Random node types and kinds, random typed edges: self-loops, repeated edges and nodes
+    without incoming edges included."""
+    none = np.zeros(0, dtype=np.int64)
+    return SceneGraph(rng.integers(0, num_types, nodes), rng.integers(0, 3, nodes),
+                      rng.integers(0, nodes, (2, edges)), rng.integers(0, NUM_RELATIONS, edges),
+                      none, np.arange(nodes), none)
+
+
 @needs_torch
-def test_checkpoint_round_trip_gives_the_same_answers(trained, tmp_path):
-    model, _ = trained
-    path = model.save(tmp_path / "relations.pt")
+def test_the_numpy_network_computes_what_torch_does_on_random_graphs():
+    import torch
+
+    from interpomdp.knowledge.gatv2 import RelationNet, to_numpy
+
+    rng = np.random.default_rng(0)
+    torch.manual_seed(0)
+    for dim, heads, layers in ((16, 4, 3), (8, 1, 1)):
+        net = RelationNet(rng.normal(size=(30, 24)), dim, heads, layers, rng.normal(size=(6, 5)))
+        with torch.no_grad():  # away from the initial zeros (biases) and small weights
+            for p in net.parameters():
+                p.add_(torch.randn_like(p) * 0.5)
+        numpy_net = to_numpy(net.eval())
+        for nodes, edges in ((1, 0), (2, 3), (12, 0), (25, 60), (40, 300)):
+            graph = random_graph(rng, 30, nodes, edges)
+            targets, candidates = rng.integers(0, 30, 7), rng.permutation(nodes)[:9]
+            np.testing.assert_allclose(numpy_net.link_probabilities(graph, targets, candidates),
+                                       torch_probabilities(net, graph, targets, candidates),
+                                       rtol=0, atol=1e-5)
+
+
+@needs_torch
+@pytest.mark.skipif(not HOUSES_DIR.exists(), reason=f"{HOUSES_DIR} not found")
+def test_the_shipped_network_in_numpy_answers_as_in_torch_on_real_houses(shipped):
+    net = torch_net(shipped.net)
+    targets = np.arange(len(shipped.vocabulary))
+    for path in sorted(HOUSES_DIR.glob("*.json"))[:3]:
+        real = load_house(path)
+        for objects in ((), real.objects):
+            graph = scene_graph(real, shipped.vocabulary, objects)
+            nodes = np.arange(graph.num_nodes)
+            np.testing.assert_allclose(shipped.net.link_probabilities(graph, targets, nodes),
+                                       torch_probabilities(net, graph, targets, nodes),
+                                       rtol=0, atol=1e-5)
+
+
+def test_checkpoint_round_trip_gives_the_same_answers(shipped, tmp_path):
+    path = shipped.save(tmp_path / "relations.npz")
     loaded = make_relation_model("learned", path=path)
+    for name, a in shipped.net.state.items():
+        np.testing.assert_array_equal(loaded.net.state[name], a)
     h = house(2)
-    np.testing.assert_allclose(loaded.furniture_scores(h, ["Watch"]),
-                               model.furniture_scores(h, ["Watch"]))
+    np.testing.assert_array_equal(loaded.furniture_scores(h, ["Watch"]),
+                                  shipped.furniture_scores(h, ["Watch"]))
     rel = loaded.relations(["Egg", "Watch"], ["Fridge", "Dresser", "Floor"], ["Tomato"])
     assert rel.c_of.shape == (2, 3) and rel.c_oo.shape == (2, 1) and rel.c_room.shape == (2, 4)
-    assert rel.c_of[0, 0] > rel.c_of[0, 1] and rel.c_of[1, 1] > rel.c_of[1, 0]
-    assert loaded.summary["relations"] == 40
+    assert rel.c_of[0, 0] > rel.c_of[0, 1]
+    assert loaded.summary == shipped.summary and loaded.vocabulary == shipped.vocabulary
 
 
 @needs_torch
-def test_csg_tl_loads_a_checkpoint_once_per_process_and_again_when_it_changes(trained, tmp_path):
-    import os
+def test_a_trained_model_saved_and_loaded_answers_the_same(trained, tmp_path):
+    model, summary = trained
+    loaded = LearnedRelationModel.load(model.save(tmp_path / "relations.npz"))
+    h = house(2)
+    np.testing.assert_array_equal(loaded.furniture_scores(h, ["Watch", "Egg"]),
+                                  model.furniture_scores(h, ["Watch", "Egg"]))
+    assert loaded.summary["loss_history"] == summary["loss_history"]
 
+
+@needs_torch
+def test_a_torch_checkpoint_loads_and_converts_with_torch(shipped, tmp_path, capsys):
+    import torch
+
+    from interpomdp.cli import main
+
+    old = tmp_path / "old.pt"
+    torch.save({"hyperparameters": shipped.net.hyperparameters(),
+                "state_dict": {name: torch.from_numpy(a) for name, a in shipped.net.state.items()},
+                "format": "interpomdp-relations-gatv2/3", "vocabulary": list(shipped.vocabulary),
+                "c_of_table": torch.from_numpy(shipped.c_of_table),
+                "c_room_table": torch.from_numpy(shipped.c_room_table), "summary": shipped.summary},
+               old)
+    h = house(1)
+    expected = shipped.furniture_scores(h, ["Egg", "Pillow"])
+    np.testing.assert_array_equal(LearnedRelationModel.load(old).furniture_scores(h, ["Egg", "Pillow"]),
+                                  expected)
+    assert main(["relations", "convert", str(old), "--out", str(tmp_path / "new.npz")]) == 0
+    assert "new.npz" in capsys.readouterr().out
+    converted = LearnedRelationModel.load(tmp_path / "new.npz")
+    np.testing.assert_array_equal(converted.furniture_scores(h, ["Egg", "Pillow"]), expected)
+
+
+def test_csg_tl_loads_a_checkpoint_once_per_process_and_again_when_it_changes(shipped, tmp_path):
     from interpomdp.agents.csg_tl import scene_graph_model
 
-    model, _ = trained
-    path = model.save(tmp_path / "relations.pt")
+    path = shipped.save(tmp_path / "relations.npz")
     first = scene_graph_model("learned", str(path))
     assert scene_graph_model("learned", str(path)) is first  # the next episode's
-    model.save(path)
+    shipped.save(path)
     os.utime(path, ns=(1, 1))
     again = scene_graph_model("learned", str(path))
     assert again is not first and again.summary == first.summary
 
 
-@needs_torch
-def test_bad_checkpoint_and_unknown_types_are_clear_errors(trained, tmp_path):
-    model, _ = trained
-    junk = tmp_path / "junk.pt"
-    junk.write_text("not a checkpoint")
-    with pytest.raises(ConfigError, match="not a learned relation-model checkpoint"):
-        LearnedRelationModel.load(junk)
-    with pytest.raises(ConfigError, match="no such relation-model checkpoint"):
-        LearnedRelationModel.load(tmp_path / "missing.pt")
+def test_unknown_types_are_clear_errors(shipped):
     with pytest.raises(ConfigError, match="unknown target type 'Hammock'"):
-        model.furniture_scores(house(0), ["Hammock"])
+        shipped.furniture_scores(house(0), ["Hammock"])

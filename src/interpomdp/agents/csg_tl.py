@@ -25,14 +25,13 @@ from __future__ import annotations
 
 import functools
 import logging
-import os
 from pathlib import Path
 
 import numpy as np
 from scipy import ndimage
 
 from interpomdp.agents.visiting import LocationVisitor
-from interpomdp.knowledge.learned import MODEL_ENV, SHIPPED_MODEL
+from interpomdp.knowledge.learned import MODEL_ENV, default_checkpoint
 from interpomdp.knowledge.registry import make_relation_model
 from interpomdp.knowledge.relations import RelationModel
 from interpomdp.maps.semantic import SemanticMap
@@ -48,21 +47,15 @@ def scene_graph_model(backend: str = "learned", path: str | None = None) -> Rela
     """The relation model CSG-TL scores links with.
 
     The learned model's checkpoint is ``path``, else ``$INTERPOMDP_RELATION_MODEL``, else the one
-    shipped in ``interpomdp/data/models`` (when torch is installed); with none, the ``commonsense``
-    table stands in (logged once). A checkpoint that is named but cannot be loaded is an error,
-    never a silent substitute.
+    shipped in ``interpomdp/data/models`` (it needs no torch); with none, the ``commonsense`` table
+    stands in (logged once). A checkpoint that is named but cannot be loaded is an error, never a
+    silent substitute.
     """
     if backend == "commonsense":
         return make_relation_model("commonsense", strict=False)
     if backend != "learned":
         return make_relation_model(backend)
-    path = path or os.environ.get(MODEL_ENV)
-    if not path and SHIPPED_MODEL.exists():
-        from interpomdp.knowledge.learned import LEARNED_INSTALL, learned_available
-
-        if not learned_available():
-            return _fallback(backend, f"torch / torch-geometric not installed ({LEARNED_INSTALL})")
-        path = str(SHIPPED_MODEL)
+    path = path or default_checkpoint()
     if not path:
         return _fallback(backend, f"no checkpoint given (set ${MODEL_ENV} or model_path)")
     file = Path(path)

@@ -56,6 +56,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     tr.add_argument("--json", action="store_true", help="print the training summary as JSON")
     tr.set_defaults(func=run_train)
 
+    cv = sub.add_parser("convert", help="rewrite a former torch (.pt) learned-model checkpoint as a "
+                                        "numpy one, which loads without torch (reading it needs torch)")
+    cv.add_argument("checkpoint", type=Path, metavar="FILE", help="the former checkpoint (.pt)")
+    cv.add_argument("--out", type=Path, required=True, metavar="FILE.npz", help="checkpoint to write")
+    cv.set_defaults(func=run_convert)
+
     q = sub.add_parser("query", help="print where target types are likely: on which furniture "
                                      "(C_of) and in which room (C_room), most likely first")
     _backend_options(q)
@@ -180,9 +186,25 @@ def run_eval(args: argparse.Namespace) -> int:
     return 0
 
 
-def run_train(args: argparse.Namespace) -> int:
-    from interpomdp.knowledge.learned import TrainConfig, generated_houses, train_relation_model
+def run_convert(args: argparse.Namespace) -> int:
+    from interpomdp.knowledge.learned import LearnedRelationModel
 
+    check_writable(args.out, "--out", folder=False)
+    model = LearnedRelationModel.load(args.checkpoint)
+    model.save(args.out)
+    print(f"wrote {args.out} ({len(model.vocabulary)} types, {model.net.hyperparameters()})")
+    return 0
+
+
+def run_train(args: argparse.Namespace) -> int:
+    from interpomdp.knowledge.learned import (
+        TrainConfig,
+        generated_houses,
+        torch_backend,
+        train_relation_model,
+    )
+
+    torch_backend()  # torch is there, before the houses are built
     check_writable(args.out, "--out", folder=False)  # before training, not after it
     if args.houses:
         houses = load_houses(args.houses)

@@ -1,4 +1,5 @@
-"""The GATv2 link-prediction network behind the learned relation model (needs torch and pyg).
+"""The GATv2 link-prediction network behind the learned relation model, for training (needs torch
+and pyg); :mod:`interpomdp.knowledge.gatv2_numpy` answers the queries of the trained network.
 
 A query (a target type) is scored against graph nodes (furniture items, rooms): the graph is encoded
 by GATv2Conv layers over each node's text features
@@ -6,7 +7,7 @@ by GATv2Conv layers over each node's text features
 relation of each edge (its phrase's embedding, or one-hot) as its attribute; the query is the target
 type's text features through an MLP; an MLP of both gives the link logit. Both feature tables are
 buffers of the network, so a checkpoint needs no encoder at inference.
-Only :mod:`interpomdp.knowledge.learned` imports this module.
+Only :mod:`interpomdp.knowledge.learned` imports this module, for training.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import torch
 from torch import nn
 from torch_geometric.nn import GATv2Conv
 
+from interpomdp.knowledge.gatv2_numpy import NumpyRelationNet
 from interpomdp.knowledge.scene_graph import NUM_RELATIONS, SceneGraph
 
 
@@ -64,9 +66,6 @@ class RelationNet(nn.Module):
         self.norms = nn.ModuleList(nn.LayerNorm(dim) for _ in range(layers))
         self.query = nn.Sequential(nn.Linear(dim, dim), nn.ReLU(), nn.Linear(dim, dim))
         self.scorer = nn.Sequential(nn.Linear(3 * dim, dim), nn.ReLU(), nn.Linear(dim, 1))
-
-    def hyperparameters(self) -> dict:
-        return {"dim": self.dim, "heads": self.heads, "layers": self.layers}
 
     def type_vectors(self, types: torch.Tensor) -> torch.Tensor:
         return self.type_projection(self.features[types])
@@ -162,34 +161,6 @@ def train(
     return history
 
 
-@torch.no_grad()
-def link_probabilities(
-    net: RelationNet, graph: SceneGraph, targets: np.ndarray, nodes: np.ndarray
-) -> np.ndarray:
-    """``(len(targets), len(nodes))`` link probabilities of each target type with each node."""
-    t, n = len(targets), len(nodes)
-    if t == 0 or n == 0:
-        return np.zeros((t, n))
-    net.eval()
-    with torch_threads(1):
-        h = net.encode(to_torch(graph))[torch.from_numpy(np.asarray(nodes, dtype=np.int64))]
-        q = torch.from_numpy(np.repeat(np.asarray(targets, dtype=np.int64), n))
-        logits = net.link_logits(q, h.repeat(t, 1))
-    return torch.sigmoid(logits).reshape(t, n).double().numpy()
-
-
-def save(path, net: RelationNet, extra: dict) -> None:
-    torch.save({"hyperparameters": net.hyperparameters(), "state_dict": net.state_dict(), **extra},
-               path)
-
-
-def load(path) -> tuple[RelationNet, dict]:
-    payload = torch.load(path, map_location="cpu", weights_only=True)
-    state = payload.pop("state_dict")
-    # checkpoints with one-hot relations did not store them
-    state.setdefault("relation_features", torch.eye(NUM_RELATIONS))
-    net = RelationNet(state["features"], relation_features=state["relation_features"],
-                      **payload.pop("hyperparameters"))
-    net.load_state_dict(state)
-    net.eval()
-    return net, payload
+def to_numpy(net: RelationNet) -> NumpyRelationNet:
+    """The trained network for inference: its weights and feature tables as numpy arrays."""
+    return NumpyRelationNet({name: t.detach().cpu().numpy() for name, t in net.state_dict().items()})

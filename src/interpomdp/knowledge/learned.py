@@ -9,18 +9,22 @@ Adam.
 Inference: :meth:`LearnedRelationModel.furniture_scores` scores the items of a house's known map
 (rooms and furniture) for each target type. Type-level C_of / C_room (:meth:`relations`) are those
 scores averaged over the training houses per furniture / room type, stored in the checkpoint; C_oo
-is the overlap of the targets' C_of profiles.
+is the overlap of the targets' C_of profiles. The trained network answers in numpy
+(:mod:`interpomdp.knowledge.gatv2_numpy`), so loading and querying a checkpoint (a numpy ``.npz``)
+needs no torch.
 
-torch and torch-geometric are an optional extra (``pip install 'interpomdp[learned]'``); without
-them this module imports, and training or loading raises a :class:`ConfigError` saying so.
+Training needs torch and torch-geometric, an optional extra (``pip install 'interpomdp[learned]'``);
+without them this module imports, and training raises a :class:`ConfigError` saying so.
 """
 
 from __future__ import annotations
 
 import importlib
+import json
 import logging
 import os
 import time
+import zipfile
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -29,11 +33,13 @@ import numpy as np
 
 from interpomdp.errors import ConfigError
 from interpomdp.knowledge.commonsense import UNLIKELY, CommonsenseModel
+from interpomdp.knowledge.gatv2_numpy import NumpyRelationNet
 from interpomdp.knowledge.household import FLOOR, ROOM_TYPES, ObjectAttributes
 from interpomdp.knowledge.relations import RelationModel, Relations, dedupe, profile_overlap
 from interpomdp.knowledge.scene_graph import (
     FEATURES,
     FURNITURE,
+    NUM_RELATIONS,
     default_vocabulary,
     node_features,
     relation_features,
@@ -45,10 +51,11 @@ from interpomdp.world.house import House
 
 log = logging.getLogger(__name__)
 
-CHECKPOINT_FORMAT = "interpomdp-relations-gatv2/3"  # /3: the feature kind is recorded
-READABLE_FORMATS = ("interpomdp-relations-gatv2/2", CHECKPOINT_FORMAT)  # /2: hashed-word features
+CHECKPOINT_FORMAT = "interpomdp-relations-gatv2/4"  # /4: numpy arrays in an .npz, no torch needed
+# the former torch.save checkpoints (/3: the feature kind is recorded; /2: hashed-word features)
+TORCH_FORMATS = ("interpomdp-relations-gatv2/2", "interpomdp-relations-gatv2/3")
 MODEL_ENV = "INTERPOMDP_RELATION_MODEL"  # default checkpoint of the learned model
-SHIPPED_MODEL = DATA_DIR.parent / "models" / "csg-gatv2.pt"  # trained at the paper's settings
+SHIPPED_MODEL = DATA_DIR.parent / "models" / "csg-gatv2.npz"  # trained at the paper's settings
 # the CPU build of torch first: without the pin pip pulls the CUDA build (gigabytes)
 LEARNED_INSTALL = "pip install torch==2.13.0 && pip install 'interpomdp[learned]'"
 
@@ -60,22 +67,65 @@ def default_checkpoint() -> Path | None:
     return SHIPPED_MODEL if SHIPPED_MODEL.exists() else None
 
 
-def _gatv2():
+def torch_backend():
+    """The torch module of the learned model (:mod:`interpomdp.knowledge.gatv2`), for training; a
+    :class:`ConfigError` naming the install when torch or torch-geometric is missing."""
     try:
         gatv2 = importlib.import_module("interpomdp.knowledge.gatv2")
     except ImportError as exc:
-        raise ConfigError(f"the learned relation backend needs torch and torch-geometric ({exc}); "
-                          f"install them (the CPU build) with: {LEARNED_INSTALL}") from None
+        raise ConfigError(f"training the learned relation model needs torch and torch-geometric "
+                          f"({exc}); install them (the CPU build) with: {LEARNED_INSTALL}") from None
     return gatv2
 
 
-def learned_available() -> bool:
-    """Whether torch and torch-geometric can be imported."""
+def training_available() -> bool:
+    """Whether the learned model can be trained here (torch and torch-geometric import); using a
+    trained one needs neither."""
     try:
-        _gatv2()
+        torch_backend()
     except ConfigError:
         return False
     return True
+
+
+def read_checkpoint(path: Path) -> tuple[dict[str, np.ndarray], dict]:
+    """The network's arrays (torch's ``state_dict`` names) and the rest of a checkpoint: format,
+    vocabulary, c_of_table, c_room_table, summary. A file that is not one raises what its reader
+    raises; a former torch checkpoint without torch installed, a :class:`ConfigError`."""
+    with zipfile.ZipFile(path) as archive:  # torch.save and np.savez both write zip files
+        if any(name.endswith("/data.pkl") for name in archive.namelist()):
+            return _read_torch_checkpoint(path)
+    with np.load(path, allow_pickle=False) as arrays:
+        if "meta" not in arrays.files:
+            raise ValueError("no 'meta' array")
+        extra = json.loads(str(arrays["meta"][()]))
+        if not isinstance(extra, dict) or extra.get("format") != CHECKPOINT_FORMAT:
+            raise ValueError(f"format {extra.get('format') if isinstance(extra, dict) else None!r}, "
+                             f"expected {CHECKPOINT_FORMAT}")
+        state = {name.removeprefix("net/"): arrays[name] for name in arrays.files
+                 if name.startswith("net/")}
+        extra |= {"c_of_table": arrays["c_of_table"], "c_room_table": arrays["c_room_table"]}
+    return state, extra
+
+
+def _read_torch_checkpoint(path: Path) -> tuple[dict[str, np.ndarray], dict]:
+    try:
+        import torch
+    except ImportError:
+        raise ConfigError(f"{path}: a learned relation-model checkpoint in the former torch format; "
+                          f"reading it needs torch ({LEARNED_INSTALL}); then `interpomdp relations "
+                          f"convert {path} --out FILE.npz` writes it as a numpy checkpoint, which "
+                          f"does not") from None
+    payload = torch.load(path, map_location="cpu", weights_only=True)
+    if not isinstance(payload, dict) or payload.get("format") not in TORCH_FORMATS:
+        found = payload.get("format") if isinstance(payload, dict) else None
+        raise ValueError(f"format {found!r}, expected one of {', '.join(TORCH_FORMATS)}")
+    state = {name: t.numpy() for name, t in payload.pop("state_dict").items()}
+    # checkpoints with one-hot relations did not store them
+    state.setdefault("relation_features", np.eye(NUM_RELATIONS, dtype=np.float32))
+    extra = {name: payload[name] for name in ("format", "vocabulary", "summary") if name in payload}
+    return state, extra | {"c_of_table": payload["c_of_table"].numpy(),
+                           "c_room_table": payload["c_room_table"].numpy()}
 
 
 @dataclass(frozen=True)
@@ -123,11 +173,11 @@ def generated_houses(count: int, seed: int = 0) -> list[House]:
 
 
 class LearnedRelationModel(RelationModel):
-    """A trained GATv2 relation network with its vocabulary and type-level tables."""
+    """A trained GATv2 relation network (in numpy) with its vocabulary and type-level tables."""
 
     name = "learned"
 
-    def __init__(self, net, vocabulary: Sequence[str], c_of_table: np.ndarray,
+    def __init__(self, net: NumpyRelationNet, vocabulary: Sequence[str], c_of_table: np.ndarray,
                  c_room_table: np.ndarray, summary: dict | None = None, strict: bool = True):
         self.net = net
         self.vocabulary = tuple(vocabulary)
@@ -154,29 +204,39 @@ class LearnedRelationModel(RelationModel):
         path = Path(path)
         if not path.is_file():
             raise ConfigError(f"{path}: no such relation-model checkpoint")
-        gatv2 = _gatv2()
         try:
-            net, extra = gatv2.load(path)
-        except Exception as exc:  # torch raises many kinds for a corrupt or foreign file
-            raise ConfigError(f"{path}: not a learned relation-model checkpoint ({exc})") from None
-        if extra.get("format") not in READABLE_FORMATS:
-            raise ConfigError(f"{path}: checkpoint format {extra.get('format')!r}, expected "
-                              f"one of {', '.join(READABLE_FORMATS)}")
-        return cls(net, extra["vocabulary"], extra["c_of_table"].numpy(),
-                   extra["c_room_table"].numpy(), extra.get("summary"), strict)
+            state, extra = read_checkpoint(path)
+            net = NumpyRelationNet(state)
+            model = cls(net, extra["vocabulary"], extra["c_of_table"], extra["c_room_table"],
+                        extra.get("summary"), strict)
+            model._check_sizes()
+        except ConfigError:
+            raise
+        except Exception as exc:  # zipfile, numpy, json and torch raise many kinds for a foreign file
+            raise ConfigError(f"{path}: not a learned relation-model checkpoint "
+                              f"({type(exc).__name__}: {exc})") from None
+        return model
 
     def save(self, path: str | Path) -> Path:
-        import torch
-
+        """Write the model as a numpy checkpoint (an ``.npz``, whatever ``path``'s suffix)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        _gatv2().save(path, self.net, {
-            "format": CHECKPOINT_FORMAT, "vocabulary": list(self.vocabulary),
-            "c_of_table": torch.from_numpy(self.c_of_table),
-            "c_room_table": torch.from_numpy(self.c_room_table),
-            "summary": self.summary,
-        })
+        meta = {"format": CHECKPOINT_FORMAT, "vocabulary": list(self.vocabulary),
+                "summary": self.summary}
+        arrays = {f"net/{name}": a for name, a in self.net.state.items()}
+        with path.open("wb") as file:
+            np.savez(file, meta=np.array(json.dumps(meta)), c_of_table=self.c_of_table,
+                     c_room_table=self.c_room_table, **arrays)
         return path
+
+    def _check_sizes(self) -> None:
+        types, objects = len(self.vocabulary), len(self.object_types)
+        for name, shape, expected in (
+                ("vocabulary", (types,), self.net.state["features"].shape[:1]),
+                ("c_of_table", self.c_of_table.shape, (objects, objects)),
+                ("c_room_table", self.c_room_table.shape, (objects, len(ROOM_TYPES)))):
+            if tuple(shape) != tuple(expected):
+                raise ValueError(f"{name} has size {tuple(shape)}, expected {tuple(expected)}")
 
     # -- queries --------------------------------------------------------------------------------
 
@@ -191,7 +251,7 @@ class LearnedRelationModel(RelationModel):
         tokens = self._target_tokens(dedupe(targets, "targets"))
         graph = scene_graph(house, self.vocabulary)
         nodes = np.concatenate([graph.furniture, graph.rooms])
-        p = _gatv2().link_probabilities(self.net, graph, tokens, nodes)
+        p = self.net.link_probabilities(graph, tokens, nodes)
         scores = p[:, :len(graph.furniture)]
         if use_rooms and len(house.furniture):
             room_p = np.hstack([p[:, len(graph.furniture):], np.ones((len(tokens), 1))])
@@ -237,7 +297,7 @@ class LearnedRelationModel(RelationModel):
 
 def _samples(houses: Sequence[House], vocabulary: Sequence[str], config: TrainConfig,
              rng: np.random.Generator) -> list:
-    gatv2 = _gatv2()
+    gatv2 = torch_backend()
     pool = [(h, o) for h in houses for o in h.objects
             if o.parent in {f.id for f in h.furniture}]
     if not pool:
@@ -270,10 +330,9 @@ def _samples(houses: Sequence[House], vocabulary: Sequence[str], config: TrainCo
     return samples
 
 
-def _type_tables(net, houses: Sequence[House], vocabulary: Sequence[str]):
+def _type_tables(net: NumpyRelationNet, houses: Sequence[House], vocabulary: Sequence[str]):
     """Mean link probability of every object type with each furniture type and room type over the
     houses' known maps; furniture types the houses lack are scored as lone nodes."""
-    gatv2 = _gatv2()
     object_types = vocabulary[1 + len(ROOM_TYPES):]
     tokens = token_ids(object_types, vocabulary)
     place_col = {t: j for j, t in enumerate(object_types)}
@@ -284,8 +343,7 @@ def _type_tables(net, houses: Sequence[House], vocabulary: Sequence[str]):
     room_n = np.zeros(len(ROOM_TYPES))
     for house in houses:
         graph = scene_graph(house, vocabulary)
-        p = gatv2.link_probabilities(net, graph, tokens, np.concatenate([graph.furniture,
-                                                                         graph.rooms]))
+        p = net.link_probabilities(graph, tokens, np.concatenate([graph.furniture, graph.rooms]))
         p_f, p_r = p[:, :len(graph.furniture)], p[:, len(graph.furniture):]
         for j, f in enumerate(house.furniture):
             of_sum[:, place_col[f.type]] += p_f[:, j]
@@ -301,7 +359,7 @@ def _type_tables(net, houses: Sequence[House], vocabulary: Sequence[str]):
                           edge_index=np.zeros((2, 0), dtype=np.int64),
                           edge_type=np.zeros(0, dtype=np.int64), rooms=np.zeros(0, dtype=np.int64),
                           furniture=np.arange(len(unseen)), objects=np.zeros(0, dtype=np.int64))
-        of_sum[:, unseen] = gatv2.link_probabilities(net, lone, tokens, lone.furniture)
+        of_sum[:, unseen] = net.link_probabilities(lone, tokens, lone.furniture)
         of_n[unseen] = 1
     room_sum[:, room_n == 0] = 0.5
     return of_sum / of_n, room_sum / np.maximum(room_n, 1)
@@ -314,7 +372,7 @@ def train_relation_model(
     (relations, houses, epochs, seconds, final_loss, loss history)."""
     config = config or TrainConfig()
     config.validate()
-    gatv2 = _gatv2()
+    gatv2 = torch_backend()
     import torch
 
     torch.manual_seed(config.seed)
@@ -326,7 +384,8 @@ def train_relation_model(
         net = gatv2.RelationNet(node_features(vocabulary, config.features), config.dim,
                                 config.heads, config.layers, relation_features(config.features))
         history = gatv2.train(net, samples, config.epochs, config.batch_size, config.lr, rng)
-        c_of, c_room = _type_tables(net, houses, vocabulary)
+        trained = gatv2.to_numpy(net)
+        c_of, c_room = _type_tables(trained, houses, vocabulary)
         seconds, cpu_seconds = time.perf_counter() - start, time.process_time() - cpu_start
     summary = {"relations": len(samples), "houses": len(houses), "epochs": config.epochs,
                "seconds": round(seconds, 2), "cpu_seconds": round(cpu_seconds, 2),
@@ -334,4 +393,4 @@ def train_relation_model(
                "loss_history": [round(x, 5) for x in history], "config": asdict(config)}
     log.info("trained the learned relation model: %d relations, %d epochs, %.1f s, loss %.4f",
              len(samples), config.epochs, seconds, history[-1])
-    return LearnedRelationModel(net, vocabulary, c_of, c_room, summary), summary
+    return LearnedRelationModel(trained, vocabulary, c_of, c_room, summary), summary
