@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from interpomdp.cli import main
-from interpomdp.knowledge.learned import SHIPPED_MODEL, learned_available
+from interpomdp.knowledge.learned import SHIPPED_MODEL
 
 
 @pytest.fixture
@@ -37,7 +37,6 @@ def test_render_onto_a_folder_is_refused(no_episode, tmp_path, capsys):
     assert "is a folder" in capsys.readouterr().err
 
 
-@pytest.mark.skipif(not learned_available(), reason="torch / torch-geometric not installed")
 def test_learned_relations_default_to_the_shipped_checkpoint(monkeypatch, tmp_path):
     from interpomdp.agents import make_agent
     from interpomdp.knowledge.learned import MODEL_ENV, LearnedRelationModel

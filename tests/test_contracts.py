@@ -67,7 +67,6 @@ def _backend_options(name: str) -> dict:
         return {"config": LLMConfig(base_url="http://127.0.0.1:9/v1", api_key="k", timeout_s=1.0,
                                     max_retries=0, cache_path=None)}
     if name == "learned":
-        pytest.importorskip("torch_geometric")
         from interpomdp.knowledge.learned import SHIPPED_MODEL
 
         return {"path": SHIPPED_MODEL}

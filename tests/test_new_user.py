@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib.util
 import io
+import sys
 from pathlib import Path
 
 import pytest
@@ -14,8 +15,6 @@ from interpomdp.cli import main
 from interpomdp.eval.report import table_markdown
 from interpomdp.eval.runner import run_episode
 from interpomdp.world.houses import load_grid
-
-HAS_TORCH = importlib.util.find_spec("torch") is not None
 
 
 def _error(argv, capsys, tmp_path, monkeypatch) -> str:
@@ -57,14 +56,11 @@ def test_a_dask_cluster_without_the_cluster_extra_names_the_extra(capsys, tmp_pa
     assert not (tmp_path / "b" / "episodes.jsonl").exists()
 
 
-@pytest.mark.skipif(HAS_TORCH, reason="torch is installed: the learned backend runs")
-@pytest.mark.parametrize("argv", [["run", "--relations", "learned"],
-                                  ["relations", "eval", "--backend", "learned"]])
-def test_without_torch_the_learned_backend_gives_the_cpu_first_install(argv, capsys, tmp_path, monkeypatch):
-    err = _error(argv, capsys, tmp_path, monkeypatch)
-    # the shipped checkpoint is the default in both commands: what is missing is torch alone
+def test_training_without_torch_gives_the_cpu_first_install_before_any_work(capsys, tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "interpomdp.knowledge.gatv2", None)  # as without torch
+    monkeypatch.setattr("interpomdp.knowledge.learned.generated_houses", None)  # never reached
+    err = _error(["relations", "train", "--out", "m.npz"], capsys, tmp_path, monkeypatch)
     assert "pip install torch==2.13.0 && pip install 'interpomdp[learned]'" in err
-    assert "--model" not in err
 
 
 @pytest.mark.skipif(not HOUSES_DIR.exists(), reason=f"{HOUSES_DIR} not found")

@@ -8,7 +8,7 @@ import os
 import numpy as np
 import pytest
 
-from interpomdp.knowledge.learned import TrainConfig, learned_available, train_relation_model
+from interpomdp.knowledge.learned import TrainConfig, train_relation_model, training_available
 from interpomdp.knowledge.scene_graph import (
     NUM_RELATIONS,
     UNKNOWN,
@@ -56,7 +56,7 @@ def test_node_and_relation_features_come_from_the_encoder():
 
 
 @needs_encoder
-@pytest.mark.skipif(not learned_available(), reason="torch / torch-geometric missing")
+@pytest.mark.skipif(not training_available(), reason="torch / torch-geometric missing")
 def test_a_tiny_model_learns_with_sentence_features(tmp_path):
     from interpomdp.knowledge import make_relation_model
     from test_knowledge_learned import house
@@ -64,8 +64,9 @@ def test_a_tiny_model_learns_with_sentence_features(tmp_path):
     config = TrainConfig(relations=40, epochs=60, batch_size=8, lr=3e-3, dim=16, heads=2, seed=3)
     model, summary = train_relation_model([house(k) for k in range(8)], config)
     assert summary["config"]["features"] == "sentence"
-    assert model.net.features.shape[1] == 768 and model.net.relation_features.shape == (6, 384)
-    loaded = make_relation_model("learned", path=model.save(tmp_path / "m.pt"))
+    assert model.net.state["features"].shape[1] == 768
+    assert model.net.state["relation_features"].shape == (6, 384)
+    loaded = make_relation_model("learned", path=model.save(tmp_path / "m.npz"))
     h = house(5)
     scores = loaded.furniture_scores(h, ["Egg", "Pillow", "SoapBar"])
     assert [h.furniture[j].id for j in scores.argmax(axis=1)] == ["fridge", "bed", "sink"]
