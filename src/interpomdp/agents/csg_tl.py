@@ -12,10 +12,9 @@ nothing new of it and found no obstacle near it, or no vantage point can be reac
 searches a candidate's surroundings before the next; shortest paths on the known map, replanning after
 collisions. Navigation cost never enters the choice: that is the method.
 
-Deviations from the original (also in ``docs/baselines.md``): node features are a hashed bag of words
-of each type's name and attribute text, not a pretrained encoder's embedding of LLM descriptions
-(:mod:`interpomdp.knowledge.scene_graph` says why); relation phrases are one-hot (six fixed
-relations, so a learned embedding of each phrase); the graph has no wall or corner nodes (our known
+Deviations from the original (also in ``docs/baselines.md``): node features embed each type's name
+and the knowledge layer's description of it, not LLM-written descriptions
+(:mod:`interpomdp.knowledge.scene_graph`); the graph has no wall or corner nodes (our known
 map has rooms and furniture only); a room's floor is searched as 1.5 m tiles, scored from the
 commonsense table (the scene graph has no floor node); where the robot stands to look at a candidate
 is the vantage rule every method shares (:mod:`interpomdp.maps.vantage`).

@@ -1,9 +1,9 @@
 """Relation knowledge: where objects belong (C_of, C_oo, room affinities) and household habits.
 
 Backends share one interface, :class:`RelationModel`: ``commonsense`` (built-in, offline, the
-default), ``llm`` (any OpenAI-compatible chat endpoint) and ``learned`` (a GATv2 scene-graph model;
-needs the ``learned`` extra: torch and torch-geometric). :class:`MemoryMap` is the per-house memory
-M_m.
+default), ``llm`` (any OpenAI-compatible chat endpoint) and ``learned`` (a GATv2 scene-graph model,
+run in numpy; training one needs the ``learned`` extra: torch and torch-geometric). :class:`MemoryMap`
+is the per-house memory M_m.
 """
 
 from interpomdp.knowledge.commonsense import CommonsenseModel

@@ -7,7 +7,7 @@ import importlib
 from interpomdp.errors import ConfigError, did_you_mean
 from interpomdp.knowledge.relations import RelationModel
 
-# name -> "module:factory"; imported lazily so optional dependencies (torch for ``learned``) stay optional
+# name -> "module:factory"; imported lazily: a backend's modules load only when it is asked for
 RELATION_MODELS: dict[str, str] = {
     "commonsense": "interpomdp.knowledge.commonsense:CommonsenseModel",
     "llm": "interpomdp.knowledge.llm:LLMRelationModel",
