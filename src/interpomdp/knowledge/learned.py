@@ -88,7 +88,7 @@ def training_available() -> bool:
     return True
 
 
-def read_checkpoint(path: Path) -> tuple[dict[str, np.ndarray], dict]:
+def _read_checkpoint(path: Path) -> tuple[dict[str, np.ndarray], dict]:
     """The network's arrays (torch's ``state_dict`` names) and the rest of a checkpoint: format,
     vocabulary, c_of_table, c_room_table, summary. A file that is not one raises what its reader
     raises; a former torch checkpoint without torch installed, a :class:`ConfigError`."""
@@ -205,7 +205,7 @@ class LearnedRelationModel(RelationModel):
         if not path.is_file():
             raise ConfigError(f"{path}: no such relation-model checkpoint")
         try:
-            state, extra = read_checkpoint(path)
+            state, extra = _read_checkpoint(path)
             net = NumpyRelationNet(state)
             model = cls(net, extra["vocabulary"], extra["c_of_table"], extra["c_room_table"],
                         extra.get("summary"), strict)
