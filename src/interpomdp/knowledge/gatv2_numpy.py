@@ -21,7 +21,7 @@ NEGATIVE_SLOPE = 0.2  # GATv2Conv's LeakyReLU
 LAYER_NORM_EPS = 1e-5  # torch.nn.LayerNorm's default
 
 
-def expected_shapes(num_types: int, text_dim: int, num_relations: int, edge_dim: int, dim: int,
+def _shapes(num_types: int, text_dim: int, num_relations: int, edge_dim: int, dim: int,
                     heads: int, layers: int) -> dict[str, tuple[int, ...]]:
     """The ``state_dict`` array shapes of a network with these sizes (torch's names)."""
     shapes = {"features": (num_types, text_dim), "relation_features": (num_relations, edge_dim),
@@ -39,7 +39,7 @@ def expected_shapes(num_types: int, text_dim: int, num_relations: int, edge_dim:
                      "scorer.2.weight": (1, dim), "scorer.2.bias": (1,)}
 
 
-def check_state(state: Mapping[str, np.ndarray]) -> None:
+def _check_state(state: Mapping[str, np.ndarray]) -> None:
     """Raise ``ValueError`` naming the first array that is missing or has the wrong shape."""
     for name in ("features", "relation_features", "type_projection.weight", "convs.0.att"):
         if name not in state:
@@ -47,7 +47,7 @@ def check_state(state: Mapping[str, np.ndarray]) -> None:
     num_types, text_dim = state["features"].shape
     num_relations, edge_dim = state["relation_features"].shape
     dim, heads = state["type_projection.weight"].shape[0], state["convs.0.att"].shape[1]
-    expected = expected_shapes(num_types, text_dim, num_relations, edge_dim, dim, heads,
+    expected = _shapes(num_types, text_dim, num_relations, edge_dim, dim, heads,
                                _layers(state))
     for name, shape in expected.items():
         if name not in state:
@@ -78,14 +78,14 @@ def _elu(x: np.ndarray) -> np.ndarray:
 
 
 class NumpyRelationNet:
-    """The trained network from its ``state_dict`` arrays (torch's names; see :func:`check_state`).
+    """The trained network from its ``state_dict`` arrays (torch's names; checked on construction).
 
     The type projection and query MLP of every vocabulary token, and each layer's projection of each
     relation's attribute, depend on no graph: they are computed once here.
     """
 
     def __init__(self, state: Mapping[str, np.ndarray]):
-        check_state(state)
+        _check_state(state)
         self.state = {name: np.ascontiguousarray(a, dtype=np.float32) for name, a in state.items()}
         s = self.state
         self.dim, self.heads = s["type_projection.weight"].shape[0], s["convs.0.att"].shape[1]
