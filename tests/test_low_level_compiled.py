@@ -98,32 +98,56 @@ def test_compiled_dijkstra_gives_scipys_costs_bit_for_bit_on_random_grids():
         NavGraph(np.zeros((3, 3), bool)).cell_distances(np.array([9]))
 
 
-def test_a_graph_with_more_blocked_cells_has_a_fresh_builds_pose_graph_entry_for_entry():
-    from interpomdp.robot import Pose
+def test_plan_is_a_cheapest_legal_path_to_a_goal_and_pose_distances_are_scipys():
+    from scipy.sparse.csgraph import dijkstra
 
-    for seed in range(10):
+    from interpomdp.robot import MOVE_AHEAD, TURN_LEFT, Pose
+    from interpomdp.world.grid import HEADINGS
+
+    checked = 0
+    for seed in range(40):
         rng = np.random.default_rng(seed)
-        rows, cols = rng.integers(4, 16, size=2)
-        blocked = rng.random((rows, cols)) < 0.2
-        extra = rng.random((rows, cols)) * 3.1
+        rows, cols = rng.integers(3, 14, size=2)
+        blocked = rng.random((rows, cols)) < 0.25
+        extra = np.where(rng.random((rows, cols)) < 0.5, 0.0, rng.random((rows, cols)) * 4.0)
         graph = NavGraph(blocked, extra)
-        assert graph.pose_graph.nnz  # built, so the next one derives its own from it
-        for _ in range(3):
-            blocked = blocked | (rng.random((rows, cols)) < 0.08)
-            derived, fresh = graph.blocking(blocked), NavGraph(blocked, extra)
-            a, b = derived.pose_graph, fresh.pose_graph
-            assert np.array_equal(a.indptr, b.indptr) and np.array_equal(a.indices, b.indices)
-            assert np.array_equal(a.data, b.data), seed
-            free = np.argwhere(~blocked)
-            if len(free):
-                start, goal = Pose(*free[0], 0), np.zeros((rows, cols), bool)
-                goal[tuple(free[-1])] = True
-                assert derived.plan(start, goal) == fresh.plan(start, goal)
-            graph = derived
-    fewer = NavGraph(np.zeros((3, 3), bool))
-    assert fewer.pose_graph.nnz
-    assert fewer.blocking(np.eye(3, dtype=bool)).blocking(np.zeros((3, 3), bool)).pose_graph.nnz == \
-        NavGraph(np.zeros((3, 3), bool)).pose_graph.nnz  # a cell unblocked: a fresh build
+        free = np.argwhere(~blocked)
+        if len(free) < 2:
+            continue
+        r, c = free[rng.integers(len(free))]
+        start = Pose(int(r), int(c), int(rng.integers(8)))
+        origin = (start.row * cols + start.col) * 8 + start.heading
+        dist = graph.pose_distances(start).reshape(-1)
+        assert np.array_equal(dist, dijkstra(graph.pose_graph, indices=origin)), seed
+        goal = rng.random((rows, cols, 8)) < rng.choice([0.02, 0.2])
+        path = graph.plan(start, goal)
+        best = np.where(goal.reshape(-1), dist, np.inf).min()
+        if not np.isfinite(best):
+            assert path is None, seed
+            continue
+        state, spent = origin, 0.0
+        for step in path:  # follow it on the graph: legal steps, each state at its cheapest cost
+            cell, h = state // 8, state % 8
+            if step == MOVE_AHEAD:
+                spent += graph.move_costs()[state]
+                state = (cell + HEADINGS[h, 0] * cols + HEADINGS[h, 1]) * 8 + h
+            else:
+                spent += 1.0
+                state = cell * 8 + (h + (1 if step == TURN_LEFT else 7)) % 8
+            assert np.isfinite(spent) and spent == dist[state], seed
+        assert goal.reshape(-1)[state] and spent == best, seed
+        assert graph.plan(start, goal) == path  # the same ties every time
+        checked += 1
+    assert checked >= 20
+    assert NavGraph(np.zeros((2, 2), bool)).plan(Pose(0, 0, 0), np.ones((2, 2), bool)) == []
+    assert NavGraph(np.zeros((2, 2), bool)).plan(Pose(0, 0, 0), np.zeros((2, 2), bool)) is None
+
+
+def test_entry_costs_must_be_a_grid_of_non_negative_numbers():
+    with pytest.raises(ValueError, match=">= 0"):
+        NavGraph(np.zeros((3, 3), bool), -np.ones((3, 3)))
+    with pytest.raises(ValueError, match=r"\(3, 3\)"):
+        NavGraph(np.zeros((3, 3), bool)).with_extra(np.zeros((2, 2)))
 
 
 def test_blob_growth_by_shifts_is_scipys_2x2_dilation():

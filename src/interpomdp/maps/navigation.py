@@ -1,4 +1,4 @@
-"""Shortest paths for the robot's primitives on an occupancy grid, by Dijkstra in compiled code.
+"""Shortest paths for the robot's primitives on an occupancy grid, by Dijkstra and A* in compiled code.
 
 Two graphs over the same map:
 
@@ -18,114 +18,64 @@ import itertools
 import numba
 import numpy as np
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from interpomdp.robot import MOVE_AHEAD, TURN_LEFT, TURN_RIGHT, Pose
 from interpomdp.world.grid import HEADINGS
 
 
 class NavGraph:
-    """Shortest-path queries on a grid where ``blocked`` cells cannot be entered."""
+    """Shortest-path queries on a grid where ``blocked`` cells cannot be entered; ``extra`` (>= 0) is
+    the cost of entering each cell on top of the step's 1."""
 
     def __init__(self, blocked: np.ndarray, extra: np.ndarray | None = None):
         self.shape = blocked.shape
         self.blocked = blocked.astype(bool)
         self.extra = np.zeros(self.shape) if extra is None else np.asarray(extra, float)
+        if self.extra.shape != self.shape or not (self.extra >= 0).all():
+            raise ValueError(f"entry costs must be a {self.shape} array of numbers >= 0")
         self._pose_graph: csr_matrix | None = None
-        self._move_list: list[tuple[np.ndarray, np.ndarray]] | None = None
         self._move_cost: np.ndarray | None = None
-        self._base: NavGraph | None = None  # a graph with fewer blocked cells to derive the pose graph from
 
     def with_extra(self, extra: np.ndarray) -> NavGraph:
-        """The graph of the same blocked cells under other entry costs (sharing the legal moves)."""
-        graph = NavGraph(self.blocked, extra)
-        graph._move_list = self._move_list
-        return graph
+        """The graph of the same blocked cells under other entry costs."""
+        return NavGraph(self.blocked, extra)
 
     def blocking(self, blocked: np.ndarray) -> NavGraph:
-        """The graph of ``blocked`` under the same entry costs. Where ``blocked`` only adds cells to
-        those of this graph (or of the graph this one's pose graph would come from), the new pose
-        graph, when first needed, is that one's without the edges that touch an added cell: the
-        same matrix, entry for entry, as a fresh build."""
-        graph = NavGraph(blocked, self.extra)
-        base = self if self._pose_graph is not None else self._base
-        if base is not None and not (base.blocked & ~graph.blocked).any():
-            graph._base = base
-        return graph
-
-    def _pose_graph_of(self, base: NavGraph) -> csr_matrix:
-        """``base``'s pose graph without the edges that touch a cell blocked here."""
-        old = base.pose_graph
-        indptr, indices, data = _kept_edges(old.indptr, old.indices, old.data,
-                                            ~self.blocked.reshape(-1), self.shape[1])
-        return csr_matrix((data, indices, indptr), shape=old.shape)
-
-    # -- moves ----------------------------------------------------------------------------------
-
-    def _moves(self):
-        """For each heading: (source flat cells, target flat cells) of legal move_ahead steps."""
-        if self._move_list is None:
-            self._move_list = self._legal_moves()
-        return self._move_list
-
-    def _legal_moves(self):
-        rows, cols = self.shape
-        r, c = np.mgrid[0:rows, 0:cols]
-        free = ~self.blocked
-        out = []
-        for dr, dc in HEADINGS:
-            r2, c2 = r + dr, c + dc
-            ok = free & (r2 >= 0) & (r2 < rows) & (c2 >= 0) & (c2 < cols)
-            r2c, c2c = np.clip(r2, 0, rows - 1), np.clip(c2, 0, cols - 1)
-            ok &= free[r2c, c2c]
-            if dr and dc:  # diagonal: both orthogonal neighbours must be free
-                ok &= free[np.clip(r + dr, 0, rows - 1), c] & free[r, np.clip(c + dc, 0, cols - 1)]
-            src = (r * cols + c)[ok]
-            dst = (r2c * cols + c2c)[ok]
-            out.append((src, dst))
-        return out
-
-    @property
-    def pose_graph(self) -> csr_matrix:
-        if self._pose_graph is None and self._base is not None:
-            self._pose_graph, self._base = self._pose_graph_of(self._base), None
-        if self._pose_graph is None:
-            n = self.blocked.size
-            extra = self.extra.reshape(-1)
-            src, dst, w = [], [], []
-            states = np.arange(n * 8)
-            cells, heads = states // 8, states % 8
-            keep = ~self.blocked.reshape(-1)[cells]
-            for turn in (1, -1):
-                src.append(states[keep])
-                dst.append(cells[keep] * 8 + (heads[keep] + turn) % 8)
-                w.append(np.ones(keep.sum()))
-            for h, (s, d) in enumerate(self._moves()):
-                src.append(s * 8 + h)
-                dst.append(d * 8 + h)
-                w.append(1.0 + extra[d])
-            self._pose_graph = csr_matrix(
-                (np.concatenate(w), (np.concatenate(src), np.concatenate(dst))), shape=(n * 8, n * 8))
-        return self._pose_graph
+        """The graph of other blocked cells under the same entry costs."""
+        return NavGraph(blocked, self.extra)
 
     def move_costs(self) -> np.ndarray:
         """(rows*cols*8,) the cost of ``move_ahead`` from each pose state (inf where illegal);
         read-only, computed once."""
         if self._move_cost is None:
-            extra = self.extra.reshape(-1)
-            cost = np.full(self.blocked.size * 8, np.inf)
-            for h, (src, dst) in enumerate(self._moves()):
-                cost[src * 8 + h] = 1.0 + extra[dst]
+            cost = _move_costs(self.blocked, self.extra)
             cost.flags.writeable = False
             self._move_cost = cost
         return self._move_cost
+
+    @property
+    def pose_graph(self) -> csr_matrix:
+        """The pose graph as a sparse matrix (for searches over products of it, as the Oracle's)."""
+        if self._pose_graph is None:
+            n = self.blocked.size * 8
+            cost = self.move_costs()
+            turns = np.flatnonzero(np.repeat(~self.blocked.reshape(-1), 8))
+            moves = np.flatnonzero(np.isfinite(cost))
+            cell, heading = moves // 8, moves % 8
+            ahead = (cell + HEADINGS[heading, 0] * self.shape[1] + HEADINGS[heading, 1]) * 8 + heading
+            src = np.concatenate([turns, turns, moves])
+            dst = np.concatenate([turns // 8 * 8 + (turns % 8 + 1) % 8,
+                                  turns // 8 * 8 + (turns % 8 + 7) % 8, ahead])
+            weight = np.concatenate([np.ones(2 * len(turns)), cost[moves]])
+            self._pose_graph = csr_matrix((weight, (src, dst)), shape=(n, n))
+        return self._pose_graph
 
     # -- queries --------------------------------------------------------------------------------
 
     def pose_distances(self, pose: Pose) -> np.ndarray:
         """(rows, cols, 8) cost of reaching every state from ``pose`` (inf where unreachable)."""
-        start = (pose.row * self.shape[1] + pose.col) * 8 + pose.heading
-        d = dijkstra(self.pose_graph, indices=start)
+        d, _, _ = _pose_search(self.move_costs(), self.blocked.reshape(-1), *self.shape,
+                               self._state(pose), np.zeros(self.blocked.size * 8, np.bool_))
         return d.reshape(*self.shape, 8)
 
     def cell_distances(self, sources: np.ndarray, targets: np.ndarray | None = None) -> np.ndarray:
@@ -160,22 +110,26 @@ class NavGraph:
         """Cheapest primitive sequence from ``pose`` to any cell of ``goal``.
 
         ``goal`` is a bool mask (rows, cols) or (rows, cols, 8) for goal headings too. Returns None
-        when no goal is reachable; an empty list when ``pose`` already satisfies it.
+        when no goal is reachable; an empty list when ``pose`` already satisfies it. An A* search in
+        compiled code; of equally cheap paths and goal poses, the one it settles first (ties broken
+        by pose number, the same on every machine).
         """
-        start = (pose.row * self.shape[1] + pose.col) * 8 + pose.heading
-        dist, pred = dijkstra(self.pose_graph, indices=start, return_predecessors=True)
         goal = np.asarray(goal, bool)
         if goal.ndim == 2:
             goal = np.repeat(goal[:, :, None], 8, axis=2)
-        cost = np.where(goal.reshape(-1), dist, np.inf)
-        end = int(np.argmin(cost))
-        if not np.isfinite(cost[end]):
+        start = self._state(pose)
+        _, pred, end = _pose_search(self.move_costs(), self.blocked.reshape(-1), *self.shape, start,
+                                    goal.reshape(-1))
+        if end < 0:
             return None
-        states = [end]
+        states = [int(end)]
         while states[-1] != start:
             states.append(int(pred[states[-1]]))
         states.reverse()
         return [primitive_between(a, b) for a, b in itertools.pairwise(states)]
+
+    def _state(self, pose: Pose) -> int:
+        return (pose.row * self.shape[1] + pose.col) * 8 + pose.heading
 
 
 def primitive_between(a: int, b: int) -> int:
@@ -185,42 +139,54 @@ def primitive_between(a: int, b: int) -> int:
     return TURN_LEFT if (b % 8) == (a % 8 + 1) % 8 else TURN_RIGHT
 
 
-# Dijkstra on the implicit graphs, with a binary heap of (cost, node) entries (stale ones skipped).
-# Every edge costs at least 1, so the costs are the same floating-point sums, path by path, as
-# scipy's Dijkstra on the sparse graphs above gives.
+# Shortest paths on the implicit graphs with an indexed binary heap: each unsettled node at most once,
+# ordered by its key, then by node number, so that ties break the same way on every machine. Every
+# edge costs at least 1, so the costs are the same floating-point sums, path by path, as scipy's
+# Dijkstra on the sparse graphs above gives.
 
 @numba.njit(cache=True)
-def _push(heap_d, heap_n, size, d, node):
-    i = size
-    heap_d[i], heap_n[i] = d, node
+def _sift_up(key, heap, slot, size, node):
+    """Insert ``node`` (slot -1) or move it up after its key fell; returns the heap's size."""
+    i = slot[node]
+    if i < 0:
+        i, size = size, size + 1
+    k = key[node]
     while i > 0:
         parent = (i - 1) // 2
-        if heap_d[parent] <= heap_d[i]:
+        other = heap[parent]
+        if key[other] < k or (key[other] == k and other < node):
             break
-        heap_d[i], heap_d[parent] = heap_d[parent], heap_d[i]
-        heap_n[i], heap_n[parent] = heap_n[parent], heap_n[i]
+        heap[i], slot[other] = other, i
         i = parent
-    return size + 1
+    heap[i], slot[node] = node, i
+    return size
 
 
 @numba.njit(cache=True)
-def _pop(heap_d, heap_n, size):
-    d, node = heap_d[0], heap_n[0]
+def _pop_first(key, heap, slot, size):
+    """(the first node, the heap's new size); the node's slot becomes -2: settled."""
+    first = heap[0]
+    slot[first] = -2
     size -= 1
-    heap_d[0], heap_n[0] = heap_d[size], heap_n[size]
-    i = 0
-    while True:
-        child = 2 * i + 1
-        if child >= size:
-            break
-        if child + 1 < size and heap_d[child + 1] < heap_d[child]:
-            child += 1
-        if heap_d[i] <= heap_d[child]:
-            break
-        heap_d[i], heap_d[child] = heap_d[child], heap_d[i]
-        heap_n[i], heap_n[child] = heap_n[child], heap_n[i]
-        i = child
-    return d, node, size
+    if size:
+        last = heap[size]
+        k = key[last]
+        i = 0
+        while True:
+            child = 2 * i + 1
+            if child >= size:
+                break
+            a = heap[child]
+            if child + 1 < size:
+                b = heap[child + 1]
+                if key[b] < key[a] or (key[b] == key[a] and b < a):
+                    child, a = child + 1, b
+            if k < key[a] or (k == key[a] and last < a):
+                break
+            heap[i], slot[a] = a, i
+            i = child
+        heap[i], slot[last] = last, i
+    return first, size
 
 
 _DR = HEADINGS[:, 0].copy()
@@ -228,26 +194,24 @@ _DC = HEADINGS[:, 1].copy()
 
 
 @numba.njit(cache=True)
-def _kept_edges(indptr, indices, data, free, cols):
-    """The pose graph's (indptr, indices, data) without the edges that touch a cell not ``free``:
-    a turn's cell, a move's two cells and, for a diagonal move, both orthogonal neighbours."""
-    n = len(indptr) - 1
-    out_ptr = np.zeros(n + 1, indptr.dtype)
-    out_idx = np.empty(len(indices), indices.dtype)
-    out_data = np.empty(len(data), data.dtype)
-    k = 0
-    for s in range(n):
-        cell, h = s // 8, s % 8
-        for j in range(indptr[s], indptr[s + 1]):
-            to = indices[j] // 8
-            keep = free[cell] and free[to]
-            if keep and to != cell and _DR[h] != 0 and _DC[h] != 0:
-                keep = free[cell + _DR[h] * cols] and free[cell + _DC[h]]
-            if keep:
-                out_idx[k], out_data[k] = indices[j], data[j]
-                k += 1
-        out_ptr[s + 1] = k
-    return out_ptr, out_idx[:k].copy(), out_data[:k].copy()
+def _move_costs(blocked, extra):
+    """(rows*cols*8,) 1 + the entry cost of the cell ahead for each legal move_ahead, inf for the
+    rest: off the grid, from or into a blocked cell, or a diagonal between two blocked orthogonal
+    neighbours."""
+    rows, cols = blocked.shape
+    cost = np.full(rows * cols * 8, np.inf)
+    for r in range(rows):
+        for c in range(cols):
+            if blocked[r, c]:
+                continue
+            for h in range(8):
+                r2, c2 = r + _DR[h], c + _DC[h]
+                if not (0 <= r2 < rows and 0 <= c2 < cols) or blocked[r2, c2]:
+                    continue
+                if _DR[h] != 0 and _DC[h] != 0 and (blocked[r2, c] or blocked[r, c2]):
+                    continue
+                cost[(r * cols + c) * 8 + h] = 1.0 + extra[r2, c2]
+    return cost
 
 
 @numba.njit(cache=True)
@@ -256,31 +220,25 @@ def _cell_dijkstra(move_cost, cols, source, want):
     once every cell of ``want`` (if any) is reached, the rest is left unsearched."""
     n = len(move_cost) // 8
     dist = np.full(n, np.inf)
-    done = np.zeros(n, np.bool_)
-    heap_d = np.empty(len(move_cost) + 1)
-    heap_n = np.empty(len(move_cost) + 1, np.int64)
+    slot = np.full(n, -1, np.int64)
+    heap = np.empty(n, np.int64)
     wanted = np.count_nonzero(want)
     dist[source] = 0.0
-    size = _push(heap_d, heap_n, 0, 0.0, source)
+    size = _sift_up(dist, heap, slot, 0, source)
     while size:
-        d, u, size = _pop(heap_d, heap_n, size)
-        if done[u]:
-            continue
-        done[u] = True
+        u, size = _pop_first(dist, heap, slot, size)
         if want[u]:
             wanted -= 1
             if wanted == 0:
                 break
-        r, c = u // cols, u % cols
+        d, r, c = dist[u], u // cols, u % cols
         for h in range(8):
             w = move_cost[u * 8 + h]
-            if not np.isfinite(w):
-                continue
-            v = (r + _DR[h]) * cols + c + _DC[h]
-            nd = d + w
-            if nd < dist[v]:
-                dist[v] = nd
-                size = _push(heap_d, heap_n, size, nd, v)
+            if w < np.inf:
+                v = (r + _DR[h]) * cols + c + _DC[h]
+                if d + w < dist[v]:
+                    dist[v] = d + w
+                    size = _sift_up(dist, heap, slot, size, v)
     return dist
 
 
@@ -290,33 +248,93 @@ def _reverse_pose_dijkstra(move_cost, blocked, rows, cols, goals):
     legal move_ahead steps, each at its cost."""
     n = len(move_cost)
     dist = np.full(n, np.inf)
-    done = np.zeros(n, np.bool_)
-    heap_d = np.empty(3 * n + len(goals) + 1)
-    heap_n = np.empty(3 * n + len(goals) + 1, np.int64)
+    slot = np.full(n, -1, np.int64)
+    heap = np.empty(n, np.int64)
     size = 0
     for g in goals:
-        if dist[g] > 0.0:
+        if slot[g] == -1:
             dist[g] = 0.0
-            size = _push(heap_d, heap_n, size, 0.0, g)
+            size = _sift_up(dist, heap, slot, size, g)
     while size:
-        d, t, size = _pop(heap_d, heap_n, size)
-        if done[t]:
-            continue
-        done[t] = True
-        cell, h = t // 8, t % 8
+        t, size = _pop_first(dist, heap, slot, size)
+        d, cell, h = dist[t], t // 8, t % 8
         if not blocked[cell]:  # the turns that end in t
             for p in (cell * 8 + (h + 1) % 8, cell * 8 + (h + 7) % 8):
-                nd = d + 1.0
-                if nd < dist[p]:
-                    dist[p] = nd
-                    size = _push(heap_d, heap_n, size, nd, p)
+                if d + 1.0 < dist[p]:
+                    dist[p] = d + 1.0
+                    size = _sift_up(dist, heap, slot, size, p)
         r, c = cell // cols - _DR[h], cell % cols - _DC[h]  # the move_ahead that ends in t
         if 0 <= r < rows and 0 <= c < cols:
             p = (r * cols + c) * 8 + h
             w = move_cost[p]
-            if np.isfinite(w):
-                nd = d + w
-                if nd < dist[p]:
-                    dist[p] = nd
-                    size = _push(heap_d, heap_n, size, nd, p)
+            if w < np.inf and d + w < dist[p]:
+                dist[p] = d + w
+                size = _sift_up(dist, heap, slot, size, p)
     return dist
+
+
+@numba.njit(cache=True)
+def _pose_search(move_cost, blocked, rows, cols, start, goal):
+    """Costs from ``start`` over the pose graph (turns, 1 on a free cell, and the legal move_ahead
+    steps, each at its cost), each reached state's predecessor on its cheapest path, and the first
+    state of ``goal`` settled (-1: none is reachable), where the search stops.
+
+    With a goal, the search is A*: a state is settled in the order of its cost plus its cell's
+    chessboard distance to the nearest goal cell (no step costs less than 1 or moves further than
+    one cell in either axis, so that bound never overestimates and the first goal settled is a
+    cheapest one); without one, Dijkstra over every reachable state."""
+    n = len(move_cost)
+    dist = np.full(n, np.inf)
+    pred = np.full(n, -1, np.int64)
+    slot = np.full(n, -1, np.int64)
+    heap = np.empty(n, np.int64)
+    bound = _chessboard_distances(goal, rows, cols)
+    key = np.full(n, np.inf)  # cost + bound
+    dist[start], key[start] = 0.0, bound[start // 8]
+    size = _sift_up(key, heap, slot, 0, start)
+    while size:
+        s, size = _pop_first(key, heap, slot, size)
+        if goal[s]:
+            return dist, pred, s
+        d, cell, h = dist[s], s // 8, s % 8
+        if not blocked[cell]:
+            for t in (cell * 8 + (h + 1) % 8, cell * 8 + (h + 7) % 8):
+                if d + 1.0 < dist[t] and slot[t] != -2:
+                    dist[t], pred[t], key[t] = d + 1.0, s, d + 1.0 + bound[cell]
+                    size = _sift_up(key, heap, slot, size, t)
+        w = move_cost[s]
+        if w < np.inf:
+            to = cell + _DR[h] * cols + _DC[h]
+            t = to * 8 + h
+            if d + w < dist[t] and slot[t] != -2:
+                dist[t], pred[t], key[t] = d + w, s, d + w + bound[to]
+                size = _sift_up(key, heap, slot, size, t)
+    return dist, pred, -1
+
+
+@numba.njit(cache=True)
+def _chessboard_distances(goal, rows, cols):
+    """(rows*cols,) each cell's chessboard distance to the nearest cell with a goal state, ignoring
+    walls (two raster passes); all zeros when ``goal`` is empty: no bound, a plain Dijkstra."""
+    n = rows * cols
+    out = np.zeros(n)
+    if not goal.any():
+        return out
+    far = float(rows + cols)
+    for i in range(n):
+        out[i] = 0.0 if goal[i * 8:i * 8 + 8].any() else far
+    for r in range(rows):
+        for c in range(cols):
+            i = r * cols + c
+            for dr, dc in ((-1, -1), (-1, 0), (-1, 1), (0, -1)):
+                rr, cc = r + dr, c + dc
+                if 0 <= rr < rows and 0 <= cc < cols and out[rr * cols + cc] + 1.0 < out[i]:
+                    out[i] = out[rr * cols + cc] + 1.0
+    for r in range(rows - 1, -1, -1):
+        for c in range(cols - 1, -1, -1):
+            i = r * cols + c
+            for dr, dc in ((1, 1), (1, 0), (1, -1), (0, 1)):
+                rr, cc = r + dr, c + dc
+                if 0 <= rr < rows and 0 <= cc < cols and out[rr * cols + cc] + 1.0 < out[i]:
+                    out[i] = out[rr * cols + cc] + 1.0
+    return out
