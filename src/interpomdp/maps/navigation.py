@@ -111,8 +111,8 @@ class NavGraph:
 
         ``goal`` is a bool mask (rows, cols) or (rows, cols, 8) for goal headings too. Returns None
         when no goal is reachable; an empty list when ``pose`` already satisfies it. An A* search in
-        compiled code; of equally cheap paths and goal poses, the one it settles first (ties broken
-        by pose number, the same on every machine).
+        compiled code; of equally cheap paths and goal poses, the one it settles first (the same on
+        every machine).
         """
         goal = np.asarray(goal, bool)
         if goal.ndim == 2:
@@ -139,54 +139,42 @@ def primitive_between(a: int, b: int) -> int:
     return TURN_LEFT if (b % 8) == (a % 8 + 1) % 8 else TURN_RIGHT
 
 
-# Shortest paths on the implicit graphs with an indexed binary heap: each unsettled node at most once,
-# ordered by its key, then by node number, so that ties break the same way on every machine. Every
-# edge costs at least 1, so the costs are the same floating-point sums, path by path, as scipy's
-# Dijkstra on the sparse graphs above gives.
+# Dijkstra and A* on the implicit graphs, with a binary heap of (cost, node) entries (stale ones skipped).
+# Every edge costs at least 1, so the costs are the same floating-point sums, path by path, as
+# scipy's Dijkstra on the sparse graphs above gives.
 
 @numba.njit(cache=True)
-def _sift_up(key, heap, slot, size, node):
-    """Insert ``node`` (slot -1) or move it up after its key fell; returns the heap's size."""
-    i = slot[node]
-    if i < 0:
-        i, size = size, size + 1
-    k = key[node]
+def _push(heap_d, heap_n, size, d, node):
+    i = size
+    heap_d[i], heap_n[i] = d, node
     while i > 0:
         parent = (i - 1) // 2
-        other = heap[parent]
-        if key[other] < k or (key[other] == k and other < node):
+        if heap_d[parent] <= heap_d[i]:
             break
-        heap[i], slot[other] = other, i
+        heap_d[i], heap_d[parent] = heap_d[parent], heap_d[i]
+        heap_n[i], heap_n[parent] = heap_n[parent], heap_n[i]
         i = parent
-    heap[i], slot[node] = node, i
-    return size
+    return size + 1
 
 
 @numba.njit(cache=True)
-def _pop_first(key, heap, slot, size):
-    """(the first node, the heap's new size); the node's slot becomes -2: settled."""
-    first = heap[0]
-    slot[first] = -2
+def _pop(heap_d, heap_n, size):
+    d, node = heap_d[0], heap_n[0]
     size -= 1
-    if size:
-        last = heap[size]
-        k = key[last]
-        i = 0
-        while True:
-            child = 2 * i + 1
-            if child >= size:
-                break
-            a = heap[child]
-            if child + 1 < size:
-                b = heap[child + 1]
-                if key[b] < key[a] or (key[b] == key[a] and b < a):
-                    child, a = child + 1, b
-            if k < key[a] or (k == key[a] and last < a):
-                break
-            heap[i], slot[a] = a, i
-            i = child
-        heap[i], slot[last] = last, i
-    return first, size
+    heap_d[0], heap_n[0] = heap_d[size], heap_n[size]
+    i = 0
+    while True:
+        child = 2 * i + 1
+        if child >= size:
+            break
+        if child + 1 < size and heap_d[child + 1] < heap_d[child]:
+            child += 1
+        if heap_d[i] <= heap_d[child]:
+            break
+        heap_d[i], heap_d[child] = heap_d[child], heap_d[i]
+        heap_n[i], heap_n[child] = heap_n[child], heap_n[i]
+        i = child
+    return d, node, size
 
 
 _DR = HEADINGS[:, 0].copy()
@@ -220,25 +208,31 @@ def _cell_dijkstra(move_cost, cols, source, want):
     once every cell of ``want`` (if any) is reached, the rest is left unsearched."""
     n = len(move_cost) // 8
     dist = np.full(n, np.inf)
-    slot = np.full(n, -1, np.int64)
-    heap = np.empty(n, np.int64)
+    done = np.zeros(n, np.bool_)
+    heap_d = np.empty(len(move_cost) + 1)
+    heap_n = np.empty(len(move_cost) + 1, np.int64)
     wanted = np.count_nonzero(want)
     dist[source] = 0.0
-    size = _sift_up(dist, heap, slot, 0, source)
+    size = _push(heap_d, heap_n, 0, 0.0, source)
     while size:
-        u, size = _pop_first(dist, heap, slot, size)
+        d, u, size = _pop(heap_d, heap_n, size)
+        if done[u]:
+            continue
+        done[u] = True
         if want[u]:
             wanted -= 1
             if wanted == 0:
                 break
-        d, r, c = dist[u], u // cols, u % cols
+        r, c = u // cols, u % cols
         for h in range(8):
             w = move_cost[u * 8 + h]
-            if w < np.inf:
-                v = (r + _DR[h]) * cols + c + _DC[h]
-                if d + w < dist[v]:
-                    dist[v] = d + w
-                    size = _sift_up(dist, heap, slot, size, v)
+            if not np.isfinite(w):
+                continue
+            v = (r + _DR[h]) * cols + c + _DC[h]
+            nd = d + w
+            if nd < dist[v]:
+                dist[v] = nd
+                size = _push(heap_d, heap_n, size, nd, v)
     return dist
 
 
@@ -248,28 +242,35 @@ def _reverse_pose_dijkstra(move_cost, blocked, rows, cols, goals):
     legal move_ahead steps, each at its cost."""
     n = len(move_cost)
     dist = np.full(n, np.inf)
-    slot = np.full(n, -1, np.int64)
-    heap = np.empty(n, np.int64)
+    done = np.zeros(n, np.bool_)
+    heap_d = np.empty(3 * n + len(goals) + 1)
+    heap_n = np.empty(3 * n + len(goals) + 1, np.int64)
     size = 0
     for g in goals:
-        if slot[g] == -1:
+        if dist[g] > 0.0:
             dist[g] = 0.0
-            size = _sift_up(dist, heap, slot, size, g)
+            size = _push(heap_d, heap_n, size, 0.0, g)
     while size:
-        t, size = _pop_first(dist, heap, slot, size)
-        d, cell, h = dist[t], t // 8, t % 8
+        d, t, size = _pop(heap_d, heap_n, size)
+        if done[t]:
+            continue
+        done[t] = True
+        cell, h = t // 8, t % 8
         if not blocked[cell]:  # the turns that end in t
             for p in (cell * 8 + (h + 1) % 8, cell * 8 + (h + 7) % 8):
-                if d + 1.0 < dist[p]:
-                    dist[p] = d + 1.0
-                    size = _sift_up(dist, heap, slot, size, p)
+                nd = d + 1.0
+                if nd < dist[p]:
+                    dist[p] = nd
+                    size = _push(heap_d, heap_n, size, nd, p)
         r, c = cell // cols - _DR[h], cell % cols - _DC[h]  # the move_ahead that ends in t
         if 0 <= r < rows and 0 <= c < cols:
             p = (r * cols + c) * 8 + h
             w = move_cost[p]
-            if w < np.inf and d + w < dist[p]:
-                dist[p] = d + w
-                size = _sift_up(dist, heap, slot, size, p)
+            if np.isfinite(w):
+                nd = d + w
+                if nd < dist[p]:
+                    dist[p] = nd
+                    size = _push(heap_d, heap_n, size, nd, p)
     return dist
 
 
@@ -286,29 +287,32 @@ def _pose_search(move_cost, blocked, rows, cols, start, goal):
     n = len(move_cost)
     dist = np.full(n, np.inf)
     pred = np.full(n, -1, np.int64)
-    slot = np.full(n, -1, np.int64)
-    heap = np.empty(n, np.int64)
+    done = np.zeros(n, np.bool_)
+    heap_d = np.empty(3 * n + 1)
+    heap_n = np.empty(3 * n + 1, np.int64)
     bound = _chessboard_distances(goal, rows, cols)
-    key = np.full(n, np.inf)  # cost + bound
-    dist[start], key[start] = 0.0, bound[start // 8]
-    size = _sift_up(key, heap, slot, 0, start)
+    dist[start] = 0.0
+    size = _push(heap_d, heap_n, 0, bound[start // 8], start)
     while size:
-        s, size = _pop_first(key, heap, slot, size)
+        _, s, size = _pop(heap_d, heap_n, size)
+        if done[s]:
+            continue
+        done[s] = True
         if goal[s]:
             return dist, pred, s
         d, cell, h = dist[s], s // 8, s % 8
         if not blocked[cell]:
             for t in (cell * 8 + (h + 1) % 8, cell * 8 + (h + 7) % 8):
-                if d + 1.0 < dist[t] and slot[t] != -2:
-                    dist[t], pred[t], key[t] = d + 1.0, s, d + 1.0 + bound[cell]
-                    size = _sift_up(key, heap, slot, size, t)
+                if d + 1.0 < dist[t]:
+                    dist[t], pred[t] = d + 1.0, s
+                    size = _push(heap_d, heap_n, size, d + 1.0 + bound[cell], t)
         w = move_cost[s]
         if w < np.inf:
             to = cell + _DR[h] * cols + _DC[h]
             t = to * 8 + h
-            if d + w < dist[t] and slot[t] != -2:
-                dist[t], pred[t], key[t] = d + w, s, d + w + bound[to]
-                size = _sift_up(key, heap, slot, size, t)
+            if d + w < dist[t]:
+                dist[t], pred[t] = d + w, s
+                size = _push(heap_d, heap_n, size, d + w + bound[to], t)
     return dist, pred, -1
 
 
