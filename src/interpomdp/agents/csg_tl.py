@@ -12,10 +12,9 @@ nothing new of it and found no obstacle near it, or no vantage point can be reac
 searches a candidate's surroundings before the next; shortest paths on the known map, replanning after
 collisions. Navigation cost never enters the choice: that is the method.
 
-Deviations from the original (also in ``docs/baselines.md``): node features are a hashed bag of words
-of each type's name and attribute text, not a pretrained encoder's embedding of LLM descriptions
-(:mod:`interpomdp.knowledge.scene_graph` says why); relation phrases are one-hot (six fixed
-relations, so a learned embedding of each phrase); the graph has no wall or corner nodes (our known
+Deviations from the original (also in ``docs/baselines.md``): node features embed each type's name
+and the knowledge layer's description of it, not LLM-written descriptions
+(:mod:`interpomdp.knowledge.scene_graph`); the graph has no wall or corner nodes (our known
 map has rooms and furniture only); a room's floor is searched as 1.5 m tiles, scored from the
 commonsense table (the scene graph has no floor node); where the robot stands to look at a candidate
 is the vantage rule every method shares (:mod:`interpomdp.maps.vantage`).
@@ -25,14 +24,13 @@ from __future__ import annotations
 
 import functools
 import logging
-import os
 from pathlib import Path
 
 import numpy as np
 from scipy import ndimage
 
 from interpomdp.agents.visiting import LocationVisitor
-from interpomdp.knowledge.learned import MODEL_ENV, SHIPPED_MODEL
+from interpomdp.knowledge.learned import MODEL_ENV, default_checkpoint
 from interpomdp.knowledge.registry import make_relation_model
 from interpomdp.knowledge.relations import RelationModel
 from interpomdp.maps.semantic import SemanticMap
@@ -48,21 +46,15 @@ def scene_graph_model(backend: str = "learned", path: str | None = None) -> Rela
     """The relation model CSG-TL scores links with.
 
     The learned model's checkpoint is ``path``, else ``$INTERPOMDP_RELATION_MODEL``, else the one
-    shipped in ``interpomdp/data/models`` (when torch is installed); with none, the ``commonsense``
-    table stands in (logged once). A checkpoint that is named but cannot be loaded is an error,
-    never a silent substitute.
+    shipped in ``interpomdp/data/models`` (it needs no torch); with none, the ``commonsense`` table
+    stands in (logged once). A checkpoint that is named but cannot be loaded is an error, never a
+    silent substitute.
     """
     if backend == "commonsense":
         return make_relation_model("commonsense", strict=False)
     if backend != "learned":
         return make_relation_model(backend)
-    path = path or os.environ.get(MODEL_ENV)
-    if not path and SHIPPED_MODEL.exists():
-        from interpomdp.knowledge.learned import LEARNED_INSTALL, learned_available
-
-        if not learned_available():
-            return _fallback(backend, f"torch / torch-geometric not installed ({LEARNED_INSTALL})")
-        path = str(SHIPPED_MODEL)
+    path = path or default_checkpoint()
     if not path:
         return _fallback(backend, f"no checkpoint given (set ${MODEL_ENV} or model_path)")
     file = Path(path)
