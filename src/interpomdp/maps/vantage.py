@@ -271,12 +271,15 @@ class VantagePoints:
         vp, _ = self._ranked(loc, from_robot)
         looks = self._looks_at(loc)
         out: list[Vantage] = []
+        left = None
         for i, c in enumerate(vp[:4 * n].tolist()):
             if i >= n and out:  # past the n best, only until a fan sees some of it
                 break
             found = looks.get(c)
             if found is None:
-                found = looks[c] = self._fans_at(loc, c)
+                if left is None:  # what is left of it, once for all its viewpoints
+                    left = self.sem.unseen_cells(loc)
+                found = looks[c] = self._fans_at(loc, c, left)
             out += [Vantage(c, h, share, float(from_robot[c])) for h, share in found]
         return out
 
@@ -294,11 +297,11 @@ class VantagePoints:
             entry = self._looks[loc] = (key, looks)
         return entry[1]
 
-    def _fans_at(self, loc: int, cell: int) -> list[tuple[int, float]]:
-        """(heading, fan share) of the three headings nearest to facing ``loc`` from ``cell`` whose
-        fan sees some of it."""
+    def _fans_at(self, loc: int, cell: int, left: np.ndarray) -> list[tuple[int, float]]:
+        """(heading, fan share) of the three headings nearest to facing ``loc`` (its unseen cells
+        ``left``) from ``cell`` whose fan sees some of it."""
         r, c = divmod(cell, self.occ.known.shape[1])
-        h0 = facing((r, c), self.sem.unseen_cells(loc))
+        h0 = facing((r, c), left)
         headings = [h0, (h0 + 1) % 8, (h0 - 1) % 8]
         shares = self.fan_shares(loc, r, c, headings)
         return [(h, share) for h, share in zip(headings, shares, strict=True) if share > 0]
