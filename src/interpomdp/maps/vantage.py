@@ -212,8 +212,12 @@ class VantagePoints:
 
     def fan_shares(self, loc: int, row: int, col: int, headings: list[int]) -> list[float]:
         """:meth:`fan_share` of each of ``headings`` from the cell, their fans counted in one pass."""
+        return self._shares(loc, [(row, col, h) for h in headings])
+
+    def _shares(self, loc: int, poses: list[tuple[int, int, int]]) -> list[float]:
+        """:meth:`fan_share` of each (row, col, heading) pose, their fans counted in one pass."""
         left = float(self.sem.unseen[loc])
-        counts = self.location_counts([(row, col, h) for h in headings], unseen_only=left > 0)
+        counts = self.location_counts(poses, unseen_only=left > 0)
         whole = left if left > 0 else self.sem.size[loc]
         return [float(n) / whole for n in counts[:, loc].tolist()]
 
@@ -270,16 +274,21 @@ class VantagePoints:
             return []
         vp, _ = self._ranked(loc, from_robot)
         looks = self._looks_at(loc)
+        cells = vp[:4 * n].tolist()
+        left = None  # what is left of it, taken once for all its viewpoints
+        first = [c for c in cells[:n] if c not in looks]  # always checked: their fans in one pass
+        if first:
+            left = self.sem.unseen_cells(loc)
+            looks.update(zip(first, self._fans_at(loc, first, left), strict=True))
         out: list[Vantage] = []
-        left = None
-        for i, c in enumerate(vp[:4 * n].tolist()):
+        for i, c in enumerate(cells):
             if i >= n and out:  # past the n best, only until a fan sees some of it
                 break
             found = looks.get(c)
             if found is None:
-                if left is None:  # what is left of it, once for all its viewpoints
+                if left is None:
                     left = self.sem.unseen_cells(loc)
-                found = looks[c] = self._fans_at(loc, c, left)
+                found = looks[c] = self._fans_at(loc, [c], left)[0]
             out += [Vantage(c, h, share, float(from_robot[c])) for h, share in found]
         return out
 
@@ -297,14 +306,19 @@ class VantagePoints:
             entry = self._looks[loc] = (key, looks)
         return entry[1]
 
-    def _fans_at(self, loc: int, cell: int, left: np.ndarray) -> list[tuple[int, float]]:
-        """(heading, fan share) of the three headings nearest to facing ``loc`` (its unseen cells
-        ``left``) from ``cell`` whose fan sees some of it."""
-        r, c = divmod(cell, self.occ.known.shape[1])
-        h0 = facing((r, c), left)
-        headings = [h0, (h0 + 1) % 8, (h0 - 1) % 8]
-        shares = self.fan_shares(loc, r, c, headings)
-        return [(h, share) for h, share in zip(headings, shares, strict=True) if share > 0]
+    def _fans_at(self, loc: int, cells: list[int], left: np.ndarray) -> list[list[tuple[int, float]]]:
+        """Per viewpoint of ``cells``: (heading, fan share) of the three headings nearest to facing
+        ``loc`` (its unseen cells ``left``) from it whose fan sees some of it; every fan counted in
+        one pass (:meth:`fan_shares`)."""
+        cols = self.occ.known.shape[1]
+        poses = []
+        for cell in cells:
+            r, c = divmod(cell, cols)
+            h0 = facing((r, c), left)
+            poses += [(r, c, h0), (r, c, (h0 + 1) % 8), (r, c, (h0 - 1) % 8)]
+        shares = self._shares(loc, poses)
+        return [[(h, share) for (_, _, h), share in zip(poses[i:i + 3], shares[i:i + 3], strict=True)
+                 if share > 0] for i in range(0, len(poses), 3)]
 
     def best(self, loc: int, from_robot: np.ndarray) -> Vantage | None:
         """The vantage pose of ``loc`` given the path length from the robot to every cell (flat):
