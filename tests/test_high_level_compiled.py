@@ -65,3 +65,17 @@ def test_obstacle_chances_are_the_particles_weighted_mean_shrunk_to_the_prior():
         got = belief.probability()
         assert np.allclose(got, want, rtol=1e-14, atol=1e-15)
         assert np.array_equal(got == 1.0, want == 1.0) and np.array_equal(got == 0, want == 0)
+
+
+def test_a_shortlist_past_the_compiled_search_s_bit_masks_runs_the_python_search():
+    from interpomdp.agents.inter_pomdp.high_level_compiled import MAX_CANDIDATES
+
+    rng = np.random.default_rng(11)
+    k = MAX_CANDIDATES + 3
+    big = HighLevelCosts(np.arange(k), rng.random((k + 1, k + 1)) * 40 + 1, rng.random((k + 1, k)) < 0.2,
+                         rng.random((1, k)) / k, p_sense=np.full(k, 0.5), p_search=np.zeros((k + 1, k)),
+                         leaf_cost=np.array([200.0]))
+    model = BeliefModel(big, [0], objective="time")
+    with pytest.raises(ValueError, match="at most 62 candidates"):
+        route_values(model, 1, 3, 1.0)
+    assert model.route_values(1, 3, 1.0) == model.route_values(1, 3, 1.0, compiled=False)

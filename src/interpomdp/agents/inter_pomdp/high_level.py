@@ -31,6 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from interpomdp.agents.inter_pomdp.high_level_compiled import MAX_CANDIDATES
 from interpomdp.agents.inter_pomdp.high_level_compiled import route_values as compiled_route_values
 from interpomdp.maps.navigation import NavGraph
 from interpomdp.robot import REWARD_ACTION, declare_reward
@@ -398,8 +399,8 @@ class BeliefModel:
         value of the rest of a route depends only on where the robot stands and which looks were
         made: it is computed once per such node (without ``rng``). Without ``rng`` the search runs
         compiled (:mod:`~interpomdp.agents.inter_pomdp.high_level_compiled`: the same values) unless
-        ``compiled=False``."""
-        if rng is None and compiled:
+        ``compiled=False`` or the shortlist is longer than its ``MAX_CANDIDATES``."""
+        if rng is None and compiled and self.k <= MAX_CANDIDATES and len(self.remaining) <= 128:
             return compiled_route_values(self, exhaustive, horizon, discount)
         finish = self.rollout if rng is None else self.uniform_rollout
         memo: dict[tuple[int, int, int, int], float] = {}

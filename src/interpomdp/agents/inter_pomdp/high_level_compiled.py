@@ -18,12 +18,18 @@ from numba.extending import intrinsic
 from numba.typed import Dict
 
 _KEY = types.UniTuple(types.int64, 4)
-_BLOCK = 128  # numpy's pairwise summation block
+# the most candidates it takes: the looks' bit masks fit an int64 (a Search's bit for the robot's node
+# too), and every sum stays within numpy's first pairwise block (128); more run the Python search
+MAX_CANDIDATES = 62
 
 
 def route_values(model, exhaustive: int, horizon: int, discount: float) -> dict[int, float]:
     """``model.route_values(exhaustive, horizon, discount)`` (the greedy finish) of a
-    :class:`~interpomdp.agents.inter_pomdp.high_level.BeliefModel`."""
+    :class:`~interpomdp.agents.inter_pomdp.high_level.BeliefModel` of at most
+    :data:`MAX_CANDIDATES` candidates and 128 remaining targets."""
+    if model.k > MAX_CANDIDATES or len(model.remaining) > 128:
+        raise ValueError(f"the compiled route search takes at most {MAX_CANDIDATES} candidates and 128 "
+                         f"targets, got {model.k} and {len(model.remaining)}")
     root = model.root()
     leaf = model.leaf if model.time else np.zeros(len(model.remaining))
     near = np.asarray(model.c.near, bool).any(1)
@@ -70,17 +76,14 @@ def _row_dot(rows, start, inc, y):
 
 @njit(cache=True)
 def _sum(a):
-    """``a.sum()`` of a contiguous 1-D array, as numpy sums it (pairwise, eight partial sums)."""
+    """``a.sum()`` of a contiguous 1-D array of at most 128 numbers, as numpy sums it (eight partial
+    sums)."""
     n = len(a)
     if n < 8:
         res = 0.0
         for i in range(n):
             res += a[i]
         return res
-    if n > _BLOCK:
-        half = n // 2
-        half -= half % 8
-        return _sum(a[:half]) + _sum(a[half:])
     r = a[:8].copy()
     i = 8
     while i < n - n % 8:
