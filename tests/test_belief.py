@@ -183,6 +183,18 @@ def test_single_particle_draws_follow_the_weights() -> None:
     assert {belief.sample(rng) for _ in range(100)} == {10}
 
 
+def test_sampling_tables_are_numpys_cumulative_sums_bit_for_bit() -> None:
+    rng = np.random.default_rng(5)
+    for shape in ((1,), (7,), (3, 9), (2, 4, 5), (8000,)):
+        w = rng.random(shape) * (rng.random(shape) < 0.6) + np.eye(1, shape[-1])[0] * 1e-3
+        want = np.cumsum(w, axis=-1)
+        want /= want[..., -1:]
+        last = shape[-1] - 1 - np.argmax(w[..., ::-1] > 0, axis=-1)
+        want[np.arange(shape[-1]) >= last[..., None]] = 1.0
+        assert np.array_equal(cumulative(w), want), shape
+        assert np.array_equal(cumulative(w[..., ::-1]), cumulative(w[..., ::-1].copy()))
+
+
 def test_sampling_tables_never_select_a_zero_probability_outcome() -> None:
     # Ten 0.1s sum to 0.9999999999999999; the trailing 0 must stay unreachable all the same.
     cum = cumulative(np.array([0.1] * 10 + [0.0]))
