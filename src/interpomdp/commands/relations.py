@@ -204,8 +204,8 @@ def run_train(args: argparse.Namespace) -> int:
         train_relation_model,
     )
 
-    torch_backend()  # torch is there, before the houses are built
     check_writable(args.out, "--out", folder=False)  # before training, not after it
+    torch_backend()  # torch is there, before the houses are built
     if args.houses:
         houses = load_houses(args.houses)
     else:
