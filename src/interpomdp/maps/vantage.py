@@ -15,11 +15,11 @@ all-round share, facing what is left of the location.
 
 The viewpoints of a location are recomputed when more of it has been seen and when an obstacle turns
 up within the camera's depth of it (it may hide the location from some cells); a pose's fan is
-recast when an obstacle turns up within the camera's depth of the pose. A look that clutter blocked
+recast when an obstacle turns up on a cell its rays run over. A look that clutter blocked
 then leads to another vantage pose rather than the same blocked one.
 
 What the known map alone decides, a whole location's viewpoints with no obstacle found near it and
-a pose's fan with none within the camera's depth, is the same in every mission in a house: it is
+a pose's fan with none on its rays' cells, is the same in every mission in a house: it is
 kept per known map (:class:`HouseViews`, a few houses per process) and shared by every mission and
 method there, so each trial starts with the looks the earlier ones already cast.
 """
@@ -55,7 +55,7 @@ class Vantage(NamedTuple):
 class HouseViews:
     """The views a house's known map alone decides, shared by the missions in it: per location,
     its viewpoints (mask, share) while none of it has been seen and no obstacle is known near it;
-    per pose, the flat cells its fan sees while no obstacle is known within the camera's depth;
+    per pose, the flat cells its fan sees while no obstacle is known on the cells its rays run over;
     per cell, the cells it is seen from (within the camera's depth) while no obstacle is known
     within the camera's depth of it; per location and viewpoint, the headings whose fan sees some of
     it while none of it is seen and no obstacle is known near it. Arrays are read-only."""
@@ -100,8 +100,8 @@ class VantagePoints:
     """Viewpoints and vantage poses of the locations of a :class:`SemanticMap`.
 
     A location's viewpoints are cached until more of it has been seen, an obstacle is found near it
-    (:meth:`near_obstacles`), or :meth:`forget`; a pose's fan until an obstacle is found within the
-    camera's depth of it.
+    (:meth:`near_obstacles`), or :meth:`forget`; a pose's fan until an obstacle is found on a cell
+    its rays run over (the camera's fan reads the map nowhere else).
 
     Args:
         fan_views: how many of a location's best viewpoints (by all-round share per step of the way)
@@ -117,6 +117,8 @@ class VantagePoints:
         known = occ.known
         self.fan = FanSensor.make(known.sensor.fov_deg, known.depth_cells)
         self._depth = int(np.ceil(known.depth_cells))
+        # per heading, the offsets of every cell a fan's rays may run over
+        self._ray_cells = [np.unique(self.fan.offsets[h][self.fan.within[h]], axis=0) for h in range(8)]
         self._cache: dict[int, tuple[tuple[float, int], np.ndarray, np.ndarray]] = {}
         self._windows: dict[tuple[int, int], tuple[slice, slice]] = {}
         # pose -> (map version it was checked at, obstacles within depth, flat cells seen)
@@ -185,15 +187,13 @@ class VantagePoints:
 
     def seen_from(self, row: int, col: int, heading: int) -> np.ndarray:
         """Flat cells (sorted) a Sense from the pose would see on the agent's map, the obstacles
-        found so far occluding; recast only when an obstacle turns up within the camera's depth."""
+        found so far occluding; recast only when an obstacle turns up on a cell its rays run over."""
         key = (row, col, heading)
         cached = self._fans.get(key)
         version = self.occ.version
         if cached is not None and cached[0] == version:
             return cached[2]
-        d = self._depth
-        near = int(np.count_nonzero(
-            self.occ.obstacle[max(row - d, 0):row + d + 1, max(col - d, 0):col + d + 1]))
+        near = _obstacles_at(self.occ.obstacle, row, col, self._ray_cells[heading])
         if cached is None or cached[1] != near:
             cells = self._house.fans.get(key) if near == 0 else None
             if cells is None:
@@ -212,8 +212,12 @@ class VantagePoints:
 
     def fan_shares(self, loc: int, row: int, col: int, headings: list[int]) -> list[float]:
         """:meth:`fan_share` of each of ``headings`` from the cell, their fans counted in one pass."""
+        return self._shares(loc, [(row, col, h) for h in headings])
+
+    def _shares(self, loc: int, poses: list[tuple[int, int, int]]) -> list[float]:
+        """:meth:`fan_share` of each (row, col, heading) pose, their fans counted in one pass."""
         left = float(self.sem.unseen[loc])
-        counts = self.location_counts([(row, col, h) for h in headings], unseen_only=left > 0)
+        counts = self.location_counts(poses, unseen_only=left > 0)
         whole = left if left > 0 else self.sem.size[loc]
         return [float(n) / whole for n in counts[:, loc].tolist()]
 
@@ -221,7 +225,11 @@ class VantagePoints:
                         ) -> np.ndarray:
         """(poses, locations): how many cells of each location a Sense from each pose (row, col,
         heading) would see (:meth:`seen_from`); ``unseen_only``: of the cells not seen yet."""
-        seen = [self.seen_from(*p) for p in poses]
+        fans, version = self._fans, self.occ.version
+        seen = []
+        for p in poses:  # seen_from, its cache read here first: a shortlist counts hundreds of poses
+            cached = fans.get(p)
+            seen.append(cached[2] if cached is not None and cached[0] == version else self.seen_from(*p))
         offsets = np.zeros(len(seen) + 1, np.int64)
         np.cumsum([len(c) for c in seen], out=offsets[1:])
         cells = np.concatenate(seen) if seen else np.zeros(0, np.int64)
@@ -266,13 +274,21 @@ class VantagePoints:
             return []
         vp, _ = self._ranked(loc, from_robot)
         looks = self._looks_at(loc)
+        cells = vp[:4 * n].tolist()
+        left = None  # what is left of it, taken once for all its viewpoints
+        first = [c for c in cells[:n] if c not in looks]  # always checked: their fans in one pass
+        if first:
+            left = self.sem.unseen_cells(loc)
+            looks.update(zip(first, self._fans_at(loc, first, left), strict=True))
         out: list[Vantage] = []
-        for i, c in enumerate(vp[:4 * n].tolist()):
+        for i, c in enumerate(cells):
             if i >= n and out:  # past the n best, only until a fan sees some of it
                 break
             found = looks.get(c)
             if found is None:
-                found = looks[c] = self._fans_at(loc, c)
+                if left is None:
+                    left = self.sem.unseen_cells(loc)
+                found = looks[c] = self._fans_at(loc, [c], left)[0]
             out += [Vantage(c, h, share, float(from_robot[c])) for h, share in found]
         return out
 
@@ -290,14 +306,19 @@ class VantagePoints:
             entry = self._looks[loc] = (key, looks)
         return entry[1]
 
-    def _fans_at(self, loc: int, cell: int) -> list[tuple[int, float]]:
-        """(heading, fan share) of the three headings nearest to facing ``loc`` from ``cell`` whose
-        fan sees some of it."""
-        r, c = divmod(cell, self.occ.known.shape[1])
-        h0 = facing((r, c), self.sem.unseen_cells(loc))
-        headings = [h0, (h0 + 1) % 8, (h0 - 1) % 8]
-        shares = self.fan_shares(loc, r, c, headings)
-        return [(h, share) for h, share in zip(headings, shares, strict=True) if share > 0]
+    def _fans_at(self, loc: int, cells: list[int], left: np.ndarray) -> list[list[tuple[int, float]]]:
+        """Per viewpoint of ``cells``: (heading, fan share) of the three headings nearest to facing
+        ``loc`` (its unseen cells ``left``) from it whose fan sees some of it; every fan counted in
+        one pass (:meth:`fan_shares`)."""
+        cols = self.occ.known.shape[1]
+        poses = []
+        for cell in cells:
+            r, c = divmod(cell, cols)
+            h0 = facing((r, c), left)
+            poses += [(r, c, h0), (r, c, (h0 + 1) % 8), (r, c, (h0 - 1) % 8)]
+        shares = self._shares(loc, poses)
+        return [[(h, share) for (_, _, h), share in zip(poses[i:i + 3], shares[i:i + 3], strict=True)
+                 if share > 0] for i in range(0, len(poses), 3)]
 
     def best(self, loc: int, from_robot: np.ndarray) -> Vantage | None:
         """The vantage pose of ``loc`` given the path length from the robot to every cell (flat):
@@ -341,3 +362,15 @@ def _location_counts(cells, offsets, cell_location, seen, unseen_only, n_locatio
             if loc >= 0 and not (unseen_only and seen[c]):
                 out[p, loc] += 1
     return out
+
+
+@numba.njit(cache=True)
+def _obstacles_at(obstacle, row, col, offsets):
+    """How many cells of ``obstacle`` are set at (row, col) + each of ``offsets`` (within the map)."""
+    rows, cols = obstacle.shape
+    n = 0
+    for i in range(len(offsets)):
+        r, c = row + offsets[i, 0], col + offsets[i, 1]
+        if 0 <= r < rows and 0 <= c < cols and obstacle[r, c]:
+            n += 1
+    return n
