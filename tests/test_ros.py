@@ -137,6 +137,13 @@ def test_agent_refuses_the_oracle_and_names_the_extra_when_missing(tmp_path):
     assert out.stderr.count("\n") == 1 and "ground truth" in out.stderr
 
 
+def test_a_sim_pace_outside_its_range_is_refused_in_one_line():
+    for pace in ("-1", "30"):
+        out = subprocess.run([sys.executable, "-m", "interpomdp.cli", "ros", "sim", "--pace", pace],
+                             capture_output=True, text=True)
+        assert out.returncode == 1 and out.stderr.count("\n") == 1 and "--pace" in out.stderr, out.stderr
+
+
 def test_sim_killed_mid_mission_stops_the_robot_within_the_deadline(tmp_path):
     pair = Pair(tmp_path)
     # the agent's commands are watched on cmd_vel: the last one must be a zero velocity
@@ -270,7 +277,7 @@ def test_a_second_agent_on_one_domain_refuses_to_start(tmp_path):
     (tmp_path / "moving.py").write_text(textwrap.dedent(MOVING))
     pair.run(f"""
         $PY moving.py > watch.out &
-        {_cli("ros sim", *LONG)} > /dev/null 2> sim.err &
+        {_cli("ros sim", *LONG, "--pace 0.01")} > /dev/null 2> sim.err &
         SIM=$!
         {_cli("ros agent", *LONG, "--ros-args", ALONE)} > first.out 2> first.err &
         FIRST=$!

@@ -38,6 +38,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                           "'interpomdp replay DIR' plays")
     sim.add_argument("--idle", metavar="S", type=float, default=30.0,
                      help="end the mission when the agent sends nothing for S seconds")
+    sim.add_argument("--pace", metavar="S", type=float, default=0.0,
+                     help="take S seconds over each motion primitive, as a real base does (default: "
+                          "answer at once; keep S below the agent's deadline_s)")
     agent.set_defaults(func=run_agent, render=None)
     sim.set_defaults(func=run_sim, render=None)
 
@@ -130,6 +133,8 @@ def run_sim(args: argparse.Namespace) -> int:
     grid, config = _prepare(args)
     if args.idle <= 0:
         raise ConfigError(f"--idle must be positive, got {args.idle}")
+    if not 0 <= args.pace < args.idle:
+        raise ConfigError(f"--pace must be >= 0 and below --idle ({args.idle:g} s), got {args.pace}")
     episode = episode_for(grid, args.seed, config.episode_config)
     sim = Simulator(episode, config.sim, seed_stream(args.seed, SIM_STREAM))
 
@@ -150,7 +155,7 @@ def run_sim(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         params = contract.declare_parameters(node)
-        server = SimNode(node, sim, params, robot, bag.message if bag else None)
+        server = SimNode(node, sim, params, robot, bag.message if bag else None, args.pace)
         server.serve(args.idle, params["startup_s"] + args.idle)
     except (KeyboardInterrupt, ExternalShutdownException):
         raise KeyboardInterrupt from None

@@ -114,17 +114,20 @@ def _progress_bar(sim: Simulator, method: str, house: str, enabled: bool):
         return None
     from tqdm import tqdm
 
+    # the finds from the first line on: a mission shorter than tqdm's redraw interval shows no other
     bar = tqdm(total=sim.config.step_limit, desc=f"{method} on {house}", unit="step", leave=False,
-               disable=None, bar_format="{desc}: step {n} (limit {total}), {postfix} [{elapsed}]")
-    if bar.disable:
-        return None
-    _advance(bar, sim)
-    return bar
+               disable=None, bar_format="{desc}: step {n} (limit {total}){postfix} [{elapsed}]",
+               postfix=_finds(sim))
+    return None if bar.disable else bar
+
+
+def _finds(sim: Simulator) -> str:
+    return f"{len(sim.found)} of {len(sim.episode.targets)} targets found"
 
 
 def _advance(bar, sim: Simulator) -> None:
     m = sim.metrics
-    bar.set_postfix_str(f"{len(sim.found)} of {len(sim.episode.targets)} targets found", refresh=False)
+    bar.set_postfix_str(_finds(sim), refresh=False)
     bar.update(m.nav_steps + m.detections - bar.n)  # redraws at most ten times a second
 
 

@@ -36,7 +36,8 @@ def occupancy_data(grid) -> np.ndarray:
 class SimNode:
     """Serves one :class:`~interpomdp.sim.simulator.Simulator` episode over ROS 2."""
 
-    def __init__(self, node, sim: Simulator, params: dict, robot=None, on_message=None):
+    def __init__(self, node, sim: Simulator, params: dict, robot=None, on_message=None,
+                 pace_s: float = 0.0):
         from action_msgs.msg import GoalStatus
         from geometry_msgs.msg import PointStamped, PoseStamped
         from nav_msgs.msg import OccupancyGrid, Odometry
@@ -50,6 +51,7 @@ class SimNode:
         self.types = {"GoalStatus": GoalStatus, "PointStamped": PointStamped, "Odometry": Odometry,
                       "LaserScan": LaserScan, "String": String, "OccupancyGrid": OccupancyGrid}
         self.on_message = on_message  # called (topic, message) with every message in or out (the bag)
+        self.pace_s = pace_s  # the time a primitive takes (the node answers nothing else meanwhile)
         self.last_request = time.monotonic()
         self.started = False
         qos, latched = contract.reliable(), contract.reliable(1, latched=True)
@@ -119,6 +121,8 @@ class SimNode:
         if self.sim.done:
             self._answer(goal.header.stamp, GoalStatus.STATUS_CANCELED)
             return
+        if self.pace_s and want in (Pose(*p.ahead(), p.heading), p.turned(+1), p.turned(-1)):
+            time.sleep(self.pace_s)
         if want == Pose(*p.ahead(), p.heading):
             result = self.robot.move_ahead()
         elif want == p.turned(+1):
