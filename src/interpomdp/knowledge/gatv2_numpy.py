@@ -22,7 +22,7 @@ LAYER_NORM_EPS = 1e-5  # torch.nn.LayerNorm's default
 
 
 def _shapes(num_types: int, text_dim: int, num_relations: int, edge_dim: int, dim: int,
-                    heads: int, layers: int) -> dict[str, tuple[int, ...]]:
+            heads: int, layers: int) -> dict[str, tuple[int, ...]]:
     """The ``state_dict`` array shapes of a network with these sizes (torch's names)."""
     shapes = {"features": (num_types, text_dim), "relation_features": (num_relations, edge_dim),
               "type_projection.weight": (dim, text_dim), "type_projection.bias": (dim,),
@@ -47,8 +47,7 @@ def _check_state(state: Mapping[str, np.ndarray]) -> None:
     num_types, text_dim = state["features"].shape
     num_relations, edge_dim = state["relation_features"].shape
     dim, heads = state["type_projection.weight"].shape[0], state["convs.0.att"].shape[1]
-    expected = _shapes(num_types, text_dim, num_relations, edge_dim, dim, heads,
-                               _layers(state))
+    expected = _shapes(num_types, text_dim, num_relations, edge_dim, dim, heads, _layers(state))
     for name, shape in expected.items():
         if name not in state:
             raise ValueError(f"no array {name!r}")
