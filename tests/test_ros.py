@@ -111,6 +111,9 @@ METHODS = [m for m in AGENTS if m != "oracle"]
 @pytest.mark.slow
 @pytest.mark.parametrize("method", METHODS)
 def test_mission_over_dds_equals_in_process(tmp_path, method):
+    # the reference first: it compiles (and caches on disk) the kernels both processes below load,
+    # which on a fresh checkout would otherwise hold the sim's first answer past the agent's deadline
+    want = _metrics(_in_process(method, [*MISSION]))
     pair = Pair(tmp_path)
     mission = " ".join([*MISSION, "--method", method])
     got = pair.run(f"""
@@ -123,7 +126,6 @@ def test_mission_over_dds_equals_in_process(tmp_path, method):
     rc = (tmp_path / "rc").read_text()
     errors = (tmp_path / "agent.err").read_text() + (tmp_path / "sim.err").read_text()
     assert rc == "agent 0\nsim 0\n", rc + errors + got.stderr
-    want = _metrics(_in_process(method, [*MISSION]))
     agent = json.loads((tmp_path / "agent.json").read_text())
     sim = json.loads((tmp_path / "sim.json").read_text())
     assert _metrics(sim) == want  # what the simulated robot counted
@@ -253,6 +255,7 @@ GARBAGE = """
 
 
 def test_garbage_from_a_detector_is_ignored_with_one_warning(tmp_path):
+    want = _metrics(_in_process("greedy", SEARCH))  # first: the kernels compiled and cached
     pair = Pair(tmp_path)
     (tmp_path / "garbage.py").write_text(textwrap.dedent(GARBAGE))
     pair.run(f"""
@@ -269,7 +272,7 @@ def test_garbage_from_a_detector_is_ignored_with_one_warning(tmp_path):
     warnings = [line for line in (tmp_path / "agent.err").read_text().splitlines() if "WARNING" in line]
     assert len(warnings) == 1 and "detector output ignored" in warnings[0], warnings
     got = json.loads((tmp_path / "agent.json").read_text())
-    assert _metrics(got) == _metrics(_in_process("greedy", SEARCH))
+    assert _metrics(got) == want
 
 
 def test_a_second_agent_on_one_domain_refuses_to_start(tmp_path):
