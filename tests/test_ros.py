@@ -139,10 +139,10 @@ def test_agent_refuses_the_oracle_and_names_the_extra_when_missing(tmp_path):
     assert out.stderr.count("\n") == 1 and "ground truth" in out.stderr
 
 
-def test_a_sim_pace_outside_its_range_is_refused_in_one_line():
+def test_a_sim_pace_outside_its_range_is_refused_in_one_line(tmp_path):
+    pair = Pair(tmp_path)
     for pace in ("-1", "30"):
-        out = subprocess.run([sys.executable, "-m", "interpomdp.cli", "ros", "sim", "--pace", pace],
-                             capture_output=True, text=True)
+        out = pair.run(f"{_cli('ros sim', '--pace', pace)}")
         assert out.returncode == 1 and out.stderr.count("\n") == 1 and "--pace" in out.stderr, out.stderr
 
 

@@ -130,11 +130,11 @@ def run_sim(args: argparse.Namespace) -> int:
     from interpomdp.sim.simulator import Simulator, robot_for
     from interpomdp.world.episode import SIM_STREAM, episode_for, seed_stream
 
-    grid, config = _prepare(args)
     if args.idle <= 0:
         raise ConfigError(f"--idle must be positive, got {args.idle}")
     if not 0 <= args.pace < args.idle:
         raise ConfigError(f"--pace must be >= 0 and below --idle ({args.idle:g} s), got {args.pace}")
+    grid, config = _prepare(args)
     episode = episode_for(grid, args.seed, config.episode_config)
     sim = Simulator(episode, config.sim, seed_stream(args.seed, SIM_STREAM))
 
