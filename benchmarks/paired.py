@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from interpomdp.eval.bench import EPISODES, EpisodeLog
+
 METRICS = (("success", "success, pts", 100.0, 1), ("nav_steps", "steps", 1.0, 0),
            ("detections", "detections", 1.0, 1), ("collisions", "collisions", 1.0, 1))
 
@@ -26,19 +28,10 @@ METRICS = (("success", "success, pts", 100.0, 1), ("nav_steps", "steps", 1.0, 0)
 def episodes(path: str) -> dict[tuple[str, str, int], dict]:
     file = Path(path)
     if file.is_dir():
-        file = file / "episodes.jsonl"
+        file = file / EPISODES
     if not file.is_file():
-        sys.exit(f"{path}: no episodes.jsonl (give an `interpomdp bench --out` folder)")
-    out = {}
-    for n, line in enumerate(file.read_text().splitlines(), 1):
-        if not line.strip():
-            continue
-        try:
-            e = json.loads(line)
-            out[(e["method"], Path(e["house_ref"]).name, int(e["trial"]))] = e
-        except (ValueError, KeyError) as exc:
-            sys.exit(f"{file}:{n}: not a bench episode ({exc})")
-    return out
+        sys.exit(f"{path}: no {EPISODES} (give an `interpomdp bench --out` folder)")
+    return {(e["method"], Path(e["house_ref"]).name, int(e["trial"])): e for e in EpisodeLog(file).read()}
 
 
 def value(e: dict, key: str) -> float:

@@ -15,10 +15,10 @@ def _run(folder: Path, rows: list[tuple[str, str, int, bool, int, int, int]]) ->
     folder.mkdir()
     with open(folder / "episodes.jsonl", "w") as out:
         for method, house, trial, success, steps, detections, collisions in rows:
-            out.write(json.dumps({"method": method, "house_ref": f"houses/{house}.json", "trial": trial,
-                                  "success": success, "total": {
-                                      "nav_steps": steps, "detections": detections,
-                                      "collisions": collisions, "false_declarations": 0}}) + "\n")
+            total = {"nav_steps": steps, "detections": detections, "collisions": collisions}
+            out.write(json.dumps({"method": method, "house_ref": f"houses/{house}.json", "house": house,
+                                  "trial": trial, "success": success, "total": total,
+                                  "targets": [total], "decisions": 1, "planning_time_s": 0.1}) + "\n")
     return folder
 
 

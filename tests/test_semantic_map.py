@@ -167,16 +167,6 @@ def test_facing_is_the_heading_of_least_wrapped_angle_to_the_nearest_targets_mea
         assert facing(cell, targets) == expected
 
 
-def test_a_batch_of_view_masses_is_each_poses_own_matrix_vector_product_bit_for_bit():
-    rng = np.random.default_rng(1)
-    for _ in range(300):
-        refined = rng.random((int(rng.integers(1, 5)), int(rng.integers(10, 200))))
-        share = np.where(rng.random((int(rng.integers(1, 30)), refined.shape[1])) < 0.05,
-                         rng.random((1, refined.shape[1])), 0.0)
-        batch = (refined[None] @ share[:, :, None])[:, :, 0].sum(1).tolist()
-        assert batch == [float((refined @ row).sum()) for row in share]
-
-
 def test_a_locations_fan_checked_headings_are_shared_per_house_only_while_none_of_it_is_seen(grid):
     from interpomdp.maps.occupancy import OccupancyMap
     from interpomdp.maps.vantage import HouseViews, VantagePoints

@@ -59,8 +59,7 @@ class Driver:
     def nav(self) -> NavGraph:
         """The navigation graph of the current map (updated when the map changed)."""
         if self._nav is None or self._version != self.occupancy.version:
-            blocked = self.occupancy.blocked
-            self._nav = NavGraph(blocked) if self._nav is None else self._nav.blocking(blocked)
+            self._nav = NavGraph(self.occupancy.blocked)
             self._version = self.occupancy.version
             self._stand = None
         return self._nav

@@ -60,7 +60,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="keep the episodes already in DIR/episodes.jsonl, run the rest")
     parser.add_argument("--agent-option", action="append", default=[], metavar="METHOD.KEY=VALUE",
                         help="constructor option of one method (VALUE as JSON, else a string), "
-                             "e.g. csg-tl.model_path=relations.pt; repeatable")
+                             "e.g. csg-tl.model_path=relations.npz; repeatable")
     parser.add_argument("--trace-dir", type=Path, metavar="DIR",
                         help="also write each episode's trace to DIR/HOUSE_trialT_METHOD.jsonl, "
                              "HOUSE as table.md names it (a_h and b_h for a/h.json and b/h.json; "
@@ -74,7 +74,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def parse_agent_options(items: list[str], methods: tuple[str, ...]) -> dict:
-    """``["csg-tl.model_path=x.pt", "cos-pomdp.num_sims=300"]`` -> ``{method: {key: value}}``."""
+    """``["csg-tl.model_path=x.npz", "cos-pomdp.num_sims=300"]`` -> ``{method: {key: value}}``."""
     options: dict[str, dict] = {}
     for item in items:
         target, sep, text = item.partition("=")

@@ -36,14 +36,6 @@ class NavGraph:
         self._pose_graph: csr_matrix | None = None
         self._move_cost: np.ndarray | None = None
 
-    def with_extra(self, extra: np.ndarray) -> NavGraph:
-        """The graph of the same blocked cells under other entry costs."""
-        return NavGraph(self.blocked, extra)
-
-    def blocking(self, blocked: np.ndarray) -> NavGraph:
-        """The graph of other blocked cells under the same entry costs."""
-        return NavGraph(blocked, self.extra)
-
     def move_costs(self) -> np.ndarray:
         """(rows*cols*8,) the cost of ``move_ahead`` from each pose state (inf where illegal);
         read-only, computed once."""
@@ -139,9 +131,10 @@ def primitive_between(a: int, b: int) -> int:
     return TURN_LEFT if (b % 8) == (a % 8 + 1) % 8 else TURN_RIGHT
 
 
-# Dijkstra and A* on the implicit graphs, with a binary heap of (cost, node) entries (stale ones skipped).
-# Every edge costs at least 1, so the costs are the same floating-point sums, path by path, as
-# scipy's Dijkstra on the sparse graphs above gives.
+# Dijkstra and A* on the implicit pose and cell graphs, with a binary heap of (cost, node) entries
+# (stale ones skipped). Every edge costs at least 1, so the Dijkstra searches give the same
+# floating-point costs as scipy's Dijkstra on `pose_graph` (tested bit for bit); A* stops at the first
+# goal it settles, a cheapest one, its ties between equally cheap paths its own.
 
 @numba.njit(cache=True)
 def _push(heap_d, heap_n, size, d, node):

@@ -121,7 +121,7 @@ class VantagePoints:
         self._ray_cells = [np.unique(self.fan.offsets[h][self.fan.within[h]], axis=0) for h in range(8)]
         self._cache: dict[int, tuple[tuple[float, int], np.ndarray, np.ndarray]] = {}
         self._windows: dict[tuple[int, int], tuple[slice, slice]] = {}
-        # pose -> (map version it was checked at, obstacles within depth, flat cells seen)
+        # pose -> (map version it was checked at, obstacles on its rays' cells, flat cells seen)
         self._fans: dict[tuple[int, int, int], tuple[int, int, np.ndarray]] = {}
         # location -> (key, viewpoint -> [(heading, fan share)] near facing it)
         self._looks: dict[int, tuple[tuple[float, int], dict[int, list[tuple[int, float]]]]] = {}

@@ -121,18 +121,14 @@ class SimNode:
         if self.sim.done:
             self._answer(goal.header.stamp, GoalStatus.STATUS_CANCELED)
             return
-        if self.pace_s and want in (Pose(*p.ahead(), p.heading), p.turned(+1), p.turned(-1)):
-            time.sleep(self.pace_s)
-        if want == Pose(*p.ahead(), p.heading):
-            result = self.robot.move_ahead()
-        elif want == p.turned(+1):
-            result = self.robot.turn_left()
-        elif want == p.turned(-1):
-            result = self.robot.turn_right()
-        else:
+        primitives = {Pose(*p.ahead(), p.heading): self.robot.move_ahead, p.turned(+1): self.robot.turn_left,
+                      p.turned(-1): self.robot.turn_right}
+        if want not in primitives:
             log.warning("goal %s is not one primitive away from %s; rejected", want, p)
             self._answer(goal.header.stamp, GoalStatus.STATUS_CANCELED)
             return
+        time.sleep(self.pace_s)  # the base's motion time (0: at once)
+        result = primitives[want]()
         self._odom_stamp = stamp
         self._publish_odom(stamp)
         if result.collided:

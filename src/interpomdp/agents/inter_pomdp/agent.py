@@ -43,7 +43,7 @@ from interpomdp.world.clutter import CLUTTER_MODELS, clutter_prior
 
 log = logging.getLogger(__name__)
 
-# how a Navigate ends: at its goal, given up, cut short by a find, or its location seen on the way
+# how a Navigate ends: at its goal, given up, or cut short by a find
 REACHED, FAILED, INTERRUPTED = "reached", "failed", "interrupted"
 
 

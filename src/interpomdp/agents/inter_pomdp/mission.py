@@ -33,7 +33,7 @@ class Mission:
     landmarks_used: int = 0  # landmarks of the semantic map already folded into b'
     searched: set[int] = field(default_factory=set)  # flat cells a Search was made from
     fan_views: int = FAN_VIEWS  # ``vantage_views``: viewpoints whose poses are checked with the fan
-    collision_cost: float = COLLISION  # steps an expected collision costs on a route
+    collision_cost: float = 2 * COLLISION  # steps an expected collision costs on a route (as the option)
     vantage: VantagePoints = field(init=False)
     # per location, the vantage pose of the last shortlist
     view_pose: dict[int, Vantage] = field(default_factory=dict)
@@ -99,10 +99,7 @@ class Mission:
         key = (self.occ.version, self.obstacles.version)
         if self.graph is None or key != self.graph_key:
             self.p_unknown = np.where(self.occ.unknown, self.obstacles.probability(), 0.0)
-            if self.graph is not None and key[0] == self.graph_key[0]:  # the same blocked cells
-                self.graph = self.graph.with_extra(self.collision_cost * self.p_unknown)
-            else:
-                self.graph = NavGraph(self.occ.blocked, self.collision_cost * self.p_unknown)
+            self.graph = NavGraph(self.occ.blocked, self.collision_cost * self.p_unknown)
             self.graph_key = key
         return self.graph
 
