@@ -2,11 +2,19 @@
 ``addopts``), a worker that holds no ``xdist_group`` yet takes the next group first, and one that
 holds a group takes another only when no other test is left: the two long serial groups (the ROS
 tests, one after another; the local model's tests, one server) run side by side, never one after
-the other on the same worker."""
+the other on the same worker.
+
+Bytecode is cached even where ``PYTHONDONTWRITEBYTECODE`` is set: without it each worker recompiles
+every module it imports and pytest rewrites the assertions of every test module again, about five
+seconds of each worker's collection (the ``__pycache__`` folders are ignored by git)."""
 
 from __future__ import annotations
 
+import sys
+
 import pytest
+
+sys.dont_write_bytecode = False
 
 try:
     from xdist.scheduler import LoadGroupScheduling

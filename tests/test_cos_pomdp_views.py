@@ -148,3 +148,17 @@ def test_correlated_nulls_are_the_disk_counts_of_the_seen_cells_to_the_last_bit(
     belief.update(Observation((), (Detection("Near", (int(r), int(c)), -1, 0.0),), np.zeros(0, np.int64),
                               np.zeros(0, np.int64), ()), "Target")
     assert np.isclose(belief.probs.sum(), 1.0)
+
+
+def test_disk_counts_by_fft_are_the_direct_counts():
+    from scipy import ndimage
+
+    from interpomdp.agents.cos_pomdp.models import _convolve_same, _disk
+
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        mask = (rng.random(tuple(rng.integers(3, 70, 2))) < rng.random()).astype(float)
+        radius = rng.uniform(0.5, 12.0)
+        kernel = (_disk(radius) <= radius).astype(float)
+        direct = ndimage.convolve(mask, kernel, mode="constant", cval=0.0)
+        assert np.array_equal(np.rint(_convolve_same(mask, kernel)), direct)

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from interpomdp.cli import main
-from interpomdp.knowledge.learned import training_available
+from interpomdp.knowledge.learned import training_available  # noqa: F401 (a skipif condition)
 from interpomdp.world.generator import generate_house
 
 
@@ -67,7 +67,7 @@ def test_query_prints_the_most_likely_places(capsys):
     assert "room: Kitchen" in out
 
 
-@pytest.mark.skipif(not training_available(), reason="torch / torch-geometric missing")
+@pytest.mark.skipif("not training_available()", reason="torch / torch-geometric missing")
 def test_train_then_eval_the_learned_backend(house_file, tmp_path, capsys):
     out = tmp_path / "relations.npz"
     argv = ["relations", "train", "--out", str(out), "--houses", str(house_file),

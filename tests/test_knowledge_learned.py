@@ -46,7 +46,7 @@ from interpomdp.knowledge.scene_graph import (
 from interpomdp.world.house import Connection, House, Item, Room, SmallObject
 from interpomdp.world.procthor import load_house
 
-needs_torch = pytest.mark.skipif(not training_available(), reason="torch / torch-geometric missing")
+needs_torch = pytest.mark.skipif("not training_available()", reason="torch / torch-geometric missing")
 
 
 def square(x0: float) -> np.ndarray:

@@ -11,6 +11,7 @@ import sys
 import threading
 import time
 
+import httpx
 import numpy as np
 import pytest
 
@@ -114,6 +115,30 @@ def test_loglik_mode_scores_whole_sentences(served, tmp_path):
     rel = model.relations(["Pillow"], ("Bed", "Sink"), rooms=())
     assert model.stats.fallbacks == 0 and model.stats.requests == 2
     assert rel.c_of[0, 0] > rel.c_of[0, 1]
+
+
+def test_logprobs_after_a_plain_answer_are_the_fresh_ones(served):
+    """The server computes every token's logits only for logprob requests: one that follows a plain
+    answer (the last token's logits alone) is evaluated afresh, not read from rows another prompt
+    left."""
+    port, _ = served
+    url = f"http://127.0.0.1:{port}/v1/completions"
+
+    def ask(prompt: str, logprobs: bool = True) -> dict:
+        body = {"model": PACKAGED_ALIAS, "prompt": prompt, "max_tokens": 1, "temperature": 0.0}
+        if logprobs:
+            body.update(echo=True, logprobs=1)
+        response = client.post(url, json=body)
+        assert response.status_code == 200, response.text
+        return response.json()["choices"][0]
+
+    with httpx.Client(timeout=120) as client:
+        fresh = ask("a bed")["logprobs"]
+        ask("a sink")  # its logits in the rows
+        ask("a bed", logprobs=False)  # evaluated over them, its rows not written
+        again = ask("a bed")["logprobs"]
+    assert fresh["tokens"][:2] == ["a", " bed"] and fresh["token_logprobs"][1] < 0
+    assert again == fresh
 
 
 def test_a_slow_answer_falls_back_within_its_deadline(served, tmp_path):

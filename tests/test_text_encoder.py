@@ -8,7 +8,11 @@ import os
 import numpy as np
 import pytest
 
-from interpomdp.knowledge.learned import TrainConfig, train_relation_model, training_available
+from interpomdp.knowledge.learned import (  # noqa: F401 (training_available: a skipif condition)
+    TrainConfig,
+    train_relation_model,
+    training_available,
+)
 from interpomdp.knowledge.scene_graph import (
     NUM_RELATIONS,
     UNKNOWN,
@@ -56,7 +60,7 @@ def test_node_and_relation_features_come_from_the_encoder():
 
 
 @needs_encoder
-@pytest.mark.skipif(not training_available(), reason="torch / torch-geometric missing")
+@pytest.mark.skipif("not training_available()", reason="torch / torch-geometric missing")
 def test_a_tiny_model_learns_with_sentence_features(tmp_path):
     from interpomdp.knowledge import make_relation_model
     from test_knowledge_learned import house

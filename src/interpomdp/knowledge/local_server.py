@@ -71,10 +71,43 @@ def make_app(model: Path, alias: str, context: int = 2048, threads: int | None =
     if threads:
         options.update(n_threads=threads, n_threads_batch=threads)
     try:
-        return create_app(server_settings=ServerSettings(host=HOST),
-                          model_settings=[ModelSettings(**options)])
+        app = create_app(server_settings=ServerSettings(host=HOST),
+                         model_settings=[ModelSettings(**options)])
     except (ValueError, RuntimeError) as exc:  # llama.cpp refuses a file it cannot load
         raise ConfigError(f"{model}: cannot load the model ({exc})") from None
+    _logits_on_demand()
+    return app
+
+
+def _logits_on_demand() -> None:
+    """Every prompt token's logits only for the requests that ask for logprobs.
+
+    Logprobs need the model loaded with ``logits_all``, and llama-cpp-python then computes the logits
+    of every prompt token for every request, over Gemma 3's 262,144-token vocabulary: a quarter of a
+    chat prompt's time. Here the other requests compute the last token's alone, as a model loaded
+    without ``logits_all`` does; before a logprob request follows one of them, the evaluated tokens
+    are forgotten, so that no unfilled row of logits is read. Where llama-cpp-python's internals
+    differ from 0.3's, it serves as it is.
+    """
+    import llama_cpp.server.app
+
+    proxy = getattr(llama_cpp.server.app, "_llama_proxy", None)
+    llama = proxy() if callable(proxy) else None
+    if not (hasattr(llama, "_logits_all") and hasattr(llama, "reset")):
+        log.warning("llama-cpp-python %s: every request computes every token's logits",
+                    llama_cpp.server.app.llama_cpp.__version__)
+        return
+    plain = llama.create_completion
+
+    def create_completion(*args, **kwargs):
+        wanted = kwargs.get("logprobs") is not None
+        if wanted and not llama._logits_all:
+            llama.reset()
+        llama._logits_all = wanted
+        return plain(*args, **kwargs)
+
+    llama.create_completion = create_completion  # what its __call__ and chat handlers call
+
 
 
 def serve(app, port: int, ready: Callable[[], None] = lambda: None) -> None:

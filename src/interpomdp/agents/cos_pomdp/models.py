@@ -19,8 +19,7 @@ from collections.abc import Sequence
 
 import numba
 import numpy as np
-from scipy import ndimage
-from scipy.signal import fftconvolve
+from scipy import fft, ndimage
 
 from interpomdp.belief.histogram import HistogramBelief
 from interpomdp.knowledge.correlations import CLOSE_M
@@ -76,6 +75,16 @@ def _spans(kernel: np.ndarray) -> np.ndarray:
     return spans
 
 
+def _convolve_same(image: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+    """``image`` convolved with an odd-sized ``kernel`` by FFT, cropped to ``image``'s shape (what
+    ``scipy.signal.fftconvolve(..., mode="same")`` gives, without importing scipy.signal's 0.8 s)."""
+    full = [n + k - 1 for n, k in zip(image.shape, kernel.shape, strict=True)]
+    fast = [fft.next_fast_len(n, real=True) for n in full]
+    out = fft.irfft2(fft.rfft2(image, fast) * fft.rfft2(kernel, fast), fast)
+    top, left = (kernel.shape[0] - 1) // 2, (kernel.shape[1] - 1) // 2
+    return out[top:top + image.shape[0], left:left + image.shape[1]]
+
+
 def _disk(radius: float) -> np.ndarray:
     r = math.ceil(radius)
     y, x = np.mgrid[-r:r + 1, -r:r + 1]
@@ -110,7 +119,7 @@ class CorrelationalBelief:
             dist = _disk(radius)
             close = d_m < CLOSE_M
             kernel = ((dist <= radius) if close else (dist < radius)).astype(float)
-            count = np.rint(fftconvolve(mask, kernel, mode="same"))
+            count = np.rint(_convolve_same(mask, kernel))
             norm = count if close else mask.sum() - count
             self.classes.append((cls_type, radius, close, _spans(kernel),
                                  np.maximum(norm.reshape(-1)[self.flat], 1.0)))
