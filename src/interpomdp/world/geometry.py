@@ -25,6 +25,12 @@ def distance_to_polygon(point: np.ndarray, polygon: np.ndarray) -> float:
     return float(np.min(np.linalg.norm(a + t[:, None] * ab - point, axis=1)))
 
 
+def close(p, q, atol: float) -> bool:
+    """``numpy.allclose(p, q, atol=atol)`` for two short points of finite floats, without making
+    arrays (the loader compares every wall's vertices)."""
+    return all(abs(a - b) <= atol + 1e-5 * abs(b) for a, b in zip(p, q, strict=True))
+
+
 def same_segment(p0, p1, q0, q1, tol: float = 1e-3) -> bool:
     """Whether two segments coincide, in either direction."""
     p0, p1, q0, q1 = map(np.asarray, (p0, p1, q0, q1))

@@ -28,7 +28,7 @@ import numpy as np
 
 from interpomdp.errors import HouseError, shown
 from interpomdp.world.assets import AssetDatabase, default_assets
-from interpomdp.world.geometry import distance_to_polygon, points_in_polygon, self_crossing
+from interpomdp.world.geometry import close, distance_to_polygon, points_in_polygon, self_crossing
 from interpomdp.world.house import Connection, House, Item, Room, SmallObject, Wall
 
 log = logging.getLogger(__name__)
@@ -200,7 +200,7 @@ class _Parser:
         # the quad's bottom edge, in the order given: door hole x runs from its first vertex
         uniq: list[tuple[float, float]] = []
         for p in pts:
-            if not any(np.allclose(p, q, atol=1e-4) for q in uniq):
+            if not any(close(p, q, atol=1e-4) for q in uniq):
                 uniq.append(p)
         if len(uniq) != 2:
             raise self.fail(f"{where}.polygon", "not a vertical wall quad")
