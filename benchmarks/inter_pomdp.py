@@ -41,6 +41,7 @@ import numpy as np
 
 from interpomdp.agents.inter_pomdp.agent import InterPOMDPOptions
 from interpomdp.eval.bench import GENERATED_PREFIX, GENERATED_SEED_BASE, house_grid, parse_rooms
+from interpomdp.eval.report import mean_ci
 from interpomdp.eval.runner import RunConfig, run_episode
 from interpomdp.world.clutter import CLUTTER_MODELS
 from interpomdp.world.episode import EpisodeConfig
@@ -112,11 +113,9 @@ def parse_options(items: list[str]) -> dict:
     return options
 
 
-def mean_ci(values) -> list[float]:
-    """[mean, half-width of the 95% confidence interval] (normal approximation)."""
-    v = np.asarray(list(values), float)
-    half = 1.96 * v.std(ddof=1) / np.sqrt(v.size) if v.size > 1 else 0.0
-    return [round(float(v.mean()), 3), round(float(half), 3)]
+def rounded_ci(values) -> list[float]:
+    """[mean, half-width of its 95% interval], to three decimals."""
+    return [round(x, 3) for x in mean_ci(values)]
 
 
 def summary(records: list[dict], baseline: list[dict] | None = None) -> dict:
@@ -126,7 +125,7 @@ def summary(records: list[dict], baseline: list[dict] | None = None) -> dict:
     ratio = [s / max(o, 1) for s, o in zip(steps, oracle, strict=True)]
     out = {"episodes": len(records),
            "success_rate": sum(r["success"] for r in records) / len(records),
-           **{f"mean_{k}": mean_ci(r[k] for r in records) for k in METRICS},
+           **{f"mean_{k}": rounded_ci(r[k] for r in records) for k in METRICS},
            "oracle_mean_nav_steps": round(statistics.fmean(oracle), 3),
            "ratio_to_oracle": round(statistics.fmean(steps) / max(statistics.fmean(oracle), 1e-9), 3),
            "episode_ratio_median": round(float(np.median(ratio)), 3),
@@ -141,7 +140,7 @@ def summary(records: list[dict], baseline: list[dict] | None = None) -> dict:
               for level in ("high", "low")}}
     if baseline is not None:
         for k in METRICS:
-            out[f"{k}_minus_first"] = mean_ci(r[k] - b[k] for r, b in zip(records, baseline, strict=True))
+            out[f"{k}_minus_first"] = rounded_ci(r[k] - b[k] for r, b in zip(records, baseline, strict=True))
         out["nav_steps_vs_first"] = round(statistics.fmean(steps) / max(
             statistics.fmean(b["nav_steps"] for b in baseline), 1e-9) - 1.0, 4)
     return out

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from interpomdp.eval.bench import EPISODES, EpisodeLog
+from interpomdp.eval.report import mean_ci
 
 METRICS = (("success", "success, pts", 100.0, 1), ("nav_steps", "steps", 1.0, 0),
            ("detections", "detections", 1.0, 1), ("collisions", "collisions", 1.0, 1))
@@ -36,11 +37,6 @@ def episodes(path: str) -> dict[tuple[str, str, int], dict]:
 
 def value(e: dict, key: str) -> float:
     return float(e["success"]) if key == "success" else float(e["total"][key])
-
-
-def mean_ci(d: np.ndarray) -> tuple[float, float]:
-    half = 1.96 * d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else float("nan")
-    return float(d.mean()), float(half)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -30,13 +30,21 @@ def display_name(label: str) -> str:
     return f"{name} ({variant})" if variant else name
 
 
+def mean_ci(values) -> tuple[float, float]:
+    """The mean of ``values`` and the half-width of its 95% interval: 1.96 standard errors (the
+    normal approximation; 0 for a single value)."""
+    v = np.asarray(list(values), float)
+    half = 1.96 * v.std(ddof=1) / np.sqrt(v.size) if v.size > 1 else 0.0
+    return float(v.mean()), float(half)
+
+
 def _stats(values: Sequence[float]) -> dict:
     v = np.asarray(values, float)
     if v.size == 0:
         return {"mean": None, "std": None, "ci95": None, "n": 0}
+    mean, half = mean_ci(v)
     std = float(v.std(ddof=1)) if v.size > 1 else 0.0
-    return {"mean": _r(v.mean()), "std": _r(std), "ci95": _r(1.96 * std / np.sqrt(v.size)),
-            "n": int(v.size)}
+    return {"mean": _r(mean), "std": _r(std), "ci95": _r(half), "n": int(v.size)}
 
 
 def _r(x: float) -> float:

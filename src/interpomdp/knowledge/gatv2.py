@@ -53,8 +53,7 @@ class RelationNet(nn.Module):
         if relation_features is None:
             relation_features = np.eye(NUM_RELATIONS, dtype=np.float32)
         relation_features = torch.as_tensor(np.asarray(relation_features, np.float32))
-        self.num_types, text_dim = features.shape
-        self.dim, self.heads, self.layers = dim, heads, layers
+        text_dim = features.shape[1]
         self.register_buffer("features", features)
         self.register_buffer("relation_features", relation_features)
         self.type_projection = nn.Linear(text_dim, dim)

@@ -289,7 +289,7 @@ def _sees(env, r, c, h, tr, tc):
     agent's map, by the pose's bitset of :class:`PoseViews` (cast on first use), less the cells
     a look from that pose missed (``hidden``: sorted keys ``pose * n_cells + cell``)."""
     codes, offsets, within, hidden = env[1], env[2], env[3], env[4]
-    half, known, bits = env[8], env[9], env[10]
+    half, known, bits = env[7], env[8], env[9]
     dr, dc = tr - r, tc - c
     if abs(dr) > half or abs(dc) > half:
         return False
@@ -367,7 +367,7 @@ def _faces_closer(headings, dr, dc, h2, h):
 @numba.njit(cache=True)
 def _succeeds(env, r, c, h, tr, tc):
     """Whether a Done would succeed: the target in view (within ``done_cells`` when >= 0)."""
-    done_cells = env[7]
+    done_cells = env[6]
     if done_cells >= 0 and math.hypot(tr - r, tc - c) > done_cells:
         return False
     return _sees(env, r, c, h, tr, tc)
@@ -621,7 +621,7 @@ class LocalModel:
         else:
             views.update(codes)
         self.env = (np.ascontiguousarray(blocked), np.ascontiguousarray(codes), fan.offsets,
-                    fan.within, hidden_keys, HEADINGS.astype(np.int64), float(fan.depth),
+                    fan.within, hidden_keys, HEADINGS.astype(np.int64),
                     -1.0 if done_cells is None else float(done_cells), views.half, views.known,
                     views.bits)
         self.coords = np.ascontiguousarray(coords, np.int64)
