@@ -124,17 +124,17 @@ def test_logprobs_after_a_plain_answer_are_the_fresh_ones(served):
     port, _ = served
     url = f"http://127.0.0.1:{port}/v1/completions"
 
-    def ask(prompt: str, logprobs: bool = True) -> dict:
+    def ask(prompt: str, echo: bool = True, logprobs: bool = True) -> dict:
         body = {"model": PACKAGED_ALIAS, "prompt": prompt, "max_tokens": 1, "temperature": 0.0}
         if logprobs:
-            body.update(echo=True, logprobs=1)
+            body.update(echo=echo, logprobs=1)
         response = client.post(url, json=body)
         assert response.status_code == 200, response.text
         return response.json()["choices"][0]
 
     with httpx.Client(timeout=120) as client:
         fresh = ask("a bed")["logprobs"]
-        ask("a sink")  # its logits in the rows
+        ask("a sink", echo=False)  # its logits in every row
         ask("a bed", logprobs=False)  # evaluated over them, its rows not written
         again = ask("a bed")["logprobs"]
     assert fresh["tokens"][:2] == ["a", " bed"] and fresh["token_logprobs"][1] < 0

@@ -106,7 +106,7 @@ def test_missions_in_one_house_share_only_what_the_known_map_decides(grid):
     from interpomdp.maps.occupancy import OccupancyMap
     from interpomdp.maps.vantage import HouseViews, VantagePoints
 
-    HouseViews._kept.clear()
+    HouseViews.kept.clear()
     known = robot_for(Simulator(episode_for(grid, 0), SimConfig(), np.random.default_rng(0))).known
     first = VantagePoints(SemanticMap(known, floor_tile=6), OccupancyMap(known))
     loc = next(loc.index for loc in first.sem.locations if loc.type == "Fridge")
@@ -171,7 +171,7 @@ def test_a_locations_fan_checked_headings_are_shared_per_house_only_while_none_o
     from interpomdp.maps.occupancy import OccupancyMap
     from interpomdp.maps.vantage import HouseViews, VantagePoints
 
-    HouseViews._kept.clear()
+    HouseViews.kept.clear()
     known = robot_for(Simulator(episode_for(grid, 0), SimConfig(), np.random.default_rng(0))).known
     first = VantagePoints(SemanticMap(known, floor_tile=6), OccupancyMap(known))
     loc = next(loc.index for loc in first.sem.locations if loc.type == "Fridge")

@@ -26,14 +26,13 @@ method there, so each trial starts with the looks the earlier ones already cast.
 
 from __future__ import annotations
 
-import hashlib
-from collections import OrderedDict
 from typing import ClassVar, NamedTuple
 
 import numba
 import numpy as np
 
 from interpomdp.maps.occupancy import OccupancyMap
+from interpomdp.maps.per_house import PerHouse, digest
 from interpomdp.maps.semantic import SemanticMap
 from interpomdp.maps.viewpoints import facing, seers, view_targets, viewpoints
 from interpomdp.world.visibility import FanSensor
@@ -60,9 +59,7 @@ class HouseViews:
     within the camera's depth of it; per location and viewpoint, the headings whose fan sees some of
     it while none of it is seen and no obstacle is known near it. Arrays are read-only."""
 
-    MAX_HOUSES = 4  # known maps kept per process
-
-    _kept: ClassVar[OrderedDict[bytes, HouseViews]] = OrderedDict()
+    kept: ClassVar[PerHouse[HouseViews]] = PerHouse()
 
     def __init__(self) -> None:
         self.views: dict[int, tuple[np.ndarray, np.ndarray]] = {}
@@ -75,20 +72,9 @@ class HouseViews:
     def of(cls, sem: SemanticMap, occ: OccupancyMap, fan: FanSensor) -> HouseViews:
         """The shared views of the known map ``sem`` and ``occ`` were made from, seen by ``fan``."""
         known = occ.known
-        digest = hashlib.blake2b(digest_size=16)
-        digest.update(repr((known.shape, fan.fov_deg, fan.depth, MAX_VIEW_TARGETS)).encode())
-        digest.update(np.ascontiguousarray(known.plan.visibility_codes()).tobytes())
-        digest.update(np.ascontiguousarray(occ.static_blocked).tobytes())
-        for loc in sem.locations:
-            digest.update(np.ascontiguousarray(loc.cells, np.int64).tobytes() + b"|")
-        key = digest.digest()
-        house = cls._kept.get(key)
-        if house is None:
-            house = cls._kept[key] = cls()
-            while len(cls._kept) > cls.MAX_HOUSES:
-                cls._kept.popitem(last=False)
-        cls._kept.move_to_end(key)
-        return house
+        key = digest(fan.fov_deg, fan.depth, MAX_VIEW_TARGETS, known.plan.visibility_codes(),
+                     occ.static_blocked, *(np.asarray(loc.cells, np.int64) for loc in sem.locations))
+        return cls.kept.get(key, cls)
 
 
 def _read_only(*arrays: np.ndarray) -> None:

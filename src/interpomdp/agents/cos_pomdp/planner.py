@@ -23,9 +23,7 @@ each pose's view cast once and kept until the map changes within its reach (:cla
 
 from __future__ import annotations
 
-import hashlib
 import math
-from collections import OrderedDict
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -36,6 +34,7 @@ from scipy.sparse.csgraph import connected_components, shortest_path
 
 from interpomdp.belief.histogram import HistogramBelief
 from interpomdp.belief.sampling import cumulative
+from interpomdp.maps.per_house import PerHouse, digest
 from interpomdp.planning.compiled import TabularHooks
 from interpomdp.planning.tabular import TabularPOMDP
 from interpomdp.robot import (
@@ -551,8 +550,7 @@ class NearestViews:
     :meth:`of` starts a mission's table from a copy of the one kept for the same known map (a few
     maps per process), so only the first mission in a house casts every view."""
 
-    MAX_HOUSES = 4  # known maps kept per process
-    _kept: ClassVar[OrderedDict[bytes, NearestViews]] = OrderedDict()
+    kept: ClassVar[PerHouse[NearestViews]] = PerHouse()
 
     def __init__(self, fan: FanSensor, shape: tuple[int, int], headings=(0, 2, 4, 6)):
         self.fan = fan
@@ -566,18 +564,12 @@ class NearestViews:
     @classmethod
     def of(cls, fan: FanSensor, codes: np.ndarray, stand: np.ndarray) -> NearestViews:
         """A table of ``codes`` and ``stand``: a copy of the one kept for them, made if none is."""
-        digest = hashlib.blake2b(digest_size=16)
-        digest.update(repr((codes.shape, codes.dtype.str, fan.fov_deg, fan.depth)).encode())
-        digest.update(np.ascontiguousarray(codes).tobytes())
-        digest.update(np.packbits(stand).tobytes())
-        key = digest.digest()
-        kept = cls._kept.get(key)
-        if kept is None:
-            kept = cls._kept[key] = cls(fan, codes.shape)
-            kept.table(codes, stand)
-            while len(cls._kept) > cls.MAX_HOUSES:
-                cls._kept.popitem(last=False)
-        cls._kept.move_to_end(key)
+        def make() -> NearestViews:
+            table = cls(fan, codes.shape)
+            table.table(codes, stand)
+            return table
+
+        kept = cls.kept.get(digest(fan.fov_deg, fan.depth, codes, stand), make)
         out = cls(fan, codes.shape)
         out.codes, out.stand = kept.codes.copy(), kept.stand.copy()
         out.seen, out.best = kept.seen.copy(), kept.best.copy()

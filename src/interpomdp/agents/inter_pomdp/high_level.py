@@ -31,8 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from interpomdp.agents.inter_pomdp.high_level_compiled import MAX_CANDIDATES
-from interpomdp.agents.inter_pomdp.high_level_compiled import route_values as compiled_route_values
+from interpomdp.agents.inter_pomdp import high_level_compiled
 from interpomdp.maps.navigation import NavGraph
 from interpomdp.robot import REWARD_ACTION, declare_reward
 
@@ -399,9 +398,9 @@ class BeliefModel:
         value of the rest of a route depends only on where the robot stands and which looks were
         made: it is computed once per such node (without ``rng``). Without ``rng`` the search runs
         compiled (:mod:`~interpomdp.agents.inter_pomdp.high_level_compiled`: the same values) unless
-        ``compiled=False`` or the shortlist is longer than its ``MAX_CANDIDATES``."""
-        if rng is None and compiled and self.k <= MAX_CANDIDATES and len(self.remaining) <= 128:
-            return compiled_route_values(self, exhaustive, horizon, discount)
+        ``compiled=False`` or the model is larger than it takes (``high_level_compiled.takes``)."""
+        if rng is None and compiled and high_level_compiled.takes(self):
+            return high_level_compiled.route_values(self, exhaustive, horizon, discount)
         finish = self.rollout if rng is None else self.uniform_rollout
         memo: dict[tuple[int, int, int, int], float] = {}
 

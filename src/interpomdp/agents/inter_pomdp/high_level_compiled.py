@@ -19,17 +19,25 @@ from numba.typed import Dict
 
 _KEY = types.UniTuple(types.int64, 4)
 # the most candidates it takes: the looks' bit masks fit an int64 (a Search's bit for the robot's node
-# too), and every sum stays within numpy's first pairwise block (128); more run the Python search
+# too); and the most targets: every sum stays within numpy's first pairwise block. More run the
+# Python search
 MAX_CANDIDATES = 62
+MAX_TARGETS = 128
+
+
+def takes(model) -> bool:
+    """Whether the compiled search takes ``model``: at most :data:`MAX_CANDIDATES` candidates and
+    :data:`MAX_TARGETS` remaining targets."""
+    return model.k <= MAX_CANDIDATES and len(model.remaining) <= MAX_TARGETS
 
 
 def route_values(model, exhaustive: int, horizon: int, discount: float) -> dict[int, float]:
     """``model.route_values(exhaustive, horizon, discount)`` (the greedy finish) of a
     :class:`~interpomdp.agents.inter_pomdp.high_level.BeliefModel` of at most
-    :data:`MAX_CANDIDATES` candidates and 128 remaining targets."""
-    if model.k > MAX_CANDIDATES or len(model.remaining) > 128:
-        raise ValueError(f"the compiled route search takes at most {MAX_CANDIDATES} candidates and 128 "
-                         f"targets, got {model.k} and {len(model.remaining)}")
+    :data:`MAX_CANDIDATES` candidates and :data:`MAX_TARGETS` remaining targets."""
+    if not takes(model):
+        raise ValueError(f"the compiled route search takes at most {MAX_CANDIDATES} candidates and "
+                         f"{MAX_TARGETS} targets, got {model.k} and {len(model.remaining)}")
     root = model.root()
     leaf = model.leaf if model.time else np.zeros(len(model.remaining))
     near = np.asarray(model.c.near, bool).any(1)
