@@ -141,6 +141,25 @@ def test_logprobs_after_a_plain_answer_are_the_fresh_ones(served):
     assert again == fresh
 
 
+def test_the_servers_logprobs_are_llama_cpp_pythons_own():
+    """The one-token logprob requests the server answers with numpy give what llama-cpp-python's
+    own completion gives, field for field."""
+    import llama_cpp
+
+    from interpomdp.knowledge.local_server import packaged_model, tune
+
+    own, tuned = (llama_cpp.Llama(model_path=str(packaged_model()), n_ctx=256, logits_all=True,
+                                  verbose=False, seed=5) for _ in range(2))
+    tune(tuned)
+    for request in (dict(prompt="a bed", echo=True, logprobs=2, temperature=0.0),
+                    dict(prompt="a mug is usually found on the", logprobs=5, temperature=0.0),
+                    dict(prompt="a mug on", logprobs=3, temperature=0.9, seed=11)):
+        want, got = (model.create_completion(max_tokens=1, **request) for model in (own, tuned))
+        for answer in (want, got):
+            del answer["id"], answer["created"]
+        assert got == want, request
+
+
 def test_a_slow_answer_falls_back_within_its_deadline(served, tmp_path):
     port, _ = served
     model = backend(port, tmp_path, timeout_s=0.05, max_retries=0, cache_path=None)

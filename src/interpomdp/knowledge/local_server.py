@@ -14,6 +14,8 @@ import logging
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
+
 from interpomdp.errors import ConfigError
 
 log = logging.getLogger(__name__)
@@ -75,39 +77,108 @@ def make_app(model: Path, alias: str, context: int = 2048, threads: int | None =
                          model_settings=[ModelSettings(**options)])
     except (ValueError, RuntimeError) as exc:  # llama.cpp refuses a file it cannot load
         raise ConfigError(f"{model}: cannot load the model ({exc})") from None
-    _logits_on_demand()
+    _tune_served_model()
     return app
 
 
-def _logits_on_demand() -> None:
-    """Every prompt token's logits only for the requests that ask for logprobs.
-
-    Logprobs need the model loaded with ``logits_all``, and llama-cpp-python then computes the logits
-    of every prompt token for every request, over Gemma 3's 262,144-token vocabulary: a quarter of a
-    chat prompt's time. Here the other requests compute the last token's alone, as a model loaded
-    without ``logits_all`` does; before a logprob request follows one of them, the evaluated tokens
-    are forgotten, so that no unfilled row of logits is read. Where llama-cpp-python's internals
-    differ from 0.3's, it serves as it is.
-    """
+def _tune_served_model() -> None:
+    """:func:`tune` the model the app serves; where llama-cpp-python's internals differ from 0.3's,
+    it serves as llama-cpp-python does."""
     import llama_cpp.server.app
 
     proxy = getattr(llama_cpp.server.app, "_llama_proxy", None)
     llama = proxy() if callable(proxy) else None
-    if not (hasattr(llama, "_logits_all") and hasattr(llama, "reset")):
-        log.warning("llama-cpp-python %s: every request computes every token's logits",
+    if not all(hasattr(llama, name) for name in ("_logits_all", "reset", "sample", "_input_ids",
+                                                 "_scores", "detokenize", "token_bos")):
+        log.warning("llama-cpp-python %s: logprobs are served at its own speed",
                     llama_cpp.server.app.llama_cpp.__version__)
         return
-    plain = llama.create_completion
+    tune(llama)
+
+
+def tune(llama) -> None:
+    """Two costs of llama-cpp-python's logprobs over a large vocabulary (Gemma 3's 262,144 tokens)
+    taken off a ``llama_cpp.Llama`` loaded with ``logits_all``, its answers unchanged.
+
+    - With ``logits_all`` every request computes the logits of every prompt token. Here only the
+      requests that ask for logprobs do; the others compute the last token's alone, as a model loaded
+      without it does (a quarter of a chat prompt's time). Before a logprob request follows one of
+      them, the evaluated tokens are forgotten, so that no unfilled row of logits is read.
+    - For each token it gives logprobs of, llama-cpp-python sorts the whole vocabulary in Python to
+      keep the top few (0.5 s a token). The one-token requests the ``llm`` backend makes
+      (``next-word`` and ``loglik``: ``max_tokens`` 1, no stream, stop, suffix, grammar or bias)
+      have their logprobs picked here with numpy instead (:func:`completion_logprobs`); others are
+      answered as before.
+    """
+    plain, sample = llama.create_completion, llama.sample
 
     def create_completion(*args, **kwargs):
         wanted = kwargs.get("logprobs") is not None
         if wanted and not llama._logits_all:
             llama.reset()
         llama._logits_all = wanted
-        return plain(*args, **kwargs)
+        if not (wanted and not args and _one_token(kwargs)):
+            return plain(*args, **kwargs)
+        sampled: list[int] = []
+
+        def recording(*a, **k):
+            sampled.append(sample(*a, **k))
+            return sampled[-1]
+
+        llama.sample = recording  # what its generate calls
+        try:
+            answer = plain(**{**kwargs, "logprobs": None})
+        finally:
+            llama.sample = sample
+        usage = answer["usage"]
+        prompt = llama._input_ids[:usage["prompt_tokens"]].tolist()
+        answer["choices"][0]["logprobs"] = completion_logprobs(
+            llama, kwargs["prompt"], prompt, sampled[:usage["completion_tokens"]],
+            kwargs["logprobs"], bool(kwargs.get("echo")))
+        return answer
 
     llama.create_completion = create_completion  # what its __call__ and chat handlers call
 
+
+def _one_token(request: dict) -> bool:
+    return (request.get("max_tokens") == 1 and isinstance(request.get("prompt"), str)
+            and not request.get("stream") and not request.get("stop")
+            and request.get("suffix") is None
+            and all(request.get(k) is None for k in ("grammar", "logits_processor",
+                                                      "stopping_criteria", "logit_bias")))
+
+
+def completion_logprobs(llama, text: str, prompt: list[int], completion: list[int], top: int,
+                        echo: bool) -> dict:
+    """The ``logprobs`` of a completion as llama-cpp-python 0.3 writes them: per token (the prompt's
+    too with ``echo``, its first one's left null) its text, offset, logprob and the ``top`` likeliest
+    tokens there (ties to the higher id), from the model's rows of logits."""
+    import llama_cpp
+
+    bos = llama.token_bos()
+    tokens = ((prompt[1:] if prompt and prompt[0] == bos else prompt) if echo else []) + completion
+    rows = llama_cpp.Llama.logits_to_logprobs(llama._scores)[0 if echo else len(prompt) - 1:]
+    start = 0 if echo else len(text)
+    out: dict = {"tokens": [], "text_offset": [], "token_logprobs": [], "top_logprobs": []}
+    for i, (token, row) in enumerate(zip(tokens, rows, strict=False)):
+        if token == bos:
+            continue
+        before = tokens[:i]
+        name = llama.detokenize([token], prev_tokens=before).decode("utf-8", errors="ignore")
+        out["tokens"].append(name)
+        out["text_offset"].append(start + len(llama.detokenize(before).decode("utf-8",
+                                                                               errors="ignore")))
+        out["token_logprobs"].append(row[int(token)])
+        cut = np.partition(row, -top)[-top] if 0 < top < row.size else -np.inf
+        ids = np.flatnonzero(row >= cut)
+        best = ids[np.lexsort((-ids, -row[ids]))][:top]  # by logprob, then id, both descending
+        likeliest = {llama.detokenize([int(j)], prev_tokens=before).decode("utf-8", errors="ignore"):
+                     row[j] for j in best.tolist()}
+        likeliest[name] = row[int(token)]
+        out["top_logprobs"].append(likeliest)
+    if echo and tokens:
+        out["token_logprobs"][0] = out["top_logprobs"][0] = None
+    return out
 
 
 def serve(app, port: int, ready: Callable[[], None] = lambda: None) -> None:
