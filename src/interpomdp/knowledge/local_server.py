@@ -131,6 +131,8 @@ def tune(llama) -> None:
         finally:
             llama.sample = sample
         usage = answer["usage"]
+        if len(sampled) < usage["completion_tokens"]:  # a version whose generate samples elsewhere
+            return plain(**kwargs)
         prompt = llama._input_ids[:usage["prompt_tokens"]].tolist()
         answer["choices"][0]["logprobs"] = completion_logprobs(
             llama, kwargs["prompt"], prompt, sampled[:usage["completion_tokens"]],
