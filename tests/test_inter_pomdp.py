@@ -281,7 +281,8 @@ def test_view_mass_is_what_a_sense_from_a_pose_would_take_in_of_the_belief(grid)
     # counted in one batch, each pose's mass is the same float as on its own
     far = [Pose(int(r), int(c), i % 8) for i, (r, c) in enumerate(np.argwhere(~m.occ.blocked)[::97][:12])]
     poses = [Pose(p.row, p.col, h) for h in range(8)] + far
-    assert m.view_masses(poses, everyone) == looks + [m.view_mass(q, everyone) for q in far]
+    assert m.view_masses([(q.row, q.col, q.heading) for q in poses], everyone) == \
+        looks + [m.view_mass(q, everyone) for q in far]
     best = Pose(p.row, p.col, int(np.argmax(looks)))
     seen = m.fan.visible_cells(m.occ.visibility_codes(), best.row, best.col, best.heading)
     m.sem.observe(seen)  # once what that view takes in has been seen, it is worth nothing more

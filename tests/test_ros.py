@@ -133,8 +133,8 @@ def test_mission_over_dds_equals_in_process(tmp_path, method):
 
 
 def test_agent_refuses_the_oracle_and_names_the_extra_when_missing(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "interpomdp.cli", "ros", "agent", "--method", "oracle"],
-                         capture_output=True, text=True)
+    out = subprocess.run([*NETNS, sys.executable, "-m", "interpomdp.cli", "ros", "agent", "--method",
+                          "oracle"], env=Pair(tmp_path).env, capture_output=True, text=True)
     assert out.returncode == 1
     assert out.stderr.count("\n") == 1 and "ground truth" in out.stderr
 

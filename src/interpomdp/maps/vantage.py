@@ -194,13 +194,9 @@ class VantagePoints:
 
     def fan_share(self, loc: int, row: int, col: int, heading: int) -> float:
         """The share of what is left of ``loc`` a Sense from the pose would see."""
-        return self.fan_shares(loc, row, col, [heading])[0]
+        return self.fan_shares(loc, [(row, col, heading)])[0]
 
-    def fan_shares(self, loc: int, row: int, col: int, headings: list[int]) -> list[float]:
-        """:meth:`fan_share` of each of ``headings`` from the cell, their fans counted in one pass."""
-        return self._shares(loc, [(row, col, h) for h in headings])
-
-    def _shares(self, loc: int, poses: list[tuple[int, int, int]]) -> list[float]:
+    def fan_shares(self, loc: int, poses: list[tuple[int, int, int]]) -> list[float]:
         """:meth:`fan_share` of each (row, col, heading) pose, their fans counted in one pass."""
         left = float(self.sem.unseen[loc])
         counts = self.location_counts(poses, unseen_only=left > 0)
@@ -302,7 +298,7 @@ class VantagePoints:
             r, c = divmod(cell, cols)
             h0 = facing((r, c), left)
             poses += [(r, c, h0), (r, c, (h0 + 1) % 8), (r, c, (h0 - 1) % 8)]
-        shares = self._shares(loc, poses)
+        shares = self.fan_shares(loc, poses)
         return [[(h, share) for (_, _, h), share in zip(poses[i:i + 3], shares[i:i + 3], strict=True)
                  if share > 0] for i in range(0, len(poses), 3)]
 

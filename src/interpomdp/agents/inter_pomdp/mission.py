@@ -73,16 +73,11 @@ class Mission:
         the share of its unseen cells the camera's fan would take in times its refined belief b'
         (``refined``: b' of the missing targets, if already at hand), summed over the missing
         targets."""
-        return self.view_masses([pose], missing, p_detect, refined)[0]
+        return self.view_masses([(pose.row, pose.col, pose.heading)], missing, p_detect, refined)[0]
 
-    def view_masses(self, poses: list[Pose], missing: list[int], p_detect: float = 0.95,
+    def view_masses(self, poses: list[tuple[int, int, int]], missing: list[int], p_detect: float = 0.95,
                     refined: np.ndarray | None = None) -> list[float]:
-        """:meth:`view_mass` of each of ``poses``, their fans counted in one pass."""
-        return self._view_masses([(p.row, p.col, p.heading) for p in poses], missing, p_detect, refined)
-
-    def _view_masses(self, poses: list[tuple[int, int, int]], missing: list[int], p_detect: float = 0.95,
-                     refined: np.ndarray | None = None) -> list[float]:
-        """:meth:`view_masses` of (row, col, heading) poses."""
+        """:meth:`view_mass` of each (row, col, heading) pose, their fans counted in one pass."""
         if not missing or not poses:
             return [0.0] * len(poses)
         newly = self.vantage.location_counts(poses)
@@ -159,7 +154,7 @@ class Mission:
         cols = self.robot.known.shape[1]
         poses = [self.vantage.poses(loc, from_robot) for loc in locs]
         at = [(v.cell // cols, v.cell % cols, v.heading) for p in poses for v in p]
-        masses = iter(self._view_masses(at, missing, refined=refined))
+        masses = iter(self.view_masses(at, missing, refined=refined))
         out: list[Vantage | None] = []
         for mine in poses:
             best, best_worth = None, 0.0
